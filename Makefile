@@ -1,0 +1,34 @@
+# Two entry points: `make demo` and `make test`. Each creates .venv on first use.
+PYTHON ?= python3
+VENV   ?= .venv
+BIN     = $(VENV)/bin
+
+.PHONY: demo test bench clean
+
+$(BIN)/activate:
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --upgrade pip
+
+$(VENV)/.demo-installed: pyproject.toml | $(BIN)/activate
+	$(BIN)/python -m pip install -e .
+	touch $@
+
+$(VENV)/.test-installed: pyproject.toml | $(BIN)/activate
+	$(BIN)/python -m pip install -e '.[test]'
+	touch $@
+
+$(VENV)/.bench-installed: pyproject.toml | $(BIN)/activate
+	$(BIN)/python -m pip install -e '.[test,bench]'
+	touch $@
+
+demo: $(VENV)/.demo-installed
+	$(BIN)/robodyn demo
+
+test: $(VENV)/.test-installed
+	$(BIN)/python -m pytest -q
+
+bench: $(VENV)/.bench-installed
+	$(BIN)/python benchmarks/dynamics.py
+
+clean:
+	rm -rf $(VENV)

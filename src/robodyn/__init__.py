@@ -1,0 +1,22 @@
+"""robodyn: articulated robot dynamics, from a URDF to a controller that works on the real arm."""
+
+from __future__ import annotations
+
+from ._parallel import num_threads, set_num_threads
+from .configuration import difference, integrate, neutral_configuration, normalize, random_configuration
+from .errors import DataError, ModelError, RobodynError, SimulationError, URDFError
+from .kinematics import (Poses, forward_kinematics, frame_acceleration, frame_jacobian, frame_pose,
+                         frame_velocity)
+from .model.builder import ModelBuilder
+from .model.inertia import from_khalil, to_khalil
+from .model.model import Geometry, Model
+from .robots import load
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "DataError", "Geometry", "Model", "ModelBuilder", "ModelError", "Poses", "RobodynError", "SimulationError",
+    "URDFError", "difference", "forward_kinematics", "frame_acceleration", "frame_jacobian", "frame_pose",
+    "frame_velocity", "from_khalil", "integrate", "load", "neutral_configuration", "normalize", "num_threads",
+    "random_configuration", "set_num_threads", "to_khalil",
+]

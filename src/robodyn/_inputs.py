@@ -1,0 +1,69 @@
+"""Input checks at the public boundary: shapes, batches and finiteness, with messages that name
+the argument, the sample and the coordinate."""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .errors import DataError
+
+Array = np.ndarray
+
+
+@njit(cache=True, nogil=True)
+def first_nonfinite(X):
+    """Flat index of the first NaN or inf in the 2-D array X, or -1."""
+    for k in range(X.shape[0]):
+        for j in range(X.shape[1]):
+            if not np.isfinite(X[k, j]):
+                return k * X.shape[1] + j
+    return -1
+
+
+def as_batch(x, width: int, name: str, names: tuple[str, ...] | None = None) -> tuple[Array, bool]:
+    """(C-contiguous float64 array (N, width), True when the input was one sample)."""
+    try:
+        arr = np.ascontiguousarray(x, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise DataError(f"{name} must be an array of numbers, got {type(x).__name__}") from None
+    if arr.ndim == 1 and arr.shape[0] == width:
+        return arr.reshape(1, width), True
+    if arr.ndim == 2 and arr.shape[1] == width:
+        return arr, False
+    raise DataError(f"{name} has shape {arr.shape}; expected ({width},) for one sample or (N, {width}) for a batch")
+
+
+def report_nonfinite(arr: Array, name: str, single: bool, names: tuple[str, ...] | None = None) -> None:
+    """Raise DataError if the 2-D `arr` holds NaN or inf, naming the sample and coordinate."""
+    bad = first_nonfinite(arr)
+    if bad >= 0:
+        raise nonfinite_error(arr, bad, name, single, names)
+
+
+def nonfinite_error(arr: Array, flat: int, name: str, single: bool, names=None) -> DataError:
+    k, j = divmod(int(flat), arr.shape[1])
+    coord = f"{names[j]!r}" if names is not None and j < len(names) else f"{j}"
+    where = "" if single else f" in sample {k}"
+    return DataError(f"{name} is not finite{where}: coordinate {coord} = {arr[k, j]}")
+
+
+def batches(*named) -> tuple[list[Array], bool]:
+    """Check several (name, value, width, coordinate names) inputs against each other.
+
+    One-sample inputs broadcast against a batch; two batches must have the same length.
+    Returns the 2-D arrays and whether every input was a single sample.
+    """
+    arrays, singles = [], []
+    for name, value, width, names in named:
+        arr, single = as_batch(value, width, name, names)
+        arrays.append(arr)
+        singles.append(single)
+    lengths = {a.shape[0] for a, s in zip(arrays, singles) if not s}
+    if len(lengths) > 1:
+        desc = ", ".join(f"{n[0]}: {a.shape[0]}" for n, a, s in zip(named, arrays, singles) if not s)
+        raise DataError(f"batch inputs have different lengths ({desc})")
+    n = lengths.pop() if lengths else 1
+    arrays = [np.ascontiguousarray(np.broadcast_to(a, (n, a.shape[1]))) if s and n > 1 else a
+              for a, s in zip(arrays, singles)]
+    return arrays, all(singles)

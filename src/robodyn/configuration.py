@@ -1,0 +1,94 @@
+"""Configuration space operations: integrate, difference, neutral and random configurations.
+
+Revolute and prismatic coordinates add. A free joint's configuration is position then unit
+quaternion (x, y, z, w) and its velocity is the body-frame twist [v; w]; integrating applies the
+SE(3) exponential on the right, M(q1) = M(q0) exp(v dt), as Pinocchio does.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._inputs import batches, report_nonfinite
+from .errors import DataError
+from .model.joints import FREE
+from .model.model import Model
+from .model.spatial import _se3_V, quaternion_multiply, quaternion_to_matrix, quaternion_to_rotvec
+
+Array = np.ndarray
+
+
+def _quaternion_exp(w: Array) -> Array:
+    """Unit quaternion (..., 4) of rotation vector w (..., 3)."""
+    theta = np.linalg.norm(w, axis=-1, keepdims=True)
+    small = theta < 1e-8
+    s = np.where(small, 0.5 - theta**2 / 48.0, np.sin(theta / 2) / np.where(small, 1.0, theta))
+    return np.concatenate([w * s, np.cos(theta / 2)], axis=-1)
+
+
+def _free_joints(model: Model):
+    for i in np.flatnonzero(model.joint_codes == FREE):
+        yield int(model.q_index[i]), int(model.v_index[i])
+
+
+def integrate(model: Model, q, v, dt: float = 1.0) -> Array:
+    """Configuration reached from q moving with velocity v for dt seconds (shape of q)."""
+    (Q, V), single = batches(("q", q, model.nq, None), ("v", v, model.nv, None))
+    report_nonfinite(Q, "q", single, model.configuration_names)
+    report_nonfinite(V, "v", single, model.velocity_names)
+    step = V * float(dt)
+    out = Q.copy()
+    simple_q = np.ones(model.nq, bool)
+    simple_v = np.ones(model.nv, bool)
+    for iq, iv in _free_joints(model):
+        simple_q[iq : iq + 7] = False
+        simple_v[iv : iv + 6] = False
+        quat = Q[:, iq + 3 : iq + 7] / np.linalg.norm(Q[:, iq + 3 : iq + 7], axis=1, keepdims=True)
+        lin, ang = step[:, iv : iv + 3], step[:, iv + 3 : iv + 6]
+        R0 = quaternion_to_matrix(quat)
+        out[:, iq : iq + 3] = Q[:, iq : iq + 3] + np.einsum("nij,nj->ni", R0 @ _se3_V(ang), lin)
+        out[:, iq + 3 : iq + 7] = quaternion_multiply(quat, _quaternion_exp(ang))
+    out[:, simple_q] = Q[:, simple_q] + step[:, simple_v]
+    return out[0] if single else out
+
+
+def difference(model: Model, q0, q1) -> Array:
+    """Velocity v (for dt = 1) with integrate(q0, v) = q1 (shape (nv,) or (N, nv))."""
+    (Q0, Q1), single = batches(("q0", q0, model.nq, None), ("q1", q1, model.nq, None))
+    report_nonfinite(Q0, "q0", single, model.configuration_names)
+    report_nonfinite(Q1, "q1", single, model.configuration_names)
+    out = np.empty((Q0.shape[0], model.nv))
+    simple_q = np.ones(model.nq, bool)
+    simple_v = np.ones(model.nv, bool)
+    for iq, iv in _free_joints(model):
+        simple_q[iq : iq + 7] = False
+        simple_v[iv : iv + 6] = False
+        a = Q0[:, iq + 3 : iq + 7] / np.linalg.norm(Q0[:, iq + 3 : iq + 7], axis=1, keepdims=True)
+        b = Q1[:, iq + 3 : iq + 7] / np.linalg.norm(Q1[:, iq + 3 : iq + 7], axis=1, keepdims=True)
+        a_conj = a * np.array([-1.0, -1.0, -1.0, 1.0])
+        w = quaternion_to_rotvec(quaternion_multiply(a_conj, b))
+        dp = np.einsum("nji,nj->ni", quaternion_to_matrix(a), Q1[:, iq : iq + 3] - Q0[:, iq : iq + 3])
+        out[:, iv : iv + 3] = np.linalg.solve(_se3_V(w), dp[..., None])[..., 0]
+        out[:, iv + 3 : iv + 6] = w
+    out[:, simple_v] = Q1[:, simple_q] - Q0[:, simple_q]
+    return out[0] if single else out
+
+
+def normalize(model: Model, q) -> Array:
+    """q with every free joint's quaternion scaled to unit length."""
+    (Q,), single = batches(("q", q, model.nq, None))
+    Q = Q.copy()
+    for iq, _ in _free_joints(model):
+        norm = np.linalg.norm(Q[:, iq + 3 : iq + 7], axis=1, keepdims=True)
+        if np.any(norm < 1e-12):
+            raise DataError(f"q: the quaternion of the free joint at q[{iq + 3}:{iq + 7}] is zero")
+        Q[:, iq + 3 : iq + 7] /= norm
+    return Q[0] if single else Q
+
+
+def neutral_configuration(model: Model) -> Array:
+    return model.neutral_configuration()
+
+
+def random_configuration(model: Model, n: int | None = None, rng=None) -> Array:
+    return model.random_configuration(n, rng)

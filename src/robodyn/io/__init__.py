@@ -1,0 +1,1 @@
+"""Loaders and writers: URDF, Denavit-Hartenberg tables."""

@@ -1,0 +1,169 @@
+"""Forward kinematics, frame Jacobians, velocities and accelerations.
+
+World poses are (R, p) with R the world rotation of the body and p its origin in world
+coordinates. Body velocities and accelerations are spatial motions in body coordinates.
+Workspace per sample: pose (nb, 12) = [R row-major, p].
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ..model.layout import BI, DF, F_S, HF, HI, BF, I_IV, I_NV, I_PARENT
+from .spatial import (add, cross, cross_motion, jit, joint_transform, mat3, motion_to_child, mul_mm,
+                      mul_mtv, mul_mv, scale, store3, store_mat3, sub, vec3)
+
+REFERENCE_WORLD, REFERENCE_LOCAL, REFERENCE_ALIGNED = 0, 1, 2
+
+
+@jit
+def world_poses(mf, mi, q, pose):
+    """Fill pose[i] = [R (9), p (3)] of every body in the world frame."""
+    for i in range(mi[0]):
+        R, p = joint_transform(mf, mi, i, q)
+        parent = mi[HI + BI * i + I_PARENT]
+        if parent >= 0:
+            Rp, pp = mat3(pose[parent], 0), vec3(pose[parent], 9)
+            p = add(pp, mul_mv(Rp, p))
+            R = mul_mm(Rp, R)
+        store_mat3(pose[i], 0, R)
+        store3(pose[i], 9, p)
+
+
+@jit
+def frame_world_pose(pose, body, fT):
+    """World (R, p) of a frame at placement fT (12) on `body` (-1 = world)."""
+    Rf, pf = mat3(fT, 0), vec3(fT, 9)
+    if body < 0:
+        return Rf, pf
+    Rb, pb = mat3(pose[body], 0), vec3(pose[body], 9)
+    return mul_mm(Rb, Rf), add(pb, mul_mv(Rb, pf))
+
+
+@jit
+def store_homogeneous(out, R, p):
+    for r in range(3):
+        for c in range(3):
+            out[r, c] = R[3 * r + c]
+        out[r, 3] = p[r]
+        out[3, r] = 0.0
+    out[3, 3] = 1.0
+
+
+@njit(cache=True, nogil=True)
+def forward_kinematics(mf, mi, frame_bodies, frame_T, Q, body_out, frame_out):
+    """Body and frame world poses (N, nb, 4, 4) and (N, nf, 4, 4) for configurations Q (N, nq)."""
+    nb = mi[0]
+    pose = np.empty((max(nb, 1), 12))
+    for k in range(Q.shape[0]):
+        world_poses(mf, mi, Q[k], pose)
+        for i in range(nb):
+            store_homogeneous(body_out[k, i], mat3(pose[i], 0), vec3(pose[i], 9))
+        for j in range(frame_bodies.shape[0]):
+            R, p = frame_world_pose(pose, frame_bodies[j], frame_T[j])
+            store_homogeneous(frame_out[k, j], R, p)
+
+
+@jit
+def express_twist(v, w, Rf, pf, reference):
+    """A twist (v at the world origin, w) in world coordinates, in the requested reference."""
+    if reference == REFERENCE_WORLD:
+        return v, w
+    v_point = sub(v, cross(pf, w))  # velocity of the frame origin
+    if reference == REFERENCE_ALIGNED:
+        return v_point, w
+    return mul_mtv(Rf, v_point), mul_mtv(Rf, w)
+
+
+@njit(cache=True, nogil=True)
+def frame_jacobian(mf, mi, Q, body, fT, reference, J):
+    """Jacobians J (N, 6, nv) of the frame at placement fT on `body`, rows [linear; angular]."""
+    nb = mi[0]
+    pose = np.empty((max(nb, 1), 12))
+    dof0 = HF + BF * nb
+    for k in range(Q.shape[0]):
+        world_poses(mf, mi, Q[k], pose)
+        J[k] = 0.0
+        Rf, pf = frame_world_pose(pose, body, fT)
+        i = body
+        while i >= 0:
+            R, p = mat3(pose[i], 0), vec3(pose[i], 9)
+            b = HI + BI * i
+            for d in range(mi[b + I_IV], mi[b + I_IV] + mi[b + I_NV]):
+                o = dof0 + DF * d + F_S
+                w = mul_mv(R, vec3(mf, o + 3))
+                v = add(mul_mv(R, vec3(mf, o)), cross(p, w))
+                v, w = express_twist(v, w, Rf, pf, reference)
+                for r in range(3):
+                    J[k, r, d] = v[r]
+                    J[k, 3 + r, d] = w[r]
+            i = mi[b + I_PARENT]
+
+
+@jit
+def body_motions(mf, mi, q, qd, qdd, pose, vel, acc):
+    """World poses and body-coordinate spatial velocities and accelerations (no gravity)."""
+    dof0 = HF + BF * mi[0]
+    for i in range(mi[0]):
+        b = HI + BI * i
+        R, p = joint_transform(mf, mi, i, q)
+        parent = mi[b + I_PARENT]
+        if parent >= 0:
+            v, w = motion_to_child(R, p, vec3(vel[parent], 0), vec3(vel[parent], 3))
+            av, aw = motion_to_child(R, p, vec3(acc[parent], 0), vec3(acc[parent], 3))
+            Rp, pp = mat3(pose[parent], 0), vec3(pose[parent], 9)
+            p = add(pp, mul_mv(Rp, p))
+            R = mul_mm(Rp, R)
+        else:
+            v = w = av = aw = (0.0, 0.0, 0.0)
+        vj = wj = (0.0, 0.0, 0.0)
+        for d in range(mi[b + I_IV], mi[b + I_IV] + mi[b + I_NV]):
+            o = dof0 + DF * d + F_S
+            sv, sw = vec3(mf, o), vec3(mf, o + 3)
+            vj, wj = add(vj, scale(sv, qd[d])), add(wj, scale(sw, qd[d]))
+            av, aw = add(av, scale(sv, qdd[d])), add(aw, scale(sw, qdd[d]))
+        v, w = add(v, vj), add(w, wj)
+        cv, cw = cross_motion(v, w, vj, wj)
+        store3(acc[i], 0, add(av, cv))
+        store3(acc[i], 3, add(aw, cw))
+        store3(vel[i], 0, v)
+        store3(vel[i], 3, w)
+        store_mat3(pose[i], 0, R)
+        store3(pose[i], 9, p)
+
+
+@njit(cache=True, nogil=True)
+def frame_motion(mf, mi, Q, V, A, body, fT, reference, classical, vel_out, acc_out):
+    """Frame velocity (N, 6) and acceleration (N, 6), rows [linear; angular].
+
+    Local: in frame coordinates; aligned: frame origin, world axes; world: spatial motion at
+    the world origin. `classical` adds w x v to the linear acceleration (the acceleration of
+    the frame origin as a point) instead of the spatial acceleration.
+    """
+    nb = mi[0]
+    n = max(nb, 1)
+    pose, vel, acc = np.empty((n, 12)), np.empty((n, 6)), np.empty((n, 6))
+    Rf_b, pf_b = mat3(fT, 0), vec3(fT, 9)
+    for k in range(Q.shape[0]):
+        body_motions(mf, mi, Q[k], V[k], A[k], pose, vel, acc)
+        if body < 0:
+            vel_out[k] = 0.0
+            acc_out[k] = 0.0
+            continue
+        v, w = motion_to_child(Rf_b, pf_b, vec3(vel[body], 0), vec3(vel[body], 3))
+        av, aw = motion_to_child(Rf_b, pf_b, vec3(acc[body], 0), vec3(acc[body], 3))
+        if classical:
+            av = add(av, cross(w, v))
+        Rb = mat3(pose[body], 0)
+        Rf = mul_mm(Rb, Rf_b)
+        if reference != REFERENCE_LOCAL:
+            v, w, av, aw = mul_mv(Rf, v), mul_mv(Rf, w), mul_mv(Rf, av), mul_mv(Rf, aw)
+            if reference == REFERENCE_WORLD:
+                pf = add(vec3(pose[body], 9), mul_mv(Rb, pf_b))
+                v = add(v, cross(pf, w))
+                if not classical:
+                    av = add(av, cross(pf, aw))
+        for r in range(3):
+            vel_out[k, r], vel_out[k, 3 + r] = v[r], w[r]
+            acc_out[k, r], acc_out[k, 3 + r] = av[r], aw[r]

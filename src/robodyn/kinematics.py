@@ -1,0 +1,136 @@
+"""Forward kinematics, frame poses, frame Jacobians, velocities and accelerations.
+
+Every function takes one configuration (nq,) or a batch (N, nq) and returns the matching
+shape. Twists and Jacobian rows are [linear; angular]. References, as in Pinocchio:
+
+- "world": spatial velocity in world coordinates, linear part taken at the world origin;
+- "local": the frame's own coordinates, linear part at the frame origin;
+- "aligned": linear velocity of the frame origin and angular velocity, in world axes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _parallel
+from ._inputs import batches, report_nonfinite
+from .errors import DataError, ModelError
+from .kernels import kinematics as _k
+from .model.model import Model
+
+Array = np.ndarray
+
+_REFERENCES = {"world": _k.REFERENCE_WORLD, "local": _k.REFERENCE_LOCAL, "aligned": _k.REFERENCE_ALIGNED}
+
+
+def _reference(reference: str) -> int:
+    try:
+        return _REFERENCES[reference]
+    except KeyError:
+        raise ModelError(f"reference must be 'world', 'local' or 'aligned', got {reference!r}") from None
+
+
+def _configurations(model: Model, q) -> tuple[Array, bool]:
+    (Q,), single = batches(("q", q, model.nq, model.configuration_names))
+    report_nonfinite(Q, "q", single, model.configuration_names)
+    return Q, single
+
+
+@dataclass(frozen=True)
+class Poses:
+    """World poses of every body and frame: ``bodies`` (..., nb, 4, 4), ``frames`` (..., nf, 4, 4)."""
+
+    model: Model
+    bodies: Array
+    frames: Array
+
+    def __getitem__(self, frame: str | int) -> Array:
+        """World pose (..., 4, 4) of a frame by name or index."""
+        return self.frames[..., self.model.frame_id(frame), :, :]
+
+    def body(self, name: str | int) -> Array:
+        i = name if isinstance(name, (int, np.integer)) else self.model.body_id(name)
+        return self.bodies[..., i, :, :]
+
+
+def forward_kinematics(model: Model, q) -> Poses:
+    """World poses of all bodies and frames at configuration(s) q."""
+    Q, single = _configurations(model, q)
+    n = Q.shape[0]
+    bodies = np.empty((n, model.nbodies, 4, 4))
+    frames = np.empty((n, model.nframes, 4, 4))
+    mf, mi = model._buffers
+    fb, fT = model._frame_buffers
+    _parallel.split_run(n, lambda s, e: _k.forward_kinematics(mf, mi, fb, fT, Q[s:e], bodies[s:e], frames[s:e]))
+    if single:
+        bodies, frames = bodies[0], frames[0]
+    return Poses(model, bodies, frames)
+
+
+def _frame(model: Model, frame) -> tuple[int, Array]:
+    k = model.frame_id(frame)
+    fb, fT = model._frame_buffers
+    return int(fb[k]), np.ascontiguousarray(fT[k])
+
+
+def frame_pose(model: Model, q, frame: str | int) -> Array:
+    """World pose of `frame` as a 4x4 matrix (or (N, 4, 4) for a batch)."""
+    Q, single = _configurations(model, q)
+    body, fT = _frame(model, frame)
+    n = Q.shape[0]
+    frames = np.empty((n, 1, 4, 4))
+    bodies = np.empty((n, model.nbodies, 4, 4))
+    mf, mi = model._buffers
+    fb = np.array([body], dtype=np.int64)
+    fT2 = fT.reshape(1, 12)
+    _parallel.split_run(n, lambda s, e: _k.forward_kinematics(mf, mi, fb, fT2, Q[s:e], bodies[s:e], frames[s:e]))
+    return frames[0, 0] if single else frames[:, 0]
+
+
+def frame_jacobian(model: Model, q, frame: str | int, reference: str = "world") -> Array:
+    """Jacobian (6, nv) or (N, 6, nv) of `frame`, rows [linear; angular], in `reference`."""
+    Q, single = _configurations(model, q)
+    body, fT = _frame(model, frame)
+    ref = _reference(reference)
+    n = Q.shape[0]
+    J = np.empty((n, 6, model.nv))
+    mf, mi = model._buffers
+    _parallel.split_run(n, lambda s, e: _k.frame_jacobian(mf, mi, Q[s:e], body, fT, ref, J[s:e]))
+    return J[0] if single else J
+
+
+def _frame_motion(model, q, v, a, frame, reference, classical):
+    (Q, V, A), single = batches(("q", q, model.nq, model.configuration_names),
+                                ("v", v, model.nv, model.velocity_names),
+                                ("a", a, model.nv, model.velocity_names))
+    for name, arr, names in (("q", Q, model.configuration_names), ("v", V, model.velocity_names),
+                             ("a", A, model.velocity_names)):
+        report_nonfinite(arr, name, single, names)
+    body, fT = _frame(model, frame)
+    ref = _reference(reference)
+    n = Q.shape[0]
+    vel, acc = np.empty((n, 6)), np.empty((n, 6))
+    mf, mi = model._buffers
+    _parallel.split_run(n, lambda s, e: _k.frame_motion(mf, mi, Q[s:e], V[s:e], A[s:e], body, fT, ref,
+                                                        classical, vel[s:e], acc[s:e]))
+    return (vel[0], acc[0]) if single else (vel, acc)
+
+
+def frame_velocity(model: Model, q, v, frame: str | int, reference: str = "local") -> Array:
+    """Twist (6,) or (N, 6) of `frame`, [linear; angular], in `reference`."""
+    zero = np.zeros(model.nv)
+    return _frame_motion(model, q, v, zero, frame, reference, False)[0]
+
+
+def frame_acceleration(model: Model, q, v, a, frame: str | int, reference: str = "local",
+                       classical: bool = True) -> Array:
+    """Acceleration (6,) or (N, 6) of `frame` in `reference` ("local" or "aligned" when classical).
+
+    classical=True: the linear part is the acceleration of the frame origin as a point
+    (d/dt of its linear velocity); False: the spatial acceleration (derivative of the twist).
+    """
+    if classical and reference == "world":
+        raise DataError("a classical acceleration is the acceleration of a point: use reference 'local' or 'aligned'")
+    return _frame_motion(model, q, v, a, frame, reference, classical)[1]

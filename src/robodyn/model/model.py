@@ -1,0 +1,341 @@
+"""The robot model: an immutable description of a kinematic tree.
+
+A model has one *body* per moving joint (fixed joints are merged into their parent body) and
+named *frames* attached to bodies or to the world (each URDF link is a frame; tool frames can be
+added). Body i is moved by joint i relative to its parent body ``parents[i]`` (-1 for the world):
+
+    parent_T_body(q_i) = joint_placements[i] @ joint_motion(q_i) @ body_offsets[i]
+
+For URDF models ``body_offsets`` is the identity (the body frame is the joint frame); for
+standard Denavit-Hartenberg tables it carries the constant part of the link transform that
+follows the joint, so that the body frame is the link frame of the table.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..errors import ModelError, suggest
+from . import inertia as _inertia
+from .joints import FREE, JOINT_TYPES, joint_code
+from .layout import pack, pack_frames
+
+Array = np.ndarray
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """A collision primitive attached to a body: box, sphere, cylinder, capsule or mesh.
+
+    `placement` is the 4x4 pose in the body frame; `size` is (x, y, z) for boxes, (r,) for
+    spheres, (r, length) for cylinders and capsules, the scale for meshes; `filename` is
+    recorded for meshes and never opened.
+    """
+
+    name: str
+    body: int
+    kind: str
+    placement: Array
+    size: tuple[float, ...]
+    filename: str | None = None
+
+
+def _frozen(a, dtype=float) -> Array:
+    a = np.array(a, dtype=dtype)
+    a.flags.writeable = False
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class Model:
+    """Immutable kinematic tree with inertias, limits, friction and frames.
+
+    Arrays are per body (length ``nbodies``) unless they say per q or per v coordinate.
+    Build one with :meth:`from_urdf`, :meth:`from_dh`, :class:`robodyn.ModelBuilder` or
+    :func:`robodyn.load`. Changing anything returns a new model (``with_*`` methods).
+    """
+
+    name: str
+    body_names: tuple[str, ...]
+    joint_names: tuple[str, ...]
+    joint_types: tuple[str, ...]
+    parents: Array  # (nb,) int, -1 = world
+    joint_axes: Array  # (nb, 3) unit axis in the joint frame (unused for free joints)
+    joint_placements: Array  # (nb, 4, 4) parent body frame -> joint frame before motion
+    body_offsets: Array  # (nb, 4, 4) joint frame after motion -> body frame
+    inertial: Array  # (nb, 10) standard parameters about the body origin
+    lower: Array  # (nq,) position limits (rad or m); -inf/inf when unlimited
+    upper: Array  # (nq,)
+    velocity_limit: Array  # (nv,) rad/s or m/s
+    effort_limit: Array  # (nv,) N m or N
+    viscous: Array  # (nv,) viscous friction N m s/rad
+    coulomb: Array  # (nv,) Coulomb friction N m
+    armature: Array  # (nv,) rotor inertia reflected to the joint, kg m^2
+    gravity: Array = field(default_factory=lambda: _frozen([0.0, 0.0, -9.81]))
+    frame_names: tuple[str, ...] = ()
+    frame_bodies: Array = field(default_factory=lambda: _frozen([], int))  # (nf,) -1 = world
+    frame_placements: Array = field(default_factory=lambda: _frozen(np.zeros((0, 4, 4))))
+    geometries: tuple[Geometry, ...] = ()
+    root_name: str = "world"
+    named_configurations: dict = field(default_factory=dict)
+    source: str = ""
+
+    # ------------------------------------------------------------------ construction
+    def __post_init__(self):
+        nb = len(self.body_names)
+        set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
+        for k in ("joint_axes", "joint_placements", "body_offsets", "inertial", "lower", "upper",
+                  "velocity_limit", "effort_limit", "viscous", "coulomb", "armature", "gravity",
+                  "frame_placements"):
+            set_(k, _frozen(getattr(self, k)))
+        set_("parents", _frozen(self.parents, np.int64))
+        set_("frame_bodies", _frozen(self.frame_bodies, np.int64))
+        for t in self.joint_types:
+            if t not in JOINT_TYPES:
+                raise ModelError(suggest(t, JOINT_TYPES, "joint type"))
+        codes = [joint_code(t) for t in self.joint_types]
+        nqs = [JOINT_TYPES[t][1] for t in self.joint_types]
+        nvs = [JOINT_TYPES[t][2] for t in self.joint_types]
+        set_("joint_codes", _frozen(codes, np.int64))
+        set_("joint_nq", _frozen(nqs, np.int64))
+        set_("joint_nv", _frozen(nvs, np.int64))
+        set_("q_index", _frozen(np.concatenate([[0], np.cumsum(nqs)[:-1]]) if nb else [], np.int64))
+        set_("v_index", _frozen(np.concatenate([[0], np.cumsum(nvs)[:-1]]) if nb else [], np.int64))
+        set_("nq", int(sum(nqs)))
+        set_("nv", int(sum(nvs)))
+        expected = {
+            "joint_names": (nb,), "joint_types": (nb,), "parents": (nb,), "joint_axes": (nb, 3),
+            "joint_placements": (nb, 4, 4), "body_offsets": (nb, 4, 4), "inertial": (nb, 10),
+            "lower": (self.nq,), "upper": (self.nq,), "velocity_limit": (self.nv,),
+            "effort_limit": (self.nv,), "viscous": (self.nv,), "coulomb": (self.nv,),
+            "armature": (self.nv,), "gravity": (3,),
+        }
+        for k, shape in expected.items():
+            got = np.shape(getattr(self, k))
+            if tuple(got) != shape:
+                raise ModelError(f"model {self.name!r}: {k} has shape {tuple(got)}, expected {shape}")
+        for i, p in enumerate(self.parents):
+            if not -1 <= p < i:
+                raise ModelError(
+                    f"model {self.name!r}: body {self.body_names[i]!r} has parent index {p}; "
+                    "bodies must be ordered parents first"
+                )
+        nf = len(self.frame_names)
+        if self.frame_bodies.shape != (nf,) or self.frame_placements.shape != (nf, 4, 4):
+            raise ModelError(f"model {self.name!r}: frame arrays do not match {nf} frame names")
+        for arr_name in ("body_names", "joint_names", "frame_names"):
+            names = getattr(self, arr_name)
+            if len(set(names)) != len(names):
+                dup = sorted({n for n in names if names.count(n) > 1})
+                raise ModelError(f"model {self.name!r}: duplicate {arr_name[:-1].replace('_', ' ')}s {dup}")
+        set_("_buffers", pack(self))
+        set_("_frame_buffers", pack_frames(self))
+        set_("has_free_joint", bool(np.any(self.joint_codes == FREE)))
+
+    def replace(self, **changes: Any) -> "Model":
+        """A copy of this model with some fields changed (validated as a new model)."""
+        return dataclasses.replace(self, **changes)
+
+    # ------------------------------------------------------------------ sizes and names
+    @property
+    def nbodies(self) -> int:
+        return len(self.body_names)
+
+    @property
+    def njoints(self) -> int:
+        return len(self.joint_names)
+
+    @property
+    def nframes(self) -> int:
+        return len(self.frame_names)
+
+    def body_id(self, name: str) -> int:
+        """Index of a body by name (or the body of the joint of that name)."""
+        if name in self.body_names:
+            return self.body_names.index(name)
+        if name in self.joint_names:
+            return self.joint_names.index(name)
+        raise ModelError(suggest(name, self.body_names, f"body of model {self.name!r}:"))
+
+    def joint_id(self, name: str) -> int:
+        if name in self.joint_names:
+            return self.joint_names.index(name)
+        raise ModelError(suggest(name, self.joint_names, f"joint of model {self.name!r}:"))
+
+    def frame_id(self, frame: str | int) -> int:
+        """Index of a frame by name (an int is checked and returned)."""
+        if isinstance(frame, (int, np.integer)):
+            if not 0 <= frame < self.nframes:
+                raise ModelError(f"frame index {frame} out of range for model {self.name!r} ({self.nframes} frames)")
+            return int(frame)
+        if frame in self.frame_names:
+            return self.frame_names.index(frame)
+        raise ModelError(suggest(str(frame), self.frame_names, f"frame of model {self.name!r}:"))
+
+    @property
+    def velocity_names(self) -> tuple[str, ...]:
+        """One name per velocity coordinate: the joint name, with a suffix for free joints."""
+        names = []
+        for j, t in zip(self.joint_names, self.joint_types):
+            names += [f"{j}_{c}" for c in ("vx", "vy", "vz", "wx", "wy", "wz")] if t == "free" else [j]
+        return tuple(names)
+
+    @property
+    def configuration_names(self) -> tuple[str, ...]:
+        names = []
+        for j, t in zip(self.joint_names, self.joint_types):
+            names += [f"{j}_{c}" for c in ("x", "y", "z", "qx", "qy", "qz", "qw")] if t == "free" else [j]
+        return tuple(names)
+
+    # ------------------------------------------------------------------ inertial parameters
+    @property
+    def masses(self) -> Array:
+        return self.inertial[:, 0].copy()
+
+    @property
+    def total_mass(self) -> float:
+        return float(self.inertial[:, 0].sum())
+
+    def inertial_parameters(self) -> Array:
+        """Standard parameter vector (10 * nbodies): per body [m, mcx, mcy, mcz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz]."""
+        return self.inertial.reshape(-1).copy()
+
+    def with_inertial_parameters(self, phi: Array) -> "Model":
+        """A new model with standard parameters `phi` (10 * nbodies). Not checked for physical validity."""
+        phi = np.asarray(phi, dtype=float)
+        if phi.shape not in ((10 * self.nbodies,), (self.nbodies, 10)):
+            raise ModelError(
+                f"inertial parameters for model {self.name!r} need shape ({10 * self.nbodies},), got {phi.shape}"
+            )
+        if not np.all(np.isfinite(phi)):
+            bad = int(np.flatnonzero(~np.isfinite(phi.reshape(-1)))[0])
+            raise ModelError(
+                f"inertial parameter {bad} (body {self.body_names[bad // 10]!r}, "
+                f"{_inertia.PARAMETER_NAMES[bad % 10]}) is not finite"
+            )
+        return self.replace(inertial=phi.reshape(self.nbodies, 10))
+
+    def with_gravity(self, gravity: Array) -> "Model":
+        g = np.asarray(gravity, dtype=float)
+        if g.shape != (3,) or not np.all(np.isfinite(g)):
+            raise ModelError(f"gravity must be a finite 3-vector, got {gravity!r}")
+        return self.replace(gravity=g)
+
+    def with_joint_friction(self, viscous: Array | None = None, coulomb: Array | None = None) -> "Model":
+        """A new model with viscous (N m s/rad) and/or Coulomb (N m) friction per velocity dof."""
+        changes = {}
+        for key, val in (("viscous", viscous), ("coulomb", coulomb)):
+            if val is not None:
+                changes[key] = self._per_dof(key, val)
+        return self.replace(**changes)
+
+    def with_armature(self, armature: Array) -> "Model":
+        """A new model with rotor inertia (kg m^2) per velocity dof."""
+        return self.replace(armature=self._per_dof("armature", armature))
+
+    def _per_dof(self, what: str, value) -> Array:
+        arr = np.broadcast_to(np.asarray(value, dtype=float), (self.nv,)).copy() if np.ndim(value) == 0 else np.asarray(value, dtype=float)
+        if arr.shape != (self.nv,) or not np.all(np.isfinite(arr)):
+            raise ModelError(f"{what} for model {self.name!r} needs {self.nv} finite values, got shape {arr.shape}")
+        return arr
+
+    def with_frame(self, name: str, parent: str, placement: Array | None = None) -> "Model":
+        """A new model with a frame `name` fixed to frame or body `parent` at 4x4 `placement`."""
+        if name in self.frame_names:
+            raise ModelError(f"model {self.name!r} already has a frame {name!r}")
+        T = np.eye(4) if placement is None else np.asarray(placement, dtype=float)
+        if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+            raise ModelError(f"placement of frame {name!r} must be a finite 4x4 transform")
+        if parent in self.frame_names:
+            k = self.frame_names.index(parent)
+            body, T = int(self.frame_bodies[k]), self.frame_placements[k] @ T
+        else:
+            body = self.body_id(parent) if parent != self.root_name else -1
+        return self.replace(
+            frame_names=self.frame_names + (name,),
+            frame_bodies=np.append(self.frame_bodies, body),
+            frame_placements=np.concatenate([self.frame_placements, T[None]]),
+        )
+
+    # ------------------------------------------------------------------ checks
+    def validate(self, allow_massless: bool = False) -> list[str]:
+        """Every physical-validity violation of the inertias, one message per problem (empty if valid)."""
+        problems = []
+        for i, name in enumerate(self.body_names):
+            for p in _inertia.physical_violations(self.inertial[i], allow_massless=allow_massless):
+                problems.append(f"body {name!r}: {p}")
+        return problems
+
+    def check_physical(self, allow_massless: bool = False, where: str = "") -> None:
+        """Raise ModelError listing every violation found by :meth:`validate`."""
+        problems = self.validate(allow_massless=allow_massless)
+        if problems:
+            src = f"{where}: " if where else ""
+            raise ModelError(
+                f"{src}model {self.name!r} has non-physical inertias:\n  " + "\n  ".join(problems)
+                + "\n(pass check_inertia=False to load it anyway)"
+            )
+
+    # ------------------------------------------------------------------ configurations
+    def neutral_configuration(self) -> Array:
+        """Zero joint values and identity quaternions (shape (nq,))."""
+        q = np.zeros(self.nq)
+        for i in np.flatnonzero(self.joint_codes == FREE):
+            q[self.q_index[i] + 6] = 1.0
+        return q
+
+    def random_configuration(self, n: int | None = None, rng: np.random.Generator | int | None = None) -> Array:
+        """Configurations drawn uniformly within limits (shape (nq,) or (n, nq)).
+
+        Unlimited revolute joints draw from [-pi, pi], unlimited prismatic ones from [-1, 1] m,
+        free joints a position in [-1, 1]^3 m and a uniformly random unit quaternion.
+        """
+        rng = np.random.default_rng(rng)
+        m = 1 if n is None else int(n)
+        q = np.empty((m, self.nq))
+        for i, t in enumerate(self.joint_types):
+            k = self.q_index[i]
+            if t == "free":
+                q[:, k : k + 3] = rng.uniform(-1.0, 1.0, (m, 3))
+                quat = rng.normal(size=(m, 4))
+                q[:, k + 3 : k + 7] = quat / np.linalg.norm(quat, axis=1, keepdims=True)
+                continue
+            default = np.pi if t in ("revolute", "continuous") else 1.0
+            lo = self.lower[k] if np.isfinite(self.lower[k]) else -default
+            hi = self.upper[k] if np.isfinite(self.upper[k]) else default
+            q[:, k] = rng.uniform(lo, hi, m)
+        return q[0] if n is None else q
+
+    # ------------------------------------------------------------------ loaders
+    @classmethod
+    def from_urdf(cls, source, **options) -> "Model":
+        """Load a URDF from a path or an XML string; see :func:`robodyn.io.urdf.load_urdf`."""
+        from ..io.urdf import load_urdf
+
+        return load_urdf(source, **options)
+
+    @classmethod
+    def from_dh(cls, rows, convention: str = "standard", **options) -> "Model":
+        """Build a serial arm from a Denavit-Hartenberg table; see :func:`robodyn.io.dh.model_from_dh`."""
+        from ..io.dh import model_from_dh
+
+        return model_from_dh(rows, convention=convention, **options)
+
+    def to_urdf(self, path=None) -> str:
+        """URDF text of this model (written atomically to `path` when given)."""
+        from ..io.urdf_writer import write_urdf
+
+        return write_urdf(self, path)
+
+    # ------------------------------------------------------------------ display
+    def summary(self) -> str:
+        from ..info import model_summary
+
+        return model_summary(self)
+
+    def __repr__(self) -> str:
+        return f"Model({self.name!r}: {self.nbodies} bodies, nq={self.nq}, nv={self.nv}, {self.nframes} frames)"
