@@ -17,6 +17,9 @@ def _cases():
         "ur5": (robodyn.load("ur5"), robodyn.load("ur5").source, False),
         "random_tree": (robodyn.Model.from_urdf(tree), tree, False),
         "floating_tree": (robodyn.Model.from_urdf(tree, floating_base=True), tree, True),
+        # the UR5 URDF's root is a massless "world" link fixed to base_link
+        "floating_ur5": (robodyn.Model.from_urdf(robodyn.load("ur5").source, floating_base=True),
+                         robodyn.load("ur5").source, True),
     }
 
 

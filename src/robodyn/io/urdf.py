@@ -165,8 +165,8 @@ def load_urdf(source, *, floating_base: bool = False, mimic: str = "error", lock
         builder.lock_joint(name, value)
     if floating_base:
         root_link = builder._tree()[0]
-        builder.add_link("world")
-        builder.add_joint("root_joint", "free", "world", root_link)
+        builder.add_link("universe")  # the world, named as in Pinocchio (URDFs often have a "world" link)
+        builder.add_joint("root_joint", "free", "universe", root_link)
     try:
         model = builder.build()
     except URDFError:

@@ -106,7 +106,7 @@ def physical_violations(phi: Array, allow_massless: bool = False, tol: float = 1
     m = phi[0]
     if m == 0.0 and allow_massless:
         if np.any(np.abs(phi[1:]) > tol):
-            return ["massless body with a nonzero first moment or inertia"]
+            return ["mass 0 kg with a nonzero first moment or inertia"]
         return []
     if m <= 0.0:
         return [f"mass {m:g} kg is not positive"]

@@ -1,0 +1,118 @@
+"""The Model: immutability, inertial parameters and their conversions, frames, configurations."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import robodyn
+from robodyn.model.inertia import (from_khalil, parameters_from_inertia, physical_violations, pseudo_inertia,
+                                   to_khalil, transform_parameters)
+from robodyn.model.spatial import so3_exp
+
+
+def point_cloud_parameters(masses, points):
+    """Standard parameters of point masses, straight from the definitions."""
+    m = masses.sum()
+    h = (masses[:, None] * points).sum(0)
+    I = sum(mi * (p @ p * np.eye(3) - np.outer(p, p)) for mi, p in zip(masses, points))
+    return np.array([m, *h, I[0, 0], I[0, 1], I[1, 1], I[0, 2], I[1, 2], I[2, 2]])
+
+
+def test_transform_parameters_matches_a_point_cloud(rng):
+    masses, points_b = rng.uniform(0.1, 1.0, 6), rng.normal(size=(6, 3))
+    R, p = so3_exp(rng.normal(size=3)), rng.normal(size=3)
+    points_a = points_b @ R.T + p
+    np.testing.assert_allclose(transform_parameters(point_cloud_parameters(masses, points_b), R, p),
+                               point_cloud_parameters(masses, points_a), atol=1e-12)
+
+
+def test_parameters_from_inertia_is_the_parallel_axis_theorem():
+    phi = parameters_from_inertia(2.0, [0.1, 0.0, 0.0], np.diag([1.0, 2.0, 3.0]))
+    np.testing.assert_allclose(phi, [2.0, 0.2, 0, 0, 1.0, 0, 2.0 + 0.02, 0, 0, 3.0 + 0.02])
+
+
+def test_khalil_order():
+    phi = np.arange(20.0)  # two bodies
+    # standard [m mx my mz Ixx Ixy Iyy Ixz Iyz Izz] -> Khalil [XX XY XZ YY YZ ZZ MX MY MZ M]
+    np.testing.assert_array_equal(to_khalil(phi)[:10], [4, 5, 7, 6, 8, 9, 1, 2, 3, 0])
+    np.testing.assert_array_equal(to_khalil(phi)[10:], np.array([4, 5, 7, 6, 8, 9, 1, 2, 3, 0]) + 10)
+    np.testing.assert_array_equal(from_khalil(to_khalil(phi)), phi)
+    assert robodyn.to_khalil is to_khalil
+
+
+def test_pseudo_inertia_is_psd_exactly_for_physical_bodies(rng):
+    from robodyn.robots import random_inertial_parameters
+
+    for _ in range(20):
+        phi = random_inertial_parameters(rng)
+        assert physical_violations(phi) == []
+        assert np.linalg.eigvalsh(pseudo_inertia(phi)).min() > 0
+    bad = parameters_from_inertia(1.0, np.zeros(3), np.diag([0.01, 0.01, 0.5]))  # violates the triangle inequality
+    assert physical_violations(bad) and np.linalg.eigvalsh(pseudo_inertia(bad)).min() < 0
+
+
+def test_model_is_immutable_and_with_parameters_returns_a_new_model():
+    model = robodyn.load("ur5")
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        model.gravity = np.zeros(3)
+    with pytest.raises(ValueError):
+        model.inertial[0, 0] = 3.0
+    phi = model.inertial_parameters()
+    phi_bad = phi.copy()
+    phi_bad[0] = -5.0  # non-physical on purpose: identification needs this to work
+    other = model.with_inertial_parameters(phi_bad)
+    assert other is not model and other.inertial[0, 0] == -5.0 and model.inertial[0, 0] == phi[0]
+    assert any("shoulder_link" in p for p in other.validate())
+    np.testing.assert_array_equal(model.with_inertial_parameters(phi).inertial_parameters(), phi)
+    with pytest.raises(robodyn.ModelError, match=r"need shape \(60,\)"):
+        model.with_inertial_parameters(phi[:-1])
+    with pytest.raises(robodyn.ModelError, match=r"inertial parameter 13 \(body 'upper_arm_link', mcz\)"):
+        model.with_inertial_parameters(np.where(np.arange(60) == 13, np.nan, phi))
+
+
+def test_with_frame_gravity_friction_armature():
+    model = robodyn.load("panda")
+    T = np.eye(4)
+    T[:3, 3] = [0.0, 0.0, 0.05]
+    tool = model.with_frame("marker", "panda_hand_tcp", T)
+    q = model.named_configurations["home"]
+    np.testing.assert_allclose(robodyn.frame_pose(tool, q, "marker"), robodyn.frame_pose(model, q, "panda_hand_tcp") @ T,
+                               atol=1e-15)
+    assert "marker" not in model.frame_names
+    assert np.array_equal(model.with_gravity([0, 0, -1.62]).gravity, [0, 0, -1.62])
+    f = model.with_joint_friction(viscous=0.1, coulomb=np.arange(7.0))
+    assert np.all(f.viscous == 0.1) and np.array_equal(f.coulomb, np.arange(7.0))
+    assert np.all(model.with_armature(0.2).armature == 0.2)
+    with pytest.raises(robodyn.ModelError, match="already has a frame 'panda_hand'"):
+        model.with_frame("panda_hand", "panda_link7")
+
+
+def test_random_configurations_respect_limits():
+    model = robodyn.load("panda")
+    Q = model.random_configuration(1000, rng=0)
+    assert Q.shape == (1000, 7)
+    assert np.all(Q >= model.lower) and np.all(Q <= model.upper)
+    floating = robodyn.Model.from_urdf(robodyn.robots.panda().source, floating_base=True)
+    Qf = floating.random_configuration(100, rng=1)
+    np.testing.assert_allclose(np.linalg.norm(Qf[:, 3:7], axis=1), 1.0)
+    np.testing.assert_array_equal(floating.neutral_configuration()[:7], [0, 0, 0, 0, 0, 0, 1])
+
+
+def test_summary_lists_bodies_joints_and_frames():
+    text = robodyn.load("ur5").summary()
+    for word in ("shoulder_pan_joint", "wrist_3_link", "tool0", "revolute", "total mass", "nq = 6"):
+        assert word in text
+
+
+def test_chain_and_tree_generators():
+    c = robodyn.robots.chain(30)
+    assert c.nbodies == 30 and list(c.parents) == list(range(-1, 29))
+    t = robodyn.robots.tree(15, branching=2)
+    for i, name in enumerate(t.body_names):
+        k = int(name[4:])
+        expected = "base" if k == 1 else f"link{(k - 2) // 2 + 1}"
+        parent = t.body_names[t.parents[i]] if t.parents[i] >= 0 else t.root_name
+        assert parent == expected
+    assert robodyn.robots.tree(10, 3, seed=1).validate() == []
+    assert robodyn.load("chain12").nq == 12
