@@ -4,6 +4,9 @@ from __future__ import annotations
 
 from ._parallel import num_threads, set_num_threads
 from .configuration import difference, integrate, neutral_configuration, normalize, random_configuration
+from .dynamics import (bias_torques, coriolis_matrix, coriolis_torques, forward_dynamics, friction_torques,
+                       gravity_torques, inverse_dynamics, joint_torque_regressor, kinetic_energy, mass_matrix,
+                       potential_energy, regressor_parameter_names, regressor_parameters)
 from .errors import DataError, ModelError, RobodynError, SimulationError, URDFError
 from .kinematics import (Poses, forward_kinematics, frame_acceleration, frame_jacobian, frame_pose,
                          frame_velocity)
@@ -15,6 +18,9 @@ from .robots import load
 __version__ = "0.1.0"
 
 __all__ = [
+    "bias_torques", "coriolis_matrix", "coriolis_torques", "forward_dynamics", "friction_torques", "gravity_torques",
+    "inverse_dynamics", "joint_torque_regressor", "kinetic_energy", "mass_matrix", "potential_energy",
+    "regressor_parameter_names", "regressor_parameters",
     "DataError", "Geometry", "Model", "ModelBuilder", "ModelError", "Poses", "RobodynError", "SimulationError",
     "URDFError", "difference", "forward_kinematics", "frame_acceleration", "frame_jacobian", "frame_pose",
     "frame_velocity", "from_khalil", "integrate", "load", "neutral_configuration", "normalize", "num_threads",

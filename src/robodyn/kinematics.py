@@ -59,11 +59,11 @@ def forward_kinematics(model: Model, q) -> Poses:
     """World poses of all bodies and frames at configuration(s) q."""
     Q, single = _configurations(model, q)
     n = Q.shape[0]
-    bodies = np.empty((n, model.nbodies, 4, 4))
-    frames = np.empty((n, model.nframes, 4, 4))
     mf, mi = model._buffers
-    fb, fT = model._frame_buffers
-    _parallel.split_run(n, lambda s, e: _k.forward_kinematics(mf, mi, fb, fT, Q[s:e], bodies[s:e], frames[s:e]))
+    fb, fT = model._frame_buffers  # the model's frames, then the body frames
+    out = np.empty((n, fb.shape[0], 4, 4))
+    _parallel.split_run(n, lambda s, e: _k.frame_poses(mf, mi, fb, fT, Q[s:e], out[s:e]))
+    frames, bodies = out[:, : model.nframes], out[:, model.nframes :]
     if single:
         bodies, frames = bodies[0], frames[0]
     return Poses(model, bodies, frames)
@@ -80,13 +80,12 @@ def frame_pose(model: Model, q, frame: str | int) -> Array:
     Q, single = _configurations(model, q)
     body, fT = _frame(model, frame)
     n = Q.shape[0]
-    frames = np.empty((n, 1, 4, 4))
-    bodies = np.empty((n, model.nbodies, 4, 4))
+    out = np.empty((n, 1, 4, 4))
     mf, mi = model._buffers
     fb = np.array([body], dtype=np.int64)
     fT2 = fT.reshape(1, 12)
-    _parallel.split_run(n, lambda s, e: _k.forward_kinematics(mf, mi, fb, fT2, Q[s:e], bodies[s:e], frames[s:e]))
-    return frames[0, 0] if single else frames[:, 0]
+    _parallel.split_run(n, lambda s, e: _k.frame_poses(mf, mi, fb, fT2, Q[s:e], out[s:e]))
+    return out[0, 0] if single else out[:, 0]
 
 
 def frame_jacobian(model: Model, q, frame: str | int, reference: str = "world") -> Array:

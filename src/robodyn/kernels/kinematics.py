@@ -1,8 +1,8 @@
-"""Forward kinematics, frame Jacobians, velocities and accelerations.
+"""Forward kinematics, frame Jacobians, velocities and accelerations (kernel frames).
 
-World poses are (R, p) with R the world rotation of the body and p its origin in world
-coordinates. Body velocities and accelerations are spatial motions in body coordinates.
-Workspace per sample: pose (nb, 12) = [R row-major, p].
+World poses are (R, p): the world rotation of a body's kernel frame and its origin in world
+coordinates. Body velocities and accelerations are spatial motions in kernel-frame
+coordinates. Frames carry their placement in the kernel frame of their body (layout.pack_frames).
 """
 
 from __future__ import annotations
@@ -10,18 +10,18 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..model.layout import BI, DF, F_S, HF, HI, BF, I_IV, I_NV, I_PARENT
-from .spatial import (add, cross, cross_motion, jit, joint_transform, mat3, motion_to_child, mul_mm,
-                      mul_mtv, mul_mv, scale, store3, store_mat3, sub, vec3)
+from ..model.layout import BI, HI, I_IV, I_NV, I_PARENT
+from .spatial import (BLOCK, add, cross, cross_motion, dof_axis, jit, joint_motion, joint_transform, mat3,
+                      motion_to_child, mul_mm, mul_mtv, mul_mv, store3, store_mat3, sub, trig_block, vec3)
 
 REFERENCE_WORLD, REFERENCE_LOCAL, REFERENCE_ALIGNED = 0, 1, 2
 
 
 @jit
-def world_poses(mf, mi, q, pose):
+def world_poses(mf, mi, q, cq, sq, pose):
     """Fill pose[i] = [R (9), p (3)] of every body in the world frame."""
     for i in range(mi[0]):
-        R, p = joint_transform(mf, mi, i, q)
+        R, p = joint_transform(mf, mi, i, q, cq, sq)
         parent = mi[HI + BI * i + I_PARENT]
         if parent >= 0:
             Rp, pp = mat3(pose[parent], 0), vec3(pose[parent], 9)
@@ -51,18 +51,19 @@ def store_homogeneous(out, R, p):
     out[3, 3] = 1.0
 
 
-@njit(cache=True, nogil=True)
-def forward_kinematics(mf, mi, frame_bodies, frame_T, Q, body_out, frame_out):
-    """Body and frame world poses (N, nb, 4, 4) and (N, nf, 4, 4) for configurations Q (N, nq)."""
-    nb = mi[0]
-    pose = np.empty((max(nb, 1), 12))
-    for k in range(Q.shape[0]):
-        world_poses(mf, mi, Q[k], pose)
-        for i in range(nb):
-            store_homogeneous(body_out[k, i], mat3(pose[i], 0), vec3(pose[i], 9))
-        for j in range(frame_bodies.shape[0]):
-            R, p = frame_world_pose(pose, frame_bodies[j], frame_T[j])
-            store_homogeneous(frame_out[k, j], R, p)
+@njit(cache=True, nogil=True, error_model="numpy")
+def frame_poses(mf, mi, frame_bodies, frame_T, Q, out):
+    """World poses (N, nf, 4, 4) of frames at placements frame_T (nf, 12) on frame_bodies."""
+    pose = np.empty((max(mi[0], 1), 12))
+    cq, sq = np.empty((BLOCK, Q.shape[1])), np.empty((BLOCK, Q.shape[1]))
+    for k0 in range(0, Q.shape[0], BLOCK):
+        k1 = min(Q.shape[0], k0 + BLOCK)
+        trig_block(Q, k0, k1, cq, sq)
+        for k in range(k0, k1):
+            world_poses(mf, mi, Q[k], cq[k - k0], sq[k - k0], pose)
+            for j in range(frame_bodies.shape[0]):
+                R, p = frame_world_pose(pose, frame_bodies[j], frame_T[j])
+                store_homogeneous(out[k, j], R, p)
 
 
 @jit
@@ -76,39 +77,40 @@ def express_twist(v, w, Rf, pf, reference):
     return mul_mtv(Rf, v_point), mul_mtv(Rf, w)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def frame_jacobian(mf, mi, Q, body, fT, reference, J):
     """Jacobians J (N, 6, nv) of the frame at placement fT on `body`, rows [linear; angular]."""
-    nb = mi[0]
-    pose = np.empty((max(nb, 1), 12))
-    dof0 = HF + BF * nb
-    for k in range(Q.shape[0]):
-        world_poses(mf, mi, Q[k], pose)
-        J[k] = 0.0
-        Rf, pf = frame_world_pose(pose, body, fT)
-        i = body
-        while i >= 0:
-            R, p = mat3(pose[i], 0), vec3(pose[i], 9)
-            b = HI + BI * i
-            for d in range(mi[b + I_IV], mi[b + I_IV] + mi[b + I_NV]):
-                o = dof0 + DF * d + F_S
-                w = mul_mv(R, vec3(mf, o + 3))
-                v = add(mul_mv(R, vec3(mf, o)), cross(p, w))
-                v, w = express_twist(v, w, Rf, pf, reference)
-                for r in range(3):
-                    J[k, r, d] = v[r]
-                    J[k, 3 + r, d] = w[r]
-            i = mi[b + I_PARENT]
+    pose = np.empty((max(mi[0], 1), 12))
+    cq, sq = np.empty((BLOCK, Q.shape[1])), np.empty((BLOCK, Q.shape[1]))
+    for k0 in range(0, Q.shape[0], BLOCK):
+        k1 = min(Q.shape[0], k0 + BLOCK)
+        trig_block(Q, k0, k1, cq, sq)
+        for k in range(k0, k1):
+            world_poses(mf, mi, Q[k], cq[k - k0], sq[k - k0], pose)
+            J[k] = 0.0
+            Rf, pf = frame_world_pose(pose, body, fT)
+            i = body
+            while i >= 0:
+                R, p = mat3(pose[i], 0), vec3(pose[i], 9)
+                b = HI + BI * i
+                for c in range(mi[b + I_NV]):
+                    sv, sw = dof_axis(mf, mi, i, c)
+                    w = mul_mv(R, sw)
+                    v = add(mul_mv(R, sv), cross(p, w))
+                    v, w = express_twist(v, w, Rf, pf, reference)
+                    d = mi[b + I_IV] + c
+                    for r in range(3):
+                        J[k, r, d] = v[r]
+                        J[k, 3 + r, d] = w[r]
+                i = mi[b + I_PARENT]
 
 
 @jit
-def body_motions(mf, mi, q, qd, qdd, pose, vel, acc):
-    """World poses and body-coordinate spatial velocities and accelerations (no gravity)."""
-    dof0 = HF + BF * mi[0]
+def body_motions(mf, mi, q, cq, sq, qd, qdd, pose, vel, acc):
+    """World poses and body spatial velocities and accelerations (no gravity)."""
     for i in range(mi[0]):
-        b = HI + BI * i
-        R, p = joint_transform(mf, mi, i, q)
-        parent = mi[b + I_PARENT]
+        R, p = joint_transform(mf, mi, i, q, cq, sq)
+        parent = mi[HI + BI * i + I_PARENT]
         if parent >= 0:
             v, w = motion_to_child(R, p, vec3(vel[parent], 0), vec3(vel[parent], 3))
             av, aw = motion_to_child(R, p, vec3(acc[parent], 0), vec3(acc[parent], 3))
@@ -117,23 +119,18 @@ def body_motions(mf, mi, q, qd, qdd, pose, vel, acc):
             R = mul_mm(Rp, R)
         else:
             v = w = av = aw = (0.0, 0.0, 0.0)
-        vj = wj = (0.0, 0.0, 0.0)
-        for d in range(mi[b + I_IV], mi[b + I_IV] + mi[b + I_NV]):
-            o = dof0 + DF * d + F_S
-            sv, sw = vec3(mf, o), vec3(mf, o + 3)
-            vj, wj = add(vj, scale(sv, qd[d])), add(wj, scale(sw, qd[d]))
-            av, aw = add(av, scale(sv, qdd[d])), add(aw, scale(sw, qdd[d]))
+        vj, wj, ajv, ajw = joint_motion(mf, mi, i, qd, qdd)
         v, w = add(v, vj), add(w, wj)
         cv, cw = cross_motion(v, w, vj, wj)
-        store3(acc[i], 0, add(av, cv))
-        store3(acc[i], 3, add(aw, cw))
+        store3(acc[i], 0, add(add(av, ajv), cv))
+        store3(acc[i], 3, add(add(aw, ajw), cw))
         store3(vel[i], 0, v)
         store3(vel[i], 3, w)
         store_mat3(pose[i], 0, R)
         store3(pose[i], 9, p)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def frame_motion(mf, mi, Q, V, A, body, fT, reference, classical, vel_out, acc_out):
     """Frame velocity (N, 6) and acceleration (N, 6), rows [linear; angular].
 
@@ -141,29 +138,32 @@ def frame_motion(mf, mi, Q, V, A, body, fT, reference, classical, vel_out, acc_o
     the world origin. `classical` adds w x v to the linear acceleration (the acceleration of
     the frame origin as a point) instead of the spatial acceleration.
     """
-    nb = mi[0]
-    n = max(nb, 1)
+    n = max(mi[0], 1)
     pose, vel, acc = np.empty((n, 12)), np.empty((n, 6)), np.empty((n, 6))
+    cq, sq = np.empty((BLOCK, Q.shape[1])), np.empty((BLOCK, Q.shape[1]))
     Rf_b, pf_b = mat3(fT, 0), vec3(fT, 9)
-    for k in range(Q.shape[0]):
-        body_motions(mf, mi, Q[k], V[k], A[k], pose, vel, acc)
-        if body < 0:
-            vel_out[k] = 0.0
-            acc_out[k] = 0.0
-            continue
-        v, w = motion_to_child(Rf_b, pf_b, vec3(vel[body], 0), vec3(vel[body], 3))
-        av, aw = motion_to_child(Rf_b, pf_b, vec3(acc[body], 0), vec3(acc[body], 3))
-        if classical:
-            av = add(av, cross(w, v))
-        Rb = mat3(pose[body], 0)
-        Rf = mul_mm(Rb, Rf_b)
-        if reference != REFERENCE_LOCAL:
-            v, w, av, aw = mul_mv(Rf, v), mul_mv(Rf, w), mul_mv(Rf, av), mul_mv(Rf, aw)
-            if reference == REFERENCE_WORLD:
-                pf = add(vec3(pose[body], 9), mul_mv(Rb, pf_b))
-                v = add(v, cross(pf, w))
-                if not classical:
-                    av = add(av, cross(pf, aw))
-        for r in range(3):
-            vel_out[k, r], vel_out[k, 3 + r] = v[r], w[r]
-            acc_out[k, r], acc_out[k, 3 + r] = av[r], aw[r]
+    for k0 in range(0, Q.shape[0], BLOCK):
+        k1 = min(Q.shape[0], k0 + BLOCK)
+        trig_block(Q, k0, k1, cq, sq)
+        for k in range(k0, k1):
+            body_motions(mf, mi, Q[k], cq[k - k0], sq[k - k0], V[k], A[k], pose, vel, acc)
+            if body < 0:
+                vel_out[k] = 0.0
+                acc_out[k] = 0.0
+                continue
+            v, w = motion_to_child(Rf_b, pf_b, vec3(vel[body], 0), vec3(vel[body], 3))
+            av, aw = motion_to_child(Rf_b, pf_b, vec3(acc[body], 0), vec3(acc[body], 3))
+            if classical:
+                av = add(av, cross(w, v))
+            Rb = mat3(pose[body], 0)
+            Rf = mul_mm(Rb, Rf_b)
+            if reference != REFERENCE_LOCAL:
+                v, w, av, aw = mul_mv(Rf, v), mul_mv(Rf, w), mul_mv(Rf, av), mul_mv(Rf, aw)
+                if reference == REFERENCE_WORLD:
+                    pf = add(vec3(pose[body], 9), mul_mv(Rb, pf_b))
+                    v = add(v, cross(pf, w))
+                    if not classical:
+                        av = add(av, cross(pf, aw))
+            for r in range(3):
+                vel_out[k, r], vel_out[k, 3 + r] = v[r], w[r]
+                acc_out[k, r], acc_out[k, 3 + r] = av[r], aw[r]

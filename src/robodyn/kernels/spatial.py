@@ -10,10 +10,13 @@ import math
 
 from numba import njit
 
-from ..model.joints import FREE, PRISMATIC
-from ..model.layout import BF, BI, F_AXIS, F_PP, F_PS, F_RP, F_RS, HF, HI, I_CODE, I_HAS_OFFSET, I_IQ
+from ..model.joints import FREE
+from ..model.layout import BF, BI, F_PP, F_PRISMATIC, F_RP, HF, HI, I_CODE, I_IQ, I_IV, I_NV
+from .trig import sincos_block
 
-jit = njit(cache=True, inline="never", nogil=True)
+jit = njit(cache=True, inline="never", nogil=True, error_model="numpy")
+# mid-sized helpers that LLVM does not inline by itself: inlined in numba IR instead
+jit_inline = njit(cache=True, inline="always", nogil=True, error_model="numpy")
 
 # ---------------------------------------------------------------- 3-vectors
 
@@ -98,17 +101,6 @@ def mul_mm(A, B):
 
 
 @jit
-def rotation_about(a, c, s):
-    """Rotation by the angle with cosine c and sine s about the unit axis a (Rodrigues)."""
-    t = 1.0 - c
-    return (
-        c + t * a[0] * a[0], t * a[0] * a[1] - s * a[2], t * a[0] * a[2] + s * a[1],
-        t * a[0] * a[1] + s * a[2], c + t * a[1] * a[1], t * a[1] * a[2] - s * a[0],
-        t * a[0] * a[2] - s * a[1], t * a[1] * a[2] + s * a[0], c + t * a[2] * a[2],
-    )
-
-
-@jit
 def quaternion_rotation(x, y, z, w):
     """Rotation matrix of quaternion (x, y, z, w), normalised first."""
     n = 1.0 / math.sqrt(x * x + y * y + z * z + w * w)
@@ -120,58 +112,109 @@ def quaternion_rotation(x, y, z, w):
     )
 
 
-# ---------------------------------------------------------------- joints
+# ---------------------------------------------------------------- joints (kernel frames: axis = local z)
+
+
+@jit_inline
+def joint_transform(mf, mi, i, q, cq, sq):
+    """parent_T_body of body i in kernel frames: (R 9-tuple, p 3-tuple).
+
+    Revolute: P Rz(q); prismatic: P Tz(q); free: P (quaternion rotation, position). cq, sq hold
+    cos and sin of every coordinate of q (trig.sincos_block); revolute and prismatic joints
+    share one branch-free formula through the prismatic flag.
+    """
+    b, f = HI + BI * i, HF + BF * i
+    RP, pP = mat3(mf, f + F_RP), vec3(mf, f + F_PP)
+    iq = mi[b + I_IQ]
+    if mi[b + I_CODE] == FREE:
+        R = mul_mm(RP, quaternion_rotation(q[iq + 3], q[iq + 4], q[iq + 5], q[iq + 6]))
+        return R, add(pP, mul_mv(RP, vec3(q, iq)))
+    pr = mf[f + F_PRISMATIC]
+    c = cq[iq] + pr * (1.0 - cq[iq])  # 1 for prismatic joints
+    s = sq[iq] * (1.0 - pr)  # 0 for prismatic joints
+    lin = pr * q[iq]
+    R = (
+        RP[0] * c + RP[1] * s, RP[1] * c - RP[0] * s, RP[2],
+        RP[3] * c + RP[4] * s, RP[4] * c - RP[3] * s, RP[5],
+        RP[6] * c + RP[7] * s, RP[7] * c - RP[6] * s, RP[8],
+    )
+    return R, (pP[0] + lin * RP[2], pP[1] + lin * RP[5], pP[2] + lin * RP[8])
 
 
 @jit
-def joint_transform(mf, mi, i, q):
-    """parent_T_body of body i at configuration q: (R 9-tuple, p 3-tuple)."""
-    b, f = HI + BI * i, HF + BF * i
-    code, iq = mi[b + I_CODE], mi[b + I_IQ]
-    RP, p = mat3(mf, f + F_RP), vec3(mf, f + F_PP)
-    if code == FREE:
-        R = mul_mm(RP, quaternion_rotation(q[iq + 3], q[iq + 4], q[iq + 5], q[iq + 6]))
-        p = add(p, mul_mv(RP, vec3(q, iq)))
-    elif code == PRISMATIC:
-        R = RP
-        p = add(p, mul_mv(RP, scale(vec3(mf, f + F_AXIS), q[iq])))
-    else:
-        R = mul_mm(RP, rotation_about(vec3(mf, f + F_AXIS), math.cos(q[iq]), math.sin(q[iq])))
-    if mi[b + I_HAS_OFFSET]:
-        p = add(p, mul_mv(R, vec3(mf, f + F_PS)))
-        R = mul_mm(R, mat3(mf, f + F_RS))
-    return R, p
+def joint_axis(mf, i):
+    """Motion subspace (sv, sw) of the 1-DoF joint of body i: z rotation or z translation."""
+    pr = mf[HF + BF * i + F_PRISMATIC]
+    return (0.0, 0.0, pr), (0.0, 0.0, 1.0 - pr)
+
+
+@jit
+def free_axis(k):
+    """Column k (0..5) of a free joint's motion subspace, the identity."""
+    return ((1.0 if k == 0 else 0.0, 1.0 if k == 1 else 0.0, 1.0 if k == 2 else 0.0),
+            (1.0 if k == 3 else 0.0, 1.0 if k == 4 else 0.0, 1.0 if k == 5 else 0.0))
+
+
+@jit_inline
+def dof_axis(mf, mi, i, k):
+    """Column k of the motion subspace of body i's joint."""
+    if mi[HI + BI * i + I_NV] == 1:
+        return joint_axis(mf, i)
+    return free_axis(k)
+
+
+@jit_inline
+def joint_motion(mf, mi, i, qd, qdd):
+    """S qd and S qdd of body i's joint in its kernel frame: (v, w, av, aw)."""
+    b = HI + BI * i
+    iv = mi[b + I_IV]
+    if mi[b + I_NV] == 1:
+        pr = mf[HF + BF * i + F_PRISMATIC]
+        return ((0.0, 0.0, pr * qd[iv]), (0.0, 0.0, (1.0 - pr) * qd[iv]),
+                (0.0, 0.0, pr * qdd[iv]), (0.0, 0.0, (1.0 - pr) * qdd[iv]))
+    return vec3(qd, iv), vec3(qd, iv + 3), vec3(qdd, iv), vec3(qdd, iv + 3)
+
+
+@jit
+def trig_block(Q, k0, k1, cq, sq):
+    """cq[:k1-k0], sq[:k1-k0] = cos, sin of Q[k0:k1] (Q C-contiguous (N, nq))."""
+    n = (k1 - k0) * Q.shape[1]
+    sincos_block(Q[k0:k1].reshape(-1), cq.reshape(-1)[:n], sq.reshape(-1)[:n])
+
+
+#: samples per block of the batch kernels (trigonometry is computed a block at a time)
+BLOCK = 32
 
 
 # ---------------------------------------------------------------- spatial algebra
 
 
-@jit
+@jit_inline
 def motion_to_child(R, p, v, w):
     """A motion (v, w) in parent coordinates, seen in the child frame parent_T_child = (R, p)."""
     return mul_mtv(R, sub(v, cross(p, w))), mul_mtv(R, w)
 
 
-@jit
+@jit_inline
 def force_to_parent(R, p, f, n):
     """A force (f, n) in child coordinates, seen in the parent frame."""
     fp = mul_mv(R, f)
     return fp, add(mul_mv(R, n), cross(p, fp))
 
 
-@jit
+@jit_inline
 def cross_motion(v, w, u, x):
     """(v, w) x (u, x) for motions."""
     return add(cross(w, u), cross(v, x)), cross(w, x)
 
 
-@jit
+@jit_inline
 def cross_force(v, w, f, n):
     """(v, w) x* (f, n) for a motion acting on a force."""
     return cross(w, f), add(cross(w, n), cross(v, f))
 
 
-@jit
+@jit_inline
 def inertia_times(a, o, v, w):
     """Spatial inertia with standard parameters a[o:o+10] times motion (v, w)."""
     m, h = a[o], (a[o + 1], a[o + 2], a[o + 3])
@@ -181,3 +224,29 @@ def inertia_times(a, o, v, w):
         a[o + 7] * w[0] + a[o + 8] * w[1] + a[o + 9] * w[2],
     )
     return sub(scale(v, m), cross(h, w)), add(Iw, cross(h, v))
+
+
+@jit
+def transform_inertia_to_parent(a, o, R, p):
+    """Standard parameters a[o:o+10] of a body in child coordinates, expressed in the parent
+    frame parent_T_child = (R, p): the 10-tuple [m, h, Ixx, Ixy, Iyy, Ixz, Iyz, Izz]."""
+    m = a[o]
+    h = mul_mv(R, (a[o + 1], a[o + 2], a[o + 3]))
+    I = (a[o + 4], a[o + 5], a[o + 7], a[o + 5], a[o + 6], a[o + 8], a[o + 7], a[o + 8], a[o + 9])
+    RI = mul_mm(R, I)
+    # R I R^T
+    J = (
+        RI[0] * R[0] + RI[1] * R[1] + RI[2] * R[2], RI[0] * R[3] + RI[1] * R[4] + RI[2] * R[5],
+        RI[3] * R[3] + RI[4] * R[4] + RI[5] * R[5], RI[0] * R[6] + RI[1] * R[7] + RI[2] * R[8],
+        RI[3] * R[6] + RI[4] * R[7] + RI[5] * R[8], RI[6] * R[6] + RI[7] * R[7] + RI[8] * R[8],
+    )  # xx, xy, yy, xz, yz, zz
+    # - [h]x[p]x - [p]x[h]x - m [p]x^2, with [a]x[b]x = b a^T - (a.b) 1
+    hp = dot(h, p)
+    pp = dot(p, p)
+    xx = J[0] - 2.0 * (p[0] * h[0] - hp) - m * (p[0] * p[0] - pp)
+    yy = J[2] - 2.0 * (p[1] * h[1] - hp) - m * (p[1] * p[1] - pp)
+    zz = J[5] - 2.0 * (p[2] * h[2] - hp) - m * (p[2] * p[2] - pp)
+    xy = J[1] - (p[0] * h[1] + h[0] * p[1]) - m * p[0] * p[1]
+    xz = J[3] - (p[0] * h[2] + h[0] * p[2]) - m * p[0] * p[2]
+    yz = J[4] - (p[1] * h[2] + h[1] * p[2]) - m * p[1] * p[2]
+    return (m, h[0] + m * p[0], h[1] + m * p[1], h[2] + m * p[2], xx, xy, yy, xz, yz, zz)

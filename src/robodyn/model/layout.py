@@ -1,89 +1,120 @@
-"""Flat buffers the compiled kernels read a model from.
+"""Flat buffers the compiled kernels read a model from, in kernel frames.
 
-A model is packed into one float64 and one int64 array so that a kernel call passes two
-arguments for the whole robot. The offsets below are compile-time constants in numba.
+Kernels see only three joints: revolute about the local z axis, prismatic along it, and free.
+Packing re-expresses a model in *kernel frames*: for a joint with axis a, the kernel frame is
+the joint frame turned by a rotation Ra taking z onto a, so that
+
+    user body frame = kernel frame * U,   U = Ra^T * body_offset  (constant per body)
+
+and the placement of a kernel frame in its parent's kernel frame is U_parent * P * Ra. The
+joint coordinates are unchanged. Inertial parameters, frames and external forces are mapped
+with U exactly (robodyn.model.layout.user_transforms); joint-space results need no mapping.
 
 Integer buffer ``mi``: header [nb, nq, nv, 0], then per body
-    [parent, joint code, q index, nq_j, v index, nv_j, has_offset, 0].
+    [parent, joint code, q index, nq_j, v index, nv_j, 0, 0].
 Float buffer ``mf``: header [gx, gy, gz, 0], then per body
-    [R_P (9, row-major), p_P (3), R_S (9), p_S (3), axis (3), phi (10), 0, 0, 0]
-where parent_T_body(q) = (R_P, p_P) * joint motion(q) * (R_S, p_S), then per velocity dof
-    [motion subspace in body coordinates, linear then angular (6), armature, viscous, coulomb, 0].
+    [R_P (9, row-major), p_P (3), phi in the kernel frame (10), prismatic flag, 0],
+then per velocity dof [armature, viscous, coulomb, 0].
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from .inertia import transform_parameters
 from .joints import FREE, PRISMATIC
 
 HI = 4  # int header
 BI = 8  # ints per body
-I_PARENT, I_CODE, I_IQ, I_NQ, I_IV, I_NV, I_HAS_OFFSET = range(7)
+I_PARENT, I_CODE, I_IQ, I_NQ, I_IV, I_NV = range(6)
 
 HF = 4  # float header
-BF = 40  # floats per body
-F_RP, F_PP, F_RS, F_PS, F_AXIS, F_PHI = 0, 9, 12, 21, 24, 27
-DF = 10  # floats per velocity dof
-F_S, F_ARMATURE, F_VISCOUS, F_COULOMB = 0, 6, 7, 8
+BF = 24  # floats per body
+F_RP, F_PP, F_PHI, F_PRISMATIC = 0, 9, 12, 22
+DF = 4  # floats per velocity dof
+F_ARMATURE, F_VISCOUS, F_COULOMB = 0, 1, 2
 
 
-def motion_subspace(code: int, axis: np.ndarray, offset: np.ndarray) -> np.ndarray:
-    """Motion subspace columns (nv_j, 6) of a joint, in body coordinates [linear; angular]."""
-    if code == FREE:
-        return np.eye(6)
-    R_S, p_S = offset[:3, :3], offset[:3, 3]
-    if code == PRISMATIC:
-        return np.concatenate([R_S.T @ axis, np.zeros(3)])[None]
-    return np.concatenate([R_S.T @ np.cross(axis, p_S), R_S.T @ axis])[None]
+def rotation_z_to(axis: np.ndarray) -> np.ndarray:
+    """A rotation taking the z axis onto the unit vector `axis` (identity when axis is z)."""
+    a = np.asarray(axis, dtype=float)
+    z = np.array([0.0, 0.0, 1.0])
+    c = float(a @ z)
+    if c > 1.0 - 1e-15:
+        return np.eye(3)
+    if c < -1.0 + 1e-15:
+        return np.diag([1.0, -1.0, -1.0])  # half turn about x
+    k = np.cross(z, a)
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + K + K @ K / (1.0 + c)
 
 
-def pack(model) -> tuple[np.ndarray, np.ndarray]:
-    """(mf, mi) buffers of a Model."""
+def user_transforms(model) -> np.ndarray:
+    """U (nb, 4, 4): each body's user frame in its kernel frame."""
+    U = np.empty((model.nbodies, 4, 4))
+    for i in range(model.nbodies):
+        Ra = np.eye(4)
+        if model.joint_codes[i] != FREE:
+            Ra[:3, :3] = rotation_z_to(model.joint_axes[i])
+        U[i] = Ra.T @ model.body_offsets[i]
+    return U
+
+
+def kernel_placements(model, U: np.ndarray) -> np.ndarray:
+    """Placement (nb, 4, 4) of each kernel frame in its parent's kernel frame (or the world)."""
+    P = np.empty((model.nbodies, 4, 4))
+    for i in range(model.nbodies):
+        Ra = np.eye(4)
+        if model.joint_codes[i] != FREE:
+            Ra[:3, :3] = rotation_z_to(model.joint_axes[i])
+        parent = model.parents[i]
+        Up = U[parent] if parent >= 0 else np.eye(4)
+        P[i] = Up @ model.joint_placements[i] @ Ra
+    return P
+
+
+def pack(model) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(mf, mi, U) of a Model."""
     nb, nv = model.nbodies, model.nv
+    U = user_transforms(model)
+    P = kernel_placements(model, U)
     mi = np.zeros(HI + BI * nb, dtype=np.int64)
     mf = np.zeros(HF + BF * nb + DF * nv)
     mi[:4] = (nb, model.nq, nv, 0)
     mf[:3] = model.gravity
     for i in range(nb):
-        code = model.joint_codes[i]
-        P, S = model.joint_placements[i], model.body_offsets[i]
-        has_offset = not np.array_equal(S, np.eye(4))
         b = HI + BI * i
-        mi[b : b + 7] = (
-            model.parents[i], code, model.q_index[i], model.joint_nq[i],
-            model.v_index[i], model.joint_nv[i], int(has_offset),
-        )
+        mi[b : b + 6] = (model.parents[i], model.joint_codes[i], model.q_index[i], model.joint_nq[i],
+                         model.v_index[i], model.joint_nv[i])
         f = HF + BF * i
-        mf[f + F_RP : f + F_RP + 9] = P[:3, :3].ravel()
-        mf[f + F_PP : f + F_PP + 3] = P[:3, 3]
-        mf[f + F_RS : f + F_RS + 9] = S[:3, :3].ravel()
-        mf[f + F_PS : f + F_PS + 3] = S[:3, 3]
-        mf[f + F_AXIS : f + F_AXIS + 3] = model.joint_axes[i]
-        mf[f + F_PHI : f + F_PHI + 10] = model.inertial[i]
-        for k, s in enumerate(motion_subspace(code, model.joint_axes[i], S)):
-            d = HF + BF * nb + DF * (model.v_index[i] + k)
-            mf[d + F_S : d + F_S + 6] = s
+        mf[f + F_RP : f + F_RP + 9] = P[i, :3, :3].ravel()
+        mf[f + F_PP : f + F_PP + 3] = P[i, :3, 3]
+        mf[f + F_PHI : f + F_PHI + 10] = transform_parameters(model.inertial[i], U[i, :3, :3], U[i, :3, 3])
+        mf[f + F_PRISMATIC] = 1.0 if model.joint_codes[i] == PRISMATIC else 0.0
     base = HF + BF * nb
     for k in range(nv):
         d = base + DF * k
         mf[d + F_ARMATURE] = model.armature[k]
         mf[d + F_VISCOUS] = model.viscous[k]
         mf[d + F_COULOMB] = model.coulomb[k]
-    mf.flags.writeable = False
-    mi.flags.writeable = False
-    return mf, mi
+    return mf, mi, U
 
 
-def pack_frames(model) -> tuple[np.ndarray, np.ndarray]:
-    """(frame_bodies (nf,) int64, frame placements (nf, 12): R row-major then p)."""
-    nf = len(model.frame_names)
-    fb = np.asarray(model.frame_bodies, dtype=np.int64).copy()
-    fT = np.zeros((nf, 12))
-    for k in range(nf):
-        T = model.frame_placements[k]
+def pack_frames(model, U: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Frame buffers: (bodies (nf + nb,) int64, placements (nf + nb, 12): R row-major then p).
+
+    The first nf entries are the model's frames, placed in kernel frames; the last nb are the
+    user body frames (body i at U_i), so that kinematics report user body poses.
+    """
+    nf, nb = model.nframes, model.nbodies
+    fb = np.concatenate([np.asarray(model.frame_bodies, dtype=np.int64), np.arange(nb, dtype=np.int64)])
+    fT = np.zeros((nf + nb, 12))
+    for k in range(nf + nb):
+        if k < nf:
+            body = model.frame_bodies[k]
+            T = model.frame_placements[k] if body < 0 else U[body] @ model.frame_placements[k]
+        else:
+            T = U[k - nf]
         fT[k, :9] = T[:3, :3].ravel()
         fT[k, 9:] = T[:3, 3]
-    fb.flags.writeable = False
-    fT.flags.writeable = False
     return fb, fT

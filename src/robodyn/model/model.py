@@ -132,8 +132,15 @@ class Model:
             if len(set(names)) != len(names):
                 dup = sorted({n for n in names if names.count(n) > 1})
                 raise ModelError(f"model {self.name!r}: duplicate {arr_name[:-1].replace('_', ' ')}s {dup}")
-        set_("_buffers", pack(self))
-        set_("_frame_buffers", pack_frames(self))
+        for i in np.flatnonzero(self.joint_codes == FREE):
+            dofs = slice(self.v_index[i], self.v_index[i] + 6)
+            if np.any(self.armature[dofs]) or np.any(self.viscous[dofs]) or np.any(self.coulomb[dofs]):
+                raise ModelError(f"model {self.name!r}: free joint {self.joint_names[i]!r} cannot have armature or friction")
+        mf, mi, U = pack(self)
+        set_("_buffers", (mf, mi))
+        set_("_user_transforms", U)
+        set_("_frame_buffers", pack_frames(self, U))
+        set_("_kernel_frames_are_user_frames", bool(np.allclose(U, np.eye(4), rtol=0, atol=0)))
         set_("has_free_joint", bool(np.any(self.joint_codes == FREE)))
 
     def replace(self, **changes: Any) -> "Model":
@@ -238,9 +245,15 @@ class Model:
         return self.replace(armature=self._per_dof("armature", armature))
 
     def _per_dof(self, what: str, value) -> Array:
-        arr = np.broadcast_to(np.asarray(value, dtype=float), (self.nv,)).copy() if np.ndim(value) == 0 else np.asarray(value, dtype=float)
-        if arr.shape != (self.nv,) or not np.all(np.isfinite(arr)):
-            raise ModelError(f"{what} for model {self.name!r} needs {self.nv} finite values, got shape {arr.shape}")
+        """A per-dof array from a scalar (applied to every 1-DoF joint) or an (nv,) array."""
+        if np.ndim(value) == 0:
+            arr = np.zeros(self.nv)
+            for i in np.flatnonzero(self.joint_codes != FREE):
+                arr[self.v_index[i]] = float(value)
+        else:
+            arr = np.asarray(value, dtype=float)
+        if arr.shape != (self.nv,) or not np.all(np.isfinite(arr)) or np.any(arr < 0):
+            raise ModelError(f"{what} for model {self.name!r} needs {self.nv} finite non-negative values, got {value!r}")
         return arr
 
     def with_frame(self, name: str, parent: str, placement: Array | None = None) -> "Model":

@@ -1,0 +1,85 @@
+"""Shared plumbing of the dynamics wrappers: input batches, external forces, threads, errors."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import _parallel
+from .._inputs import batches, nonfinite_error
+from ..errors import DataError
+from ..kernels.dynamics import JOINT_ARMATURE, JOINT_FRICTION
+from ..model.model import Model
+
+Array = np.ndarray
+NDARRAY = np.ndarray
+F64 = np.dtype(np.float64)
+NO_FORCES = np.zeros((1, 1, 6))
+
+
+def fast_vectors(*xs) -> bool:
+    """True when every input is a 1-D float64 C-contiguous ndarray (the compiled fast path)."""
+    for x in xs:
+        if type(x) is not NDARRAY or x.dtype is not F64 or x.ndim != 1 or not x.flags.c_contiguous:
+            return False
+    return True
+
+
+def joint_terms(friction: bool, armature: bool) -> int:
+    return (JOINT_FRICTION if friction else 0) | (JOINT_ARMATURE if armature else 0)
+
+
+def state_batches(model: Model, **inputs) -> tuple[list[Array], bool]:
+    """2-D batches of q (nq) and velocity-sized inputs (nv), checked against each other."""
+    named = []
+    for name, value in inputs.items():
+        if name.startswith("q"):
+            named.append((name, value, model.nq, model.configuration_names))
+        else:
+            named.append((name, value, model.nv, model.velocity_names))
+    return batches(*named)
+
+
+def external_forces(model: Model, f_ext, n: int, single: bool) -> tuple[Array, bool]:
+    """External spatial forces as (n, nb, 6) [force; moment about the body origin], body coordinates."""
+    if f_ext is None:
+        return NO_FORCES, False
+    F = np.ascontiguousarray(f_ext, dtype=np.float64)
+    nb = model.nbodies
+    if F.shape == (nb, 6):
+        F = np.broadcast_to(F, (n, nb, 6)).copy() if n > 1 else F[None]
+    elif F.shape != (n, nb, 6):
+        raise DataError(f"f_ext has shape {F.shape}; expected ({nb}, 6) or (N, {nb}, 6) with N = {n} "
+                        "(one [force; moment] per body, in body coordinates)")
+    if not np.all(np.isfinite(F)):
+        k, i, j = np.argwhere(~np.isfinite(F))[0]
+        where = "" if single else f" in sample {k}"
+        raise DataError(f"f_ext is not finite{where}: body {model.body_names[i]!r}, component {j}")
+    return forces_in_kernel_frames(model, F), True
+
+
+def forces_in_kernel_frames(model: Model, F: Array) -> Array:
+    """Spatial forces (n, nb, 6) given in user body frames, re-expressed in the kernel frames."""
+    if model._kernel_frames_are_user_frames:
+        return F
+    U = model._user_transforms
+    R, p = U[:, :3, :3], U[:, :3, 3]
+    f = np.einsum("bij,nbj->nbi", R, F[..., :3])
+    n = np.einsum("bij,nbj->nbi", R, F[..., 3:]) + np.cross(p[None], f)
+    return np.ascontiguousarray(np.concatenate([f, n], axis=-1))
+
+
+def run(n: int, call) -> int:
+    """Run call(start, stop) over threads; each returns its first bad sample or -1. Returns the first bad sample overall."""
+    results = _parallel.split_run(n, lambda s, e: (s, call(s, e)))
+    return min((s + r for s, r in results if r >= 0), default=-1)
+
+
+def raise_nonfinite(model: Model, k: int, single: bool, **arrays) -> None:
+    """Raise DataError for the first non-finite value of sample k among the named 2-D arrays."""
+    for name, arr in arrays.items():
+        row = arr[k]
+        bad = np.flatnonzero(~np.isfinite(row))
+        if bad.size:
+            names = model.configuration_names if name.startswith("q") else model.velocity_names
+            raise nonfinite_error(arr, k * arr.shape[1] + int(bad[0]), name, single, names)
+    raise DataError(f"inputs of sample {k} are not finite")  # pragma: no cover - the kernel saw one

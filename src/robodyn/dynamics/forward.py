@@ -1,0 +1,35 @@
+"""Forward dynamics by the articulated-body algorithm, O(n).
+
+    qdd = M(q)^-1 (tau + sum_i J_i^T f_ext_i - C(q, qd) qd - g(q) - viscous * qd - coulomb * sign(qd))
+
+with the armature added to M; joint terms switch off as in inverse_dynamics.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..kernels.dynamics import aba_batch, aba_one
+from ..model.model import Model
+from ._common import external_forces, fast_vectors, joint_terms, raise_nonfinite, run, state_batches
+
+Array = np.ndarray
+
+
+def forward_dynamics(model: Model, q, v, tau, f_ext=None, *, friction: bool = True, armature: bool = True) -> Array:
+    """Joint accelerations (nv,) or (N, nv) under torques `tau` at state (q, v)."""
+    mf, mi = model._buffers
+    terms = joint_terms(friction, armature)
+    if f_ext is None and fast_vectors(q, v, tau):
+        qdd = np.empty(model.nv)
+        if aba_one(mf, mi, q, v, tau, terms, qdd) == -1:
+            return qdd
+    (Q, V, T), single = state_batches(model, q=q, v=v, tau=tau)
+    n = Q.shape[0]
+    FE, use_fext = external_forces(model, f_ext, n, single)
+    QDD = np.empty((n, model.nv))
+    bad = run(n, lambda s, e: aba_batch(mf, mi, Q[s:e], V[s:e], T[s:e], FE[s:e] if use_fext else FE, use_fext,
+                                        terms, QDD[s:e]))
+    if bad >= 0:
+        raise_nonfinite(model, bad, single, q=Q, v=V, tau=T)
+    return QDD[0] if single else QDD

@@ -1,0 +1,72 @@
+"""Inverse dynamics by the recursive Newton-Euler algorithm, and the terms built from it.
+
+    tau = M(q) qdd + C(q, qd) qd + g(q) - sum_i J_i^T f_ext_i + armature * qdd + viscous * qd + coulomb * sign(qd)
+
+The joint terms (armature and friction stored in the model) are on by default and can be
+switched off with ``armature=False`` / ``friction=False``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..kernels.dynamics import rnea_batch, rnea_one
+from ..model.model import Model
+from ._common import external_forces, fast_vectors, joint_terms, raise_nonfinite, run, state_batches
+
+Array = np.ndarray
+
+
+def _rnea(model: Model, q, v, a, f_ext, gravity_scale: float, terms: int) -> Array:
+    mf, mi = model._buffers
+    if f_ext is None and gravity_scale == 1.0 and fast_vectors(q, v, a):
+        tau = np.empty(model.nv)
+        if rnea_one(mf, mi, q, v, a, terms, tau) == -1:
+            return tau
+    (Q, V, A), single = state_batches(model, q=q, v=v, a=a)
+    n = Q.shape[0]
+    FE, use_fext = external_forces(model, f_ext, n, single)
+    TAU = np.empty((n, model.nv))
+    bad = run(n, lambda s, e: rnea_batch(mf, mi, Q[s:e], V[s:e], A[s:e], FE[s:e] if use_fext else FE, use_fext,
+                                         gravity_scale, terms, TAU[s:e]))
+    if bad >= 0:
+        raise_nonfinite(model, bad, single, q=Q, v=V, a=A)
+    return TAU[0] if single else TAU
+
+
+def inverse_dynamics(model: Model, q, v, a, f_ext=None, *, friction: bool = True, armature: bool = True) -> Array:
+    """Joint torques (nv,) or (N, nv) that produce accelerations `a` at state (q, v).
+
+    f_ext: external spatial forces on the bodies, (nb, 6) or (N, nb, 6), each [force; moment
+    about the body origin] in body coordinates.
+    """
+    return _rnea(model, q, v, a, f_ext, 1.0, joint_terms(friction, armature))
+
+
+def gravity_torques(model: Model, q) -> Array:
+    """g(q): the torques that hold the robot still against gravity, (nv,) or (N, nv)."""
+    (Q,), single = state_batches(model, q=q)
+    zeros = np.zeros((Q.shape[0], model.nv))
+    tau = _rnea(model, Q, zeros, zeros, None, 1.0, 0)
+    return tau[0] if single else tau
+
+
+def bias_torques(model: Model, q, v) -> Array:
+    """C(q, qd) qd + g(q), (nv,) or (N, nv) (no friction)."""
+    (Q, V), single = state_batches(model, q=q, v=v)
+    tau = _rnea(model, Q, V, np.zeros_like(V), None, 1.0, 0)
+    return tau[0] if single else tau
+
+
+def coriolis_torques(model: Model, q, v) -> Array:
+    """C(q, qd) qd, the Coriolis and centripetal torques, (nv,) or (N, nv)."""
+    (Q, V), single = state_batches(model, q=q, v=v)
+    tau = _rnea(model, Q, V, np.zeros_like(V), None, 0.0, 0)
+    return tau[0] if single else tau
+
+
+def friction_torques(model: Model, v) -> Array:
+    """viscous * qd + coulomb * sign(qd) per joint, (nv,) or (N, nv)."""
+    (V,), single = state_batches(model, v=v)
+    tau = model.viscous * V + model.coulomb * np.sign(V)
+    return tau[0] if single else tau

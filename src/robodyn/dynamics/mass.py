@@ -1,0 +1,40 @@
+"""Mass matrix by the composite-rigid-body algorithm, and the Coriolis matrix."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..kernels.coriolis import coriolis_batch
+from ..kernels.dynamics import crba_batch, crba_one
+from ..model.model import Model
+from ._common import fast_vectors, raise_nonfinite, run, state_batches
+
+Array = np.ndarray
+
+
+def mass_matrix(model: Model, q, *, armature: bool = True) -> Array:
+    """Joint-space inertia matrix M(q), symmetric positive definite, (nv, nv) or (N, nv, nv)."""
+    mf, mi = model._buffers
+    if fast_vectors(q):
+        M = np.empty((model.nv, model.nv))
+        if crba_one(mf, mi, q, armature, M) == -1:
+            return M
+    (Q,), single = state_batches(model, q=q)
+    n = Q.shape[0]
+    M = np.empty((n, model.nv, model.nv))
+    bad = run(n, lambda s, e: crba_batch(mf, mi, Q[s:e], armature, M[s:e]))
+    if bad >= 0:
+        raise_nonfinite(model, bad, single, q=Q)
+    return M[0] if single else M
+
+
+def coriolis_matrix(model: Model, q, v) -> Array:
+    """C(q, qd) (nv, nv) or (N, nv, nv) with C qd the Coriolis/centripetal torques and Mdot - 2C skew."""
+    mf, mi = model._buffers
+    (Q, V), single = state_batches(model, q=q, v=v)
+    n = Q.shape[0]
+    C = np.empty((n, model.nv, model.nv))
+    bad = run(n, lambda s, e: coriolis_batch(mf, mi, Q[s:e], V[s:e], C[s:e]))
+    if bad >= 0:
+        raise_nonfinite(model, bad, single, q=Q, v=V)
+    return C[0] if single else C

@@ -1,0 +1,114 @@
+"""The joint torque regressor tau = Y(q, qd, qdd) phi, and kinetic and potential energy.
+
+Columns of Y: the standard inertial parameters (10 per body, robodyn's order), then, when
+asked, per joint viscous friction, Coulomb friction and a constant offset, then armature;
+:func:`regressor_parameter_names` names them and :func:`regressor_parameters` gives the
+model's own values in the same order.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..kernels.regressor import energy_batch, regressor_batch
+from ..model.inertia import PARAMETER_NAMES, transform_parameters
+from ..model.model import Model
+from ._common import raise_nonfinite, run, state_batches
+
+Array = np.ndarray
+
+
+def joint_torque_regressor(model: Model, q, v, a, *, friction: bool = False, offset: bool = False,
+                           armature: bool = False) -> Array:
+    """Y (nv, p) or (N, nv, p) with inverse_dynamics = Y @ regressor_parameters(model, ...).
+
+    friction: append viscous (qd) and Coulomb (sign qd) columns per joint; offset: a constant
+    column per joint; armature: a rotor-inertia (qdd) column per joint.
+    """
+    mf, mi = model._buffers
+    (Q, V, A), single = state_batches(model, q=q, v=v, a=a)
+    n, nv, p_in = Q.shape[0], model.nv, 10 * model.nbodies
+    extra = nv * (2 * friction + offset + armature)
+    Y = np.zeros((n, nv, p_in + extra))
+    Yin = np.empty((n, nv, p_in)) if extra else Y
+    bad = run(n, lambda s, e: regressor_batch(mf, mi, Q[s:e], V[s:e], A[s:e], Yin[s:e]))
+    if bad >= 0:
+        raise_nonfinite(model, bad, single, q=Q, v=V, a=A)
+    _to_user_parameters(model, Yin)
+    if extra:
+        Y[:, :, :p_in] = Yin
+        col = p_in
+        diag = np.arange(nv)
+        for on, values in ((friction, V), (friction, np.sign(V)), (offset, np.ones_like(V)), (armature, A)):
+            if on:
+                Y[:, diag, col + diag] = values
+                col += nv
+    return Y[0] if single else Y
+
+
+def parameter_maps(model: Model) -> Array:
+    """(nb, 10, 10): each body's map from its standard parameters to those in its kernel frame."""
+    maps = getattr(model, "_parameter_maps", None)
+    if maps is None:
+        U = model._user_transforms
+        eye = np.eye(10)
+        maps = np.stack([np.column_stack([transform_parameters(e, U[i, :3, :3], U[i, :3, 3]) for e in eye])
+                         for i in range(model.nbodies)])
+        object.__setattr__(model, "_parameter_maps", maps)
+    return maps
+
+
+def _to_user_parameters(model: Model, Y: Array) -> None:
+    """Turn regressor columns for kernel-frame parameters into columns for the model's parameters, in place."""
+    if model._kernel_frames_are_user_frames:
+        return
+    maps = parameter_maps(model)
+    n, nv = Y.shape[:2]
+    blocks = Y.reshape(n, nv, model.nbodies, 10)
+    blocks[:] = np.einsum("nvbk,bkj->nvbj", blocks, maps)
+
+
+def regressor_parameter_names(model: Model, *, friction: bool = False, offset: bool = False,
+                              armature: bool = False) -> list[str]:
+    """Names of the regressor's columns, e.g. 'panda_link1.m', 'panda_joint1.viscous'."""
+    names = [f"{body}.{p}" for body in model.body_names for p in PARAMETER_NAMES]
+    joints = model.velocity_names
+    for on, label in ((friction, "viscous"), (friction, "coulomb"), (offset, "offset"), (armature, "armature")):
+        if on:
+            names += [f"{j}.{label}" for j in joints]
+    return names
+
+
+def regressor_parameters(model: Model, *, friction: bool = False, offset: bool = False,
+                         armature: bool = False) -> Array:
+    """The model's parameter vector in the regressor's column order (offsets are zero)."""
+    parts = [model.inertial_parameters()]
+    for on, values in ((friction, model.viscous), (friction, model.coulomb), (offset, np.zeros(model.nv)),
+                       (armature, model.armature)):
+        if on:
+            parts.append(values)
+    return np.concatenate(parts)
+
+
+def _energies(model: Model, q, v, armature: bool) -> tuple[Array, Array, bool]:
+    mf, mi = model._buffers
+    (Q, V), single = state_batches(model, q=q, v=v)
+    n = Q.shape[0]
+    T, U = np.empty(n), np.empty(n)
+    bad = run(n, lambda s, e: energy_batch(mf, mi, Q[s:e], V[s:e], armature, T[s:e], U[s:e]))
+    if bad >= 0:
+        raise_nonfinite(model, bad, single, q=Q, v=V)
+    return T, U, single
+
+
+def kinetic_energy(model: Model, q, v, *, armature: bool = True) -> Array | float:
+    """1/2 qd^T M(q) qd (J), a float or (N,); with the rotor inertia unless armature=False."""
+    T, _, single = _energies(model, q, v, armature)
+    return float(T[0]) if single else T
+
+
+def potential_energy(model: Model, q) -> Array | float:
+    """Gravitational potential energy -sum_i m_i g . c_i (J), zero at the world origin; a float or (N,)."""
+    (Q,), single = state_batches(model, q=q)
+    _, U, _ = _energies(model, Q, np.zeros((Q.shape[0], model.nv)), False)
+    return float(U[0]) if single else U

@@ -1,0 +1,139 @@
+"""Coriolis matrix C(q, qd) with C qd = Coriolis/centripetal torques and Mdot - 2C skew-symmetric.
+
+With J_k the world-frame Jacobian of body k and I_k its world-frame spatial inertia,
+    C = sum_k J_k^T (I_k Jdot_k + B_k J_k),  B(I, v) = 1/2 [(v x*) I + (I v) xbar* - I (v x)]
+(Echeandia and Wensing 2021), where (f xbar*) u = u x* f. The sums over subtrees become
+composites Ic, Bc accumulated leaf to root, and for a dof d of body j and a dof e of an
+ancestor body (or of j itself):
+    C[e, d] = Psi_e . (Ic_j Psidot_d + Bc_j Psi_d)
+    C[d, e] = Psidot_e . (Ic_j Psi_d) + Psi_e . (Bc_j^T Psi_d)
+with Psi the world motion subspace columns and Psidot = v_body x Psi.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ..model.layout import BF, BI, F_PHI, HF, HI, I_IV, I_NV, I_PARENT
+from .dynamics import finite_row
+from .spatial import (BLOCK, add, cross, cross_force, cross_motion, dof_axis, dot, inertia_times, jit, joint_motion,
+                      joint_transform, mat3, motion_to_child, mul_mm, mul_mv, scale, store3, store_mat3, sub,
+                      transform_inertia_to_parent, trig_block, vec3)
+
+# workspace per body: world R (9), p (3), body velocity in body coordinates (6), world inertia (10), Bc (36)
+K_R, K_P, K_V, K_I, K_B = 0, 9, 12, 18, 28
+K_BODY = 64
+# workspace per dof: Psi (6), Psidot (6)
+K_PSI, K_PSID = 0, 6
+
+
+@jit
+def matvec6(w, o, v, om, transpose, out):
+    """(6x6 matrix stored row-major at w[o:o+36], or its transpose) times the motion (v, om)."""
+    x = (v[0], v[1], v[2], om[0], om[1], om[2])
+    for r in range(6):
+        s = 0.0
+        for c in range(6):
+            s += (w[o + 6 * c + r] if transpose else w[o + 6 * r + c]) * x[c]
+        out[r] = s
+    return (out[0], out[1], out[2]), (out[3], out[4], out[5])
+
+
+@jit
+def coriolis(mf, mi, q, cq, sq, qd, C, w, wd, s6):
+    nb = mi[0]
+    for i in range(nb):
+        b = HI + BI * i
+        R, p = joint_transform(mf, mi, i, q, cq, sq)
+        parent = mi[b + I_PARENT]
+        if parent >= 0:
+            v, om = motion_to_child(R, p, vec3(w[parent], K_V), vec3(w[parent], K_V + 3))
+            Rp, pp = mat3(w[parent], K_R), vec3(w[parent], K_P)
+            p = add(pp, mul_mv(Rp, p))
+            R = mul_mm(Rp, R)
+        else:
+            v = om = (0.0, 0.0, 0.0)
+        vj, wj, _, _ = joint_motion(mf, mi, i, qd, qd)
+        v, om = add(v, vj), add(om, wj)
+        store_mat3(w[i], K_R, R)
+        store3(w[i], K_P, p)
+        store3(w[i], K_V, v)
+        store3(w[i], K_V + 3, om)
+        # world-frame quantities: velocity at the world origin, inertia, motion subspace
+        ww = mul_mv(R, om)
+        vw = add(mul_mv(R, v), cross(p, ww))
+        Iw = transform_inertia_to_parent(mf, HF + BF * i + F_PHI, R, p)
+        for k in range(10):
+            w[i, K_I + k] = Iw[k]
+        for c in range(mi[b + I_NV]):
+            d = mi[b + I_IV] + c
+            bv, bw = dof_axis(mf, mi, i, c)
+            sw = mul_mv(R, bw)
+            sv = add(mul_mv(R, bv), cross(p, sw))
+            store3(wd[d], K_PSI, sv)
+            store3(wd[d], K_PSI + 3, sw)
+            dv, dw = cross_motion(vw, ww, sv, sw)
+            store3(wd[d], K_PSID, dv)
+            store3(wd[d], K_PSID + 3, dw)
+        # B(I, v) column by column: B e = 1/2 [v x* (I e) + e x* (I v) - I (v x e)]
+        Iv_f, Iv_n = inertia_times(w[i], K_I, vw, ww)
+        for c in range(6):
+            ev = (1.0 if c == 0 else 0.0, 1.0 if c == 1 else 0.0, 1.0 if c == 2 else 0.0)
+            ew = (1.0 if c == 3 else 0.0, 1.0 if c == 4 else 0.0, 1.0 if c == 5 else 0.0)
+            f1, n1 = inertia_times(w[i], K_I, ev, ew)
+            f1, n1 = cross_force(vw, ww, f1, n1)
+            f2, n2 = cross_force(ev, ew, Iv_f, Iv_n)
+            cv, cw = cross_motion(vw, ww, ev, ew)
+            f3, n3 = inertia_times(w[i], K_I, cv, cw)
+            col_f, col_n = scale(sub(add(f1, f2), f3), 0.5), scale(sub(add(n1, n2), n3), 0.5)
+            for r in range(3):
+                w[i, K_B + 6 * r + c] = col_f[r]
+                w[i, K_B + 6 * (3 + r) + c] = col_n[r]
+    for j in range(nb - 1, -1, -1):
+        bj = HI + BI * j
+        for d in range(mi[bj + I_IV], mi[bj + I_IV] + mi[bj + I_NV]):
+            sv, sw = vec3(wd[d], K_PSI), vec3(wd[d], K_PSI + 3)
+            dv, dw = vec3(wd[d], K_PSID), vec3(wd[d], K_PSID + 3)
+            a_f, a_n = inertia_times(w[j], K_I, dv, dw)
+            b_f, b_n = matvec6(w[j], K_B, sv, sw, False, s6)
+            f1, n1 = add(a_f, b_f), add(a_n, b_n)
+            f2, n2 = inertia_times(w[j], K_I, sv, sw)
+            f3, n3 = matvec6(w[j], K_B, sv, sw, True, s6)  # Bc^T Psi_d
+            for e in range(mi[bj + I_IV], mi[bj + I_IV] + mi[bj + I_NV]):
+                C[e, d] = dot(vec3(wd[e], K_PSI), f1) + dot(vec3(wd[e], K_PSI + 3), n1)
+            a = mi[bj + I_PARENT]
+            while a >= 0:
+                ba = HI + BI * a
+                for e in range(mi[ba + I_IV], mi[ba + I_IV] + mi[ba + I_NV]):
+                    pe_v, pe_w = vec3(wd[e], K_PSI), vec3(wd[e], K_PSI + 3)
+                    C[e, d] = dot(pe_v, f1) + dot(pe_w, n1)
+                    C[d, e] = (dot(vec3(wd[e], K_PSID), f2) + dot(vec3(wd[e], K_PSID + 3), n2)
+                               + dot(pe_v, f3) + dot(pe_w, n3))
+                a = mi[ba + I_PARENT]
+        parent = mi[bj + I_PARENT]
+        if parent >= 0:
+            for k in range(10):
+                w[parent, K_I + k] += w[j, K_I + k]
+            for k in range(36):
+                w[parent, K_B + k] += w[j, K_B + k]
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def coriolis_batch(mf, mi, Q, V, C):
+    w = np.empty((max(mi[0], 1), K_BODY))
+    wd = np.empty((max(mi[2], 1), 12))
+    s6 = np.empty(6)
+    cq, sq = np.empty((BLOCK, Q.shape[1])), np.empty((BLOCK, Q.shape[1]))
+    bad = -1
+    for k0 in range(0, Q.shape[0], BLOCK):
+        k1 = min(Q.shape[0], k0 + BLOCK)
+        trig_block(Q, k0, k1, cq, sq)
+        for k in range(k0, k1):
+            if not (finite_row(Q[k]) and finite_row(V[k])):
+                if bad < 0:
+                    bad = k
+                continue
+            C[k] = 0.0
+            coriolis(mf, mi, Q[k], cq[k - k0], sq[k - k0], V[k], C[k], w, wd, s6)
+    return bad

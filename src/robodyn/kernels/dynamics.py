@@ -1,0 +1,494 @@
+"""Inverse dynamics (RNEA), mass matrix (CRBA) and forward dynamics (ABA), Featherstone style.
+
+Spatial quantities are in kernel-frame coordinates (see model.layout), motions (v, w) and
+forces (f, n), [linear; angular]. Gravity enters as a base acceleration of -g. Joint terms
+(flags): JOINT_ARMATURE adds armature * qdd to each torque (and to M), JOINT_FRICTION adds
+viscous * qd + coulomb * sign(qd).
+
+Each *_batch kernel loops over samples, a block at a time (trigonometry first), with one
+workspace; it returns the index of the first sample whose inputs are not finite (-1 when all
+are) and skips that sample. *_one kernels compute one sample and return -2 on a size
+mismatch, 0 on non-finite inputs and -1 on success.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ..model.joints import FREE
+from ..model.layout import BF, BI, DF, F_ARMATURE, F_COULOMB, F_PHI, F_VISCOUS, HF, HI, I_CODE, I_IV, I_NV, I_PARENT
+from .spatial import (BLOCK, add, cross_force, cross_motion, dof_axis, dot, force_to_parent, inertia_times, jit,
+                      joint_axis, joint_motion, joint_transform, mat3, motion_to_child, mul_mtv, mul_mv, scale,
+                      store3, store_mat3, sub, transform_inertia_to_parent, trig_block, vec3)
+from .trig import sincos_block
+
+JOINT_ARMATURE, JOINT_FRICTION = 1, 2
+kernel = njit(cache=True, nogil=True, error_model="numpy")
+
+
+@jit
+def finite_row(x):
+    for j in range(x.shape[0]):
+        if not math.isfinite(x[j]):
+            return False
+    return True
+
+
+@jit
+def dof_offset(mi, d):
+    return HF + BF * mi[0] + DF * d
+
+
+@jit
+def friction_torque(mf, o, qd):
+    s = 0.0 if qd == 0.0 else math.copysign(1.0, qd)
+    return mf[o + F_VISCOUS] * qd + mf[o + F_COULOMB] * s
+
+
+# ---------------------------------------------------------------- RNEA
+
+# workspace columns per body
+W_R, W_P, W_V, W_A, W_F = 0, 9, 12, 18, 24
+W_BODY = 30
+
+
+@jit
+def rnea(mf, mi, q, cq, sq, qd, qdd, fext, use_fext, gravity_scale, joint_terms, tau, w):
+    """tau = M qdd + C qd + gravity_scale * g - J^T fext (+ joint terms); fext (nb, 6) in kernel frames."""
+    nb = mi[0]
+    g = vec3(mf, 0)
+    for i in range(nb):
+        R, p = joint_transform(mf, mi, i, q, cq, sq)
+        parent = mi[HI + BI * i + I_PARENT]
+        if parent >= 0:
+            v, om = motion_to_child(R, p, vec3(w[parent], W_V), vec3(w[parent], W_V + 3))
+            av, aw = motion_to_child(R, p, vec3(w[parent], W_A), vec3(w[parent], W_A + 3))
+        else:
+            v = om = aw = (0.0, 0.0, 0.0)
+            av = mul_mtv(R, scale(g, -gravity_scale))
+        vj, wj, ajv, ajw = joint_motion(mf, mi, i, qd, qdd)
+        v, om = add(v, vj), add(om, wj)
+        cv, cw = cross_motion(v, om, vj, wj)
+        av, aw = add(add(av, ajv), cv), add(add(aw, ajw), cw)
+        o = HF + BF * i + F_PHI
+        f, n = inertia_times(mf, o, av, aw)
+        hv, hw = inertia_times(mf, o, v, om)
+        gf, gn = cross_force(v, om, hv, hw)
+        f, n = add(f, gf), add(n, gn)
+        if use_fext:
+            f, n = sub(f, vec3(fext[i], 0)), sub(n, vec3(fext[i], 3))
+        store_mat3(w[i], W_R, R)
+        store3(w[i], W_P, p)
+        store3(w[i], W_V, v)
+        store3(w[i], W_V + 3, om)
+        store3(w[i], W_A, av)
+        store3(w[i], W_A + 3, aw)
+        store3(w[i], W_F, f)
+        store3(w[i], W_F + 3, n)
+    for i in range(nb - 1, -1, -1):
+        b = HI + BI * i
+        f, n = vec3(w[i], W_F), vec3(w[i], W_F + 3)
+        iv = mi[b + I_IV]
+        for c in range(mi[b + I_NV]):
+            sv, sw = dof_axis(mf, mi, i, c)
+            t = dot(sv, f) + dot(sw, n)
+            d = iv + c
+            o = dof_offset(mi, d)
+            if joint_terms & JOINT_ARMATURE:
+                t += mf[o + F_ARMATURE] * qdd[d]
+            if joint_terms & JOINT_FRICTION:
+                t += friction_torque(mf, o, qd[d])
+            tau[d] = t
+        parent = mi[b + I_PARENT]
+        if parent >= 0:
+            fp, n_p = force_to_parent(mat3(w[i], W_R), vec3(w[i], W_P), f, n)
+            for k in range(3):
+                w[parent, W_F + k] += fp[k]
+                w[parent, W_F + 3 + k] += n_p[k]
+
+
+@kernel
+def rnea_batch(mf, mi, Q, V, A, FE, use_fext, gravity_scale, joint_terms, TAU):
+    w = np.empty((max(mi[0], 1), W_BODY))
+    cq, sq = np.empty((BLOCK, Q.shape[1])), np.empty((BLOCK, Q.shape[1]))
+    bad = -1
+    for k0 in range(0, Q.shape[0], BLOCK):
+        k1 = min(Q.shape[0], k0 + BLOCK)
+        trig_block(Q, k0, k1, cq, sq)
+        for k in range(k0, k1):
+            if not (finite_row(Q[k]) and finite_row(V[k]) and finite_row(A[k])):
+                if bad < 0:
+                    bad = k
+                continue
+            rnea(mf, mi, Q[k], cq[k - k0], sq[k - k0], V[k], A[k], FE[k if use_fext else 0], use_fext,
+                 gravity_scale, joint_terms, TAU[k], w)
+    return bad
+
+
+@kernel
+def rnea_one(mf, mi, q, qd, qdd, joint_terms, tau):
+    """One sample without external forces."""
+    if q.shape[0] != mi[1] or qd.shape[0] != mi[2] or qdd.shape[0] != mi[2] or tau.shape[0] != mi[2]:
+        return -2
+    if not (finite_row(q) and finite_row(qd) and finite_row(qdd)):
+        return 0
+    w = np.empty((max(mi[0], 1), W_BODY))
+    cq, sq = np.empty(q.shape[0]), np.empty(q.shape[0])
+    sincos_block(q, cq, sq)
+    rnea(mf, mi, q, cq, sq, qd, qdd, w[:1], False, 1.0, joint_terms, tau, w)
+    return -1
+
+
+# ---------------------------------------------------------------- CRBA
+
+# workspace columns per body: R (9), p (3), composite inertia (10)
+C_R, C_P, C_I = 0, 9, 12
+C_BODY = 22
+
+
+@jit
+def crba(mf, mi, q, cq, sq, use_armature, M, w):
+    """Joint-space inertia matrix M (nv, nv), full and symmetric (zero between unrelated branches)."""
+    nb = mi[0]
+    M[:, :] = 0.0
+    for i in range(nb):
+        R, p = joint_transform(mf, mi, i, q, cq, sq)
+        store_mat3(w[i], C_R, R)
+        store3(w[i], C_P, p)
+        o = HF + BF * i + F_PHI
+        for k in range(10):
+            w[i, C_I + k] = mf[o + k]
+    for i in range(nb - 1, -1, -1):
+        b = HI + BI * i
+        for c in range(mi[b + I_NV]):
+            d = mi[b + I_IV] + c
+            sv, sw = dof_axis(mf, mi, i, c)
+            f, n = inertia_times(w[i], C_I, sv, sw)
+            j = i
+            while j >= 0:
+                bj = HI + BI * j
+                for ce in range(mi[bj + I_NV]):
+                    e = mi[bj + I_IV] + ce
+                    ev, ew = dof_axis(mf, mi, j, ce)
+                    val = dot(ev, f) + dot(ew, n)
+                    M[e, d] = val
+                    M[d, e] = val
+                pj = mi[bj + I_PARENT]
+                if pj >= 0:
+                    f, n = force_to_parent(mat3(w[j], C_R), vec3(w[j], C_P), f, n)
+                j = pj
+        parent = mi[b + I_PARENT]
+        if parent >= 0:
+            Ip = transform_inertia_to_parent(w[i], C_I, mat3(w[i], C_R), vec3(w[i], C_P))
+            for k in range(10):
+                w[parent, C_I + k] += Ip[k]
+    if use_armature:
+        for d in range(mi[2]):
+            M[d, d] += mf[dof_offset(mi, d) + F_ARMATURE]
+
+
+@kernel
+def crba_batch(mf, mi, Q, use_armature, M):
+    w = np.empty((max(mi[0], 1), C_BODY))
+    cq, sq = np.empty((BLOCK, Q.shape[1])), np.empty((BLOCK, Q.shape[1]))
+    bad = -1
+    for k0 in range(0, Q.shape[0], BLOCK):
+        k1 = min(Q.shape[0], k0 + BLOCK)
+        trig_block(Q, k0, k1, cq, sq)
+        for k in range(k0, k1):
+            if not finite_row(Q[k]):
+                if bad < 0:
+                    bad = k
+                continue
+            crba(mf, mi, Q[k], cq[k - k0], sq[k - k0], use_armature, M[k], w)
+    return bad
+
+
+@kernel
+def crba_one(mf, mi, q, use_armature, M):
+    if q.shape[0] != mi[1] or M.shape[0] != mi[2] or M.shape[1] != mi[2]:
+        return -2
+    if not finite_row(q):
+        return 0
+    w = np.empty((max(mi[0], 1), C_BODY))
+    cq, sq = np.empty(q.shape[0]), np.empty(q.shape[0])
+    sincos_block(q, cq, sq)
+    crba(mf, mi, q, cq, sq, use_armature, M, w)
+    return -1
+
+
+# ---------------------------------------------------------------- ABA
+
+# workspace columns per body: R, p, v, c (velocity-product acceleration), articulated inertia
+# blocks A, B, C (3x3 each, [[A, B], [B^T, C]] in [linear; angular]), bias force pA, U (6),
+# 1 / D, u, and the acceleration (6)
+A_R, A_P, A_V, A_C, A_IA, A_IB, A_IC, A_PA, A_U, A_DINV, A_UU, A_ACC = 0, 9, 12, 18, 24, 33, 42, 51, 57, 63, 64, 65
+A_BODY = 71
+
+
+@jit
+def sym_rank1_sub(M, x, y, s):
+    """M - s x y^T for 3x3 M (9-tuple)."""
+    return (
+        M[0] - s * x[0] * y[0], M[1] - s * x[0] * y[1], M[2] - s * x[0] * y[2],
+        M[3] - s * x[1] * y[0], M[4] - s * x[1] * y[1], M[5] - s * x[1] * y[2],
+        M[6] - s * x[2] * y[0], M[7] - s * x[2] * y[1], M[8] - s * x[2] * y[2],
+    )
+
+
+@jit
+def rot_congruence(R, M):
+    """R M R^T for 3x3 R, M (9-tuples)."""
+    t = (
+        R[0] * M[0] + R[1] * M[3] + R[2] * M[6], R[0] * M[1] + R[1] * M[4] + R[2] * M[7], R[0] * M[2] + R[1] * M[5] + R[2] * M[8],
+        R[3] * M[0] + R[4] * M[3] + R[5] * M[6], R[3] * M[1] + R[4] * M[4] + R[5] * M[7], R[3] * M[2] + R[4] * M[5] + R[5] * M[8],
+        R[6] * M[0] + R[7] * M[3] + R[8] * M[6], R[6] * M[1] + R[7] * M[4] + R[8] * M[7], R[6] * M[2] + R[7] * M[5] + R[8] * M[8],
+    )
+    return (
+        t[0] * R[0] + t[1] * R[1] + t[2] * R[2], t[0] * R[3] + t[1] * R[4] + t[2] * R[5], t[0] * R[6] + t[1] * R[7] + t[2] * R[8],
+        t[3] * R[0] + t[4] * R[1] + t[5] * R[2], t[3] * R[3] + t[4] * R[4] + t[5] * R[5], t[3] * R[6] + t[4] * R[7] + t[5] * R[8],
+        t[6] * R[0] + t[7] * R[1] + t[8] * R[2], t[6] * R[3] + t[7] * R[4] + t[8] * R[5], t[6] * R[6] + t[7] * R[7] + t[8] * R[8],
+    )
+
+
+@jit
+def skew_mul(r, M):
+    """[r]x M for 3x3 M."""
+    return (
+        r[1] * M[6] - r[2] * M[3], r[1] * M[7] - r[2] * M[4], r[1] * M[8] - r[2] * M[5],
+        r[2] * M[0] - r[0] * M[6], r[2] * M[1] - r[0] * M[7], r[2] * M[2] - r[0] * M[8],
+        r[0] * M[3] - r[1] * M[0], r[0] * M[4] - r[1] * M[1], r[0] * M[5] - r[1] * M[2],
+    )
+
+
+@jit
+def mul_skew(M, r):
+    """M [r]x for 3x3 M."""
+    return (
+        M[1] * r[2] - M[2] * r[1], M[2] * r[0] - M[0] * r[2], M[0] * r[1] - M[1] * r[0],
+        M[4] * r[2] - M[5] * r[1], M[5] * r[0] - M[3] * r[2], M[3] * r[1] - M[4] * r[0],
+        M[7] * r[2] - M[8] * r[1], M[8] * r[0] - M[6] * r[2], M[6] * r[1] - M[7] * r[0],
+    )
+
+
+@jit
+def transpose3(M):
+    return (M[0], M[3], M[6], M[1], M[4], M[7], M[2], M[5], M[8])
+
+
+@jit
+def add33(X, Y):
+    return (X[0] + Y[0], X[1] + Y[1], X[2] + Y[2], X[3] + Y[3], X[4] + Y[4], X[5] + Y[5], X[6] + Y[6], X[7] + Y[7], X[8] + Y[8])
+
+
+@jit
+def sub33(X, Y):
+    return (X[0] - Y[0], X[1] - Y[1], X[2] - Y[2], X[3] - Y[3], X[4] - Y[4], X[5] - Y[5], X[6] - Y[6], X[7] - Y[7], X[8] - Y[8])
+
+
+@jit
+def articulated_to_parent(R, p, A, B, C):
+    """Blocks of X^T Ia X for the motion transform X from parent to child (parent_T_child = (R, p))."""
+    A1, B1, C1 = rot_congruence(R, A), rot_congruence(R, B), rot_congruence(R, C)
+    # [[1, 0], [[p]x, 1]] [[A1, B1], [B1^T, C1]] [[1, -[p]x], [0, 1]]:
+    # B2 = B1 - A1 [p]x,  C2 = C1 + [p]x B1 - B1^T [p]x - [p]x A1 [p]x  (and -B1^T [p]x = ([p]x B1)^T)
+    A1p = mul_skew(A1, p)
+    B2 = sub33(B1, A1p)
+    pB = skew_mul(p, B1)
+    C2 = sub33(add33(add33(C1, pB), transpose3(pB)), skew_mul(p, A1p))
+    return A1, B2, C2
+
+
+@jit
+def block_times(A, B, C, v, w):
+    """[[A, B], [B^T, C]] (v, w)."""
+    return add(mul_mv(A, v), mul_mv(B, w)), add(mul_mtv(B, v), mul_mv(C, w))
+
+
+@jit
+def store_block(w, o, M):
+    for k in range(9):
+        w[o + k] = M[k]
+
+
+@jit
+def inertia_blocks(a, o):
+    """Spatial inertia blocks [[m 1, -[h]x], [[h]x, I]] of standard parameters a[o:o+10]."""
+    m, hx, hy, hz = a[o], a[o + 1], a[o + 2], a[o + 3]
+    A = (m, 0.0, 0.0, 0.0, m, 0.0, 0.0, 0.0, m)
+    B = (0.0, hz, -hy, -hz, 0.0, hx, hy, -hx, 0.0)  # -[h]x
+    C = (a[o + 4], a[o + 5], a[o + 7], a[o + 5], a[o + 6], a[o + 8], a[o + 7], a[o + 8], a[o + 9])
+    return A, B, C
+
+
+@jit
+def cholesky_solve6(M, rhs, out):
+    """Solve the symmetric positive definite 6x6 system M x = rhs into out (M overwritten)."""
+    for j in range(6):
+        s = M[j, j]
+        for k in range(j):
+            s -= M[j, k] * M[j, k]
+        s = math.sqrt(s)
+        M[j, j] = s
+        for i in range(j + 1, 6):
+            t = M[i, j]
+            for k in range(j):
+                t -= M[i, k] * M[j, k]
+            M[i, j] = t / s
+    for i in range(6):
+        t = rhs[i]
+        for k in range(i):
+            t -= M[i, k] * out[k]
+        out[i] = t / M[i, i]
+    for i in range(5, -1, -1):
+        t = out[i]
+        for k in range(i + 1, 6):
+            t -= M[k, i] * out[k]
+        out[i] = t / M[i, i]
+
+
+@jit
+def aba(mf, mi, q, cq, sq, qd, tau, fext, use_fext, joint_terms, qdd, w, m6, r6):
+    """Forward dynamics qdd = M^-1 (tau - C qd - g + J^T fext - joint terms) in O(n)."""
+    nb = mi[0]
+    for i in range(nb):
+        R, p = joint_transform(mf, mi, i, q, cq, sq)
+        parent = mi[HI + BI * i + I_PARENT]
+        if parent >= 0:
+            v, om = motion_to_child(R, p, vec3(w[parent], A_V), vec3(w[parent], A_V + 3))
+        else:
+            v = om = (0.0, 0.0, 0.0)
+        vj, wj, _, _ = joint_motion(mf, mi, i, qd, qd)
+        v, om = add(v, vj), add(om, wj)
+        cv, cw = cross_motion(v, om, vj, wj)
+        o = HF + BF * i + F_PHI
+        A, B, C = inertia_blocks(mf, o)
+        hv, hw = inertia_times(mf, o, v, om)
+        pf, pn = cross_force(v, om, hv, hw)
+        if use_fext:
+            pf, pn = sub(pf, vec3(fext[i], 0)), sub(pn, vec3(fext[i], 3))
+        store_mat3(w[i], A_R, R)
+        store3(w[i], A_P, p)
+        store3(w[i], A_V, v)
+        store3(w[i], A_V + 3, om)
+        store3(w[i], A_C, cv)
+        store3(w[i], A_C + 3, cw)
+        store_block(w[i], A_IA, A)
+        store_block(w[i], A_IB, B)
+        store_block(w[i], A_IC, C)
+        store3(w[i], A_PA, pf)
+        store3(w[i], A_PA + 3, pn)
+    for i in range(nb - 1, -1, -1):
+        b = HI + BI * i
+        parent = mi[b + I_PARENT]
+        d0 = mi[b + I_IV]
+        if mi[b + I_CODE] == FREE:
+            # S = identity: the articulated inertia passed on is zero and the bias force is tau
+            if parent >= 0:
+                ff, fn = force_to_parent(mat3(w[i], A_R), vec3(w[i], A_P), vec3(tau, d0), vec3(tau, d0 + 3))
+                for k in range(3):
+                    w[parent, A_PA + k] += ff[k]
+                    w[parent, A_PA + 3 + k] += fn[k]
+            continue
+        A, B, C = mat3(w[i], A_IA), mat3(w[i], A_IB), mat3(w[i], A_IC)
+        pf, pn = vec3(w[i], A_PA), vec3(w[i], A_PA + 3)
+        sv, sw = joint_axis(mf, i)
+        Uv, Uw = block_times(A, B, C, sv, sw)
+        D = dot(sv, Uv) + dot(sw, Uw)
+        u = tau[d0] - dot(sv, pf) - dot(sw, pn)
+        o = dof_offset(mi, d0)
+        if joint_terms & JOINT_ARMATURE:
+            D += mf[o + F_ARMATURE]
+        if joint_terms & JOINT_FRICTION:
+            u -= friction_torque(mf, o, qd[d0])
+        Dinv = 1.0 / D
+        store3(w[i], A_U, Uv)
+        store3(w[i], A_U + 3, Uw)
+        w[i, A_DINV] = Dinv
+        w[i, A_UU] = u
+        if parent >= 0:
+            A, B, C = sym_rank1_sub(A, Uv, Uv, Dinv), sym_rank1_sub(B, Uv, Uw, Dinv), sym_rank1_sub(C, Uw, Uw, Dinv)
+            ic_v, ic_w = block_times(A, B, C, vec3(w[i], A_C), vec3(w[i], A_C + 3))
+            s = u * Dinv
+            pa_f = add(add(pf, ic_v), scale(Uv, s))
+            pa_n = add(add(pn, ic_w), scale(Uw, s))
+            R, p = mat3(w[i], A_R), vec3(w[i], A_P)
+            A2, B2, C2 = articulated_to_parent(R, p, A, B, C)
+            ff, fn = force_to_parent(R, p, pa_f, pa_n)
+            for k in range(9):
+                w[parent, A_IA + k] += A2[k]
+                w[parent, A_IB + k] += B2[k]
+                w[parent, A_IC + k] += C2[k]
+            for k in range(3):
+                w[parent, A_PA + k] += ff[k]
+                w[parent, A_PA + 3 + k] += fn[k]
+    g = vec3(mf, 0)
+    for i in range(nb):
+        b = HI + BI * i
+        parent = mi[b + I_PARENT]
+        R, p = mat3(w[i], A_R), vec3(w[i], A_P)
+        if parent >= 0:
+            av, aw = motion_to_child(R, p, vec3(w[parent], A_ACC), vec3(w[parent], A_ACC + 3))
+        else:
+            av, aw = mul_mtv(R, scale(g, -1.0)), (0.0, 0.0, 0.0)
+        av, aw = add(av, vec3(w[i], A_C)), add(aw, vec3(w[i], A_C + 3))
+        d0 = mi[b + I_IV]
+        if mi[b + I_CODE] == FREE:
+            # qdd = IA^-1 (tau - pA) - a'
+            for r in range(3):
+                for c in range(3):
+                    m6[r, c] = w[i, A_IA + 3 * r + c]
+                    m6[r, 3 + c] = w[i, A_IB + 3 * r + c]
+                    m6[3 + r, c] = w[i, A_IB + 3 * c + r]
+                    m6[3 + r, 3 + c] = w[i, A_IC + 3 * r + c]
+            for r in range(6):
+                r6[r] = tau[d0 + r] - w[i, A_PA + r]
+            cholesky_solve6(m6, r6, r6[6:])
+            for r in range(3):
+                qdd[d0 + r] = r6[6 + r] - av[r]
+                qdd[d0 + 3 + r] = r6[9 + r] - aw[r]
+            av, aw = vec3(r6, 6), vec3(r6, 9)
+        else:
+            Uv, Uw = vec3(w[i], A_U), vec3(w[i], A_U + 3)
+            acc = w[i, A_DINV] * (w[i, A_UU] - dot(Uv, av) - dot(Uw, aw))
+            qdd[d0] = acc
+            sv, sw = joint_axis(mf, i)
+            av, aw = add(av, scale(sv, acc)), add(aw, scale(sw, acc))
+        store3(w[i], A_ACC, av)
+        store3(w[i], A_ACC + 3, aw)
+
+
+@kernel
+def aba_batch(mf, mi, Q, V, TAU, FE, use_fext, joint_terms, QDD):
+    w = np.empty((max(mi[0], 1), A_BODY))
+    m6, r6 = np.empty((6, 6)), np.empty(12)
+    cq, sq = np.empty((BLOCK, Q.shape[1])), np.empty((BLOCK, Q.shape[1]))
+    bad = -1
+    for k0 in range(0, Q.shape[0], BLOCK):
+        k1 = min(Q.shape[0], k0 + BLOCK)
+        trig_block(Q, k0, k1, cq, sq)
+        for k in range(k0, k1):
+            if not (finite_row(Q[k]) and finite_row(V[k]) and finite_row(TAU[k])):
+                if bad < 0:
+                    bad = k
+                continue
+            aba(mf, mi, Q[k], cq[k - k0], sq[k - k0], V[k], TAU[k], FE[k if use_fext else 0], use_fext, joint_terms,
+                QDD[k], w, m6, r6)
+    return bad
+
+
+@kernel
+def aba_one(mf, mi, q, qd, tau, joint_terms, qdd):
+    if q.shape[0] != mi[1] or qd.shape[0] != mi[2] or tau.shape[0] != mi[2] or qdd.shape[0] != mi[2]:
+        return -2
+    if not (finite_row(q) and finite_row(qd) and finite_row(tau)):
+        return 0
+    w = np.empty((max(mi[0], 1), A_BODY))
+    m6, r6 = np.empty((6, 6)), np.empty(12)
+    cq, sq = np.empty(q.shape[0]), np.empty(q.shape[0])
+    sincos_block(q, cq, sq)
+    aba(mf, mi, q, cq, sq, qd, tau, w[:1], False, joint_terms, qdd, w, m6, r6)
+    return -1
