@@ -7,29 +7,23 @@ import numpy as np
 from .. import _parallel
 from .._inputs import batches, nonfinite_error
 from ..errors import DataError
-from ..kernels.dynamics import JOINT_ARMATURE, JOINT_FRICTION
 from ..model.model import Model
 
 Array = np.ndarray
 NDARRAY = np.ndarray
-F64 = np.dtype(np.float64)
 NO_FORCES = np.zeros((1, 1, 6))
-
-
-def fast_vectors(*xs) -> bool:
-    """True when every input is a 1-D float64 C-contiguous ndarray (the compiled fast path)."""
-    for x in xs:
-        if type(x) is not NDARRAY or x.dtype is not F64 or x.ndim != 1 or not x.flags.c_contiguous:
-            return False
-    return True
-
-
-def joint_terms(friction: bool, armature: bool) -> int:
-    return (JOINT_FRICTION if friction else 0) | (JOINT_ARMATURE if armature else 0)
 
 
 def state_batches(model: Model, **inputs) -> tuple[list[Array], bool]:
     """2-D batches of q (nq) and velocity-sized inputs (nv), checked against each other."""
+    fast = []
+    for name, value in inputs.items():  # one sample as 1-D float64 arrays: views, no checks needed
+        width = model.nq if name[0] == "q" else model.nv
+        if type(value) is not NDARRAY or value.ndim != 1 or value.shape[0] != width or value.dtype != np.float64:
+            break
+        fast.append(value.reshape(1, width))
+    else:
+        return fast, True
     named = []
     for name, value in inputs.items():
         if name.startswith("q"):
@@ -70,6 +64,8 @@ def forces_in_kernel_frames(model: Model, F: Array) -> Array:
 
 def run(n: int, call) -> int:
     """Run call(start, stop) over threads; each returns its first bad sample or -1. Returns the first bad sample overall."""
+    if n < _parallel.MIN_PARALLEL_BATCH:
+        return call(0, n)
     results = _parallel.split_run(n, lambda s, e: (s, call(s, e)))
     return min((s + r for s, r in results if r >= 0), default=-1)
 

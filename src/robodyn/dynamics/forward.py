@@ -11,16 +11,19 @@ import numpy as np
 
 from ..kernels.dynamics import aba_batch, aba_one
 from ..model.model import Model
-from ._common import external_forces, fast_vectors, joint_terms, raise_nonfinite, run, state_batches
+from ..kernels.dynamics import JOINT_ARMATURE, JOINT_FRICTION
+from ._common import NDARRAY, external_forces, raise_nonfinite, run, state_batches
 
 Array = np.ndarray
 
 
 def forward_dynamics(model: Model, q, v, tau, f_ext=None, *, friction: bool = True, armature: bool = True) -> Array:
     """Joint accelerations (nv,) or (N, nv) under torques `tau` at state (q, v)."""
+    terms = (JOINT_FRICTION if friction else 0) | (JOINT_ARMATURE if armature else 0)
     mf, mi = model._buffers
-    terms = joint_terms(friction, armature)
-    if f_ext is None and fast_vectors(q, v, tau):
+    # fast path, one sample as 1-D arrays: the kernel checks sizes and finiteness
+    if f_ext is None and type(q) is NDARRAY and type(v) is NDARRAY and type(tau) is NDARRAY \
+            and q.ndim == 1 and v.ndim == 1 and tau.ndim == 1:
         qdd = np.empty(model.nv)
         if aba_one(mf, mi, q, v, tau, terms, qdd) == -1:
             return qdd

@@ -12,17 +12,14 @@ import numpy as np
 
 from ..kernels.dynamics import rnea_batch, rnea_one
 from ..model.model import Model
-from ._common import external_forces, fast_vectors, joint_terms, raise_nonfinite, run, state_batches
+from ..kernels.dynamics import JOINT_ARMATURE, JOINT_FRICTION
+from ._common import NDARRAY, external_forces, raise_nonfinite, run, state_batches
 
 Array = np.ndarray
 
 
 def _rnea(model: Model, q, v, a, f_ext, gravity_scale: float, terms: int) -> Array:
     mf, mi = model._buffers
-    if f_ext is None and gravity_scale == 1.0 and fast_vectors(q, v, a):
-        tau = np.empty(model.nv)
-        if rnea_one(mf, mi, q, v, a, terms, tau) == -1:
-            return tau
     (Q, V, A), single = state_batches(model, q=q, v=v, a=a)
     n = Q.shape[0]
     FE, use_fext = external_forces(model, f_ext, n, single)
@@ -40,7 +37,15 @@ def inverse_dynamics(model: Model, q, v, a, f_ext=None, *, friction: bool = True
     f_ext: external spatial forces on the bodies, (nb, 6) or (N, nb, 6), each [force; moment
     about the body origin] in body coordinates.
     """
-    return _rnea(model, q, v, a, f_ext, 1.0, joint_terms(friction, armature))
+    terms = (JOINT_FRICTION if friction else 0) | (JOINT_ARMATURE if armature else 0)
+    # fast path, one sample as 1-D arrays: the kernel checks sizes and finiteness
+    if f_ext is None and type(q) is NDARRAY and type(v) is NDARRAY and type(a) is NDARRAY \
+            and q.ndim == 1 and v.ndim == 1 and a.ndim == 1:
+        tau = np.empty(model.nv)
+        mf, mi = model._buffers
+        if rnea_one(mf, mi, q, v, a, terms, tau) == -1:
+            return tau
+    return _rnea(model, q, v, a, f_ext, 1.0, terms)
 
 
 def gravity_torques(model: Model, q) -> Array:

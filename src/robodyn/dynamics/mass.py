@@ -7,7 +7,7 @@ import numpy as np
 from ..kernels.coriolis import coriolis_batch
 from ..kernels.dynamics import crba_batch, crba_one
 from ..model.model import Model
-from ._common import fast_vectors, raise_nonfinite, run, state_batches
+from ._common import NDARRAY, raise_nonfinite, run, state_batches
 
 Array = np.ndarray
 
@@ -15,7 +15,7 @@ Array = np.ndarray
 def mass_matrix(model: Model, q, *, armature: bool = True) -> Array:
     """Joint-space inertia matrix M(q), symmetric positive definite, (nv, nv) or (N, nv, nv)."""
     mf, mi = model._buffers
-    if fast_vectors(q):
+    if type(q) is NDARRAY and q.ndim == 1:  # fast path: the kernel checks size and finiteness
         M = np.empty((model.nv, model.nv))
         if crba_one(mf, mi, q, armature, M) == -1:
             return M

@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..kernels.regressor import energy_batch, regressor_batch
+from ..kernels.regressor import regressor_batch
+from ..kinematics import forward_kinematics
+from .mass import mass_matrix
 from ..model.inertia import PARAMETER_NAMES, transform_parameters
 from ..model.model import Model
 from ._common import raise_nonfinite, run, state_batches
@@ -31,10 +33,11 @@ def joint_torque_regressor(model: Model, q, v, a, *, friction: bool = False, off
     extra = nv * (2 * friction + offset + armature)
     Y = np.zeros((n, nv, p_in + extra))
     Yin = np.empty((n, nv, p_in)) if extra else Y
-    bad = run(n, lambda s, e: regressor_batch(mf, mi, Q[s:e], V[s:e], A[s:e], Yin[s:e]))
+    convert = not model._kernel_frames_are_user_frames
+    maps = parameter_maps(model) if convert else NO_MAPS
+    bad = run(n, lambda s, e: regressor_batch(mf, mi, Q[s:e], V[s:e], A[s:e], maps, convert, Yin[s:e]))
     if bad >= 0:
         raise_nonfinite(model, bad, single, q=Q, v=V, a=A)
-    _to_user_parameters(model, Yin)
     if extra:
         Y[:, :, :p_in] = Yin
         col = p_in
@@ -44,6 +47,9 @@ def joint_torque_regressor(model: Model, q, v, a, *, friction: bool = False, off
                 Y[:, diag, col + diag] = values
                 col += nv
     return Y[0] if single else Y
+
+
+NO_MAPS = np.zeros((1, 10, 10))
 
 
 def parameter_maps(model: Model) -> Array:
@@ -56,16 +62,6 @@ def parameter_maps(model: Model) -> Array:
                          for i in range(model.nbodies)])
         object.__setattr__(model, "_parameter_maps", maps)
     return maps
-
-
-def _to_user_parameters(model: Model, Y: Array) -> None:
-    """Turn regressor columns for kernel-frame parameters into columns for the model's parameters, in place."""
-    if model._kernel_frames_are_user_frames:
-        return
-    maps = parameter_maps(model)
-    n, nv = Y.shape[:2]
-    blocks = Y.reshape(n, nv, model.nbodies, 10)
-    blocks[:] = np.einsum("nvbk,bkj->nvbj", blocks, maps)
 
 
 def regressor_parameter_names(model: Model, *, friction: bool = False, offset: bool = False,
@@ -90,25 +86,19 @@ def regressor_parameters(model: Model, *, friction: bool = False, offset: bool =
     return np.concatenate(parts)
 
 
-def _energies(model: Model, q, v, armature: bool) -> tuple[Array, Array, bool]:
-    mf, mi = model._buffers
-    (Q, V), single = state_batches(model, q=q, v=v)
-    n = Q.shape[0]
-    T, U = np.empty(n), np.empty(n)
-    bad = run(n, lambda s, e: energy_batch(mf, mi, Q[s:e], V[s:e], armature, T[s:e], U[s:e]))
-    if bad >= 0:
-        raise_nonfinite(model, bad, single, q=Q, v=V)
-    return T, U, single
-
-
 def kinetic_energy(model: Model, q, v, *, armature: bool = True) -> Array | float:
     """1/2 qd^T M(q) qd (J), a float or (N,); with the rotor inertia unless armature=False."""
-    T, _, single = _energies(model, q, v, armature)
+    (Q, V), single = state_batches(model, q=q, v=v)
+    M = mass_matrix(model, Q, armature=armature)
+    T = 0.5 * np.einsum("ni,nij,nj->n", V, M, V)
     return float(T[0]) if single else T
 
 
 def potential_energy(model: Model, q) -> Array | float:
-    """Gravitational potential energy -sum_i m_i g . c_i (J), zero at the world origin; a float or (N,)."""
+    """Gravitational potential energy -g . sum_i m_i c_i (J), zero at the world origin; a float or (N,)."""
     (Q,), single = state_batches(model, q=q)
-    _, U, _ = _energies(model, Q, np.zeros((Q.shape[0], model.nv)), False)
+    poses = forward_kinematics(model, Q).bodies  # (N, nb, 4, 4) user body frames
+    m, h = model.inertial[:, 0], model.inertial[:, 1:4]
+    weighted_com = m[None, :, None] * poses[..., :3, 3] + np.einsum("nbij,bj->nbi", poses[..., :3, :3], h)
+    U = -weighted_com.sum(axis=1) @ model.gravity
     return float(U[0]) if single else U

@@ -13,11 +13,10 @@ with Psi the world motion subspace columns and Psidot = v_body x Psi.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from ..model.layout import BF, BI, F_PHI, HF, HI, I_IV, I_NV, I_PARENT
 from .dynamics import finite_row
-from .spatial import (BLOCK, add, cross, cross_force, cross_motion, dof_axis, dot, inertia_times, jit, joint_motion,
+from .spatial import (kernel, BLOCK, add, cross, cross_force, cross_motion, dof_axis, dot, inertia_times, jit, joint_motion,
                       joint_transform, mat3, motion_to_child, mul_mm, mul_mv, scale, store3, store_mat3, sub,
                       transform_inertia_to_parent, trig_block, vec3)
 
@@ -119,7 +118,7 @@ def coriolis(mf, mi, q, cq, sq, qd, C, w, wd, s6):
                 w[parent, K_B + k] += w[j, K_B + k]
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@kernel
 def coriolis_batch(mf, mi, Q, V, C):
     w = np.empty((max(mi[0], 1), K_BODY))
     wd = np.empty((max(mi[2], 1), 12))

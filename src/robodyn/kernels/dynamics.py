@@ -16,17 +16,17 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from ..model.joints import FREE
 from ..model.layout import BF, BI, DF, F_ARMATURE, F_COULOMB, F_PHI, F_VISCOUS, HF, HI, I_CODE, I_IV, I_NV, I_PARENT
-from .spatial import (BLOCK, add, cross_force, cross_motion, dof_axis, dot, force_to_parent, inertia_times, jit,
-                      joint_axis, joint_motion, joint_transform, mat3, motion_to_child, mul_mtv, mul_mv, scale,
+from numba import types
+
+from .spatial import (ARRAY, I8, MAT3, jit_signature, kernel, BLOCK, add, cross, cross_force, cross_motion, dof_axis, dot, force_to_parent, inertia_times,
+                      jit, joint_axis, joint_motion, joint_transform, mat3, motion_to_child, mul_mm, mul_mtv, mul_mv, scale,
                       store3, store_mat3, sub, transform_inertia_to_parent, trig_block, vec3)
 from .trig import sincos_block
 
 JOINT_ARMATURE, JOINT_FRICTION = 1, 2
-kernel = njit(cache=True, nogil=True, error_model="numpy")
 
 
 @jit
@@ -35,6 +35,18 @@ def finite_row(x):
         if not math.isfinite(x[j]):
             return False
     return True
+
+
+@jit
+def sample_workspace(mi, width, q, extra):
+    """One allocation for a single-sample call: a (nb, width) workspace, `extra` more floats,
+    and cos, sin of q."""
+    nb, nq = max(mi[0], 1), q.shape[0]
+    n = nb * width
+    buf = np.empty(n + extra + 2 * nq)
+    cq, sq = buf[n + extra : n + extra + nq], buf[n + extra + nq :]
+    sincos_block(q, cq, sq)
+    return buf[:n].reshape(nb, width), buf[n : n + extra], cq, sq
 
 
 @jit
@@ -135,56 +147,72 @@ def rnea_one(mf, mi, q, qd, qdd, joint_terms, tau):
         return -2
     if not (finite_row(q) and finite_row(qd) and finite_row(qdd)):
         return 0
-    w = np.empty((max(mi[0], 1), W_BODY))
-    cq, sq = np.empty(q.shape[0]), np.empty(q.shape[0])
-    sincos_block(q, cq, sq)
-    rnea(mf, mi, q, cq, sq, qd, qdd, w[:1], False, 1.0, joint_terms, tau, w)
+    w, fe, cq, sq = sample_workspace(mi, W_BODY, q, 6)
+    # the same argument types as rnea_batch's call (non-literal flags), so rnea compiles once
+    no_fext, unit = joint_terms < 0, 1.0 if joint_terms >= 0 else 0.0
+    rnea(mf, mi, q, cq, sq, qd, qdd, fe.reshape(1, 1, 6)[0], no_fext, unit, joint_terms, tau, w)
     return -1
 
 
 # ---------------------------------------------------------------- CRBA
 
-# workspace columns per body: R (9), p (3), composite inertia (10)
+# CRBA runs in world coordinates, so that composite inertias add as parameter vectors.
+# Workspace per body: world R (9), p (3), composite inertia (10); per dof: world Psi (6).
 C_R, C_P, C_I = 0, 9, 12
 C_BODY = 22
 
 
 @jit
-def crba(mf, mi, q, cq, sq, use_armature, M, w):
-    """Joint-space inertia matrix M (nv, nv), full and symmetric (zero between unrelated branches)."""
+def world_axis(mf, mi, i, c, R, p):
+    """Column c of body i's motion subspace in world coordinates (at the world origin)."""
+    sv, sw = dof_axis(mf, mi, i, c)
+    ww = mul_mv(R, sw)
+    return add(mul_mv(R, sv), cross(p, ww)), ww
+
+
+@jit
+def crba(mf, mi, q, cq, sq, use_armature, M, w, wd):
+    """Joint-space inertia matrix M (nv, nv), full and symmetric (zero between unrelated branches).
+
+    wd (nv, 6) holds the world motion subspace columns.
+    """
     nb = mi[0]
-    M[:, :] = 0.0
+    if mi[3]:  # branched tree: entries between unrelated branches stay zero
+        M[:, :] = 0.0
     for i in range(nb):
+        b = HI + BI * i
         R, p = joint_transform(mf, mi, i, q, cq, sq)
+        parent = mi[b + I_PARENT]
+        if parent >= 0:
+            Rp, pp = mat3(w[parent], C_R), vec3(w[parent], C_P)
+            p = add(pp, mul_mv(Rp, p))
+            R = mul_mm(Rp, R)
         store_mat3(w[i], C_R, R)
         store3(w[i], C_P, p)
-        o = HF + BF * i + F_PHI
+        I = transform_inertia_to_parent(mf, HF + BF * i + F_PHI, R, p)
         for k in range(10):
-            w[i, C_I + k] = mf[o + k]
+            w[i, C_I + k] = I[k]
+        for c in range(mi[b + I_NV]):
+            sv, sw = world_axis(mf, mi, i, c, R, p)
+            d = mi[b + I_IV] + c
+            store3(wd[d], 0, sv)
+            store3(wd[d], 3, sw)
     for i in range(nb - 1, -1, -1):
         b = HI + BI * i
-        for c in range(mi[b + I_NV]):
-            d = mi[b + I_IV] + c
-            sv, sw = dof_axis(mf, mi, i, c)
-            f, n = inertia_times(w[i], C_I, sv, sw)
+        for d in range(mi[b + I_IV], mi[b + I_IV] + mi[b + I_NV]):
+            f, n = inertia_times(w[i], C_I, vec3(wd[d], 0), vec3(wd[d], 3))
             j = i
             while j >= 0:
                 bj = HI + BI * j
-                for ce in range(mi[bj + I_NV]):
-                    e = mi[bj + I_IV] + ce
-                    ev, ew = dof_axis(mf, mi, j, ce)
-                    val = dot(ev, f) + dot(ew, n)
+                for e in range(mi[bj + I_IV], mi[bj + I_IV] + mi[bj + I_NV]):
+                    val = dot(vec3(wd[e], 0), f) + dot(vec3(wd[e], 3), n)
                     M[e, d] = val
                     M[d, e] = val
-                pj = mi[bj + I_PARENT]
-                if pj >= 0:
-                    f, n = force_to_parent(mat3(w[j], C_R), vec3(w[j], C_P), f, n)
-                j = pj
+                j = mi[bj + I_PARENT]
         parent = mi[b + I_PARENT]
         if parent >= 0:
-            Ip = transform_inertia_to_parent(w[i], C_I, mat3(w[i], C_R), vec3(w[i], C_P))
             for k in range(10):
-                w[parent, C_I + k] += Ip[k]
+                w[parent, C_I + k] += w[i, C_I + k]
     if use_armature:
         for d in range(mi[2]):
             M[d, d] += mf[dof_offset(mi, d) + F_ARMATURE]
@@ -193,6 +221,7 @@ def crba(mf, mi, q, cq, sq, use_armature, M, w):
 @kernel
 def crba_batch(mf, mi, Q, use_armature, M):
     w = np.empty((max(mi[0], 1), C_BODY))
+    wd = np.empty((max(mi[2], 1), 6))
     cq, sq = np.empty((BLOCK, Q.shape[1])), np.empty((BLOCK, Q.shape[1]))
     bad = -1
     for k0 in range(0, Q.shape[0], BLOCK):
@@ -203,7 +232,7 @@ def crba_batch(mf, mi, Q, use_armature, M):
                 if bad < 0:
                     bad = k
                 continue
-            crba(mf, mi, Q[k], cq[k - k0], sq[k - k0], use_armature, M[k], w)
+            crba(mf, mi, Q[k], cq[k - k0], sq[k - k0], use_armature, M[k], w, wd)
     return bad
 
 
@@ -213,20 +242,21 @@ def crba_one(mf, mi, q, use_armature, M):
         return -2
     if not finite_row(q):
         return 0
-    w = np.empty((max(mi[0], 1), C_BODY))
-    cq, sq = np.empty(q.shape[0]), np.empty(q.shape[0])
-    sincos_block(q, cq, sq)
-    crba(mf, mi, q, cq, sq, use_armature, M, w)
+    w, wd, cq, sq = sample_workspace(mi, C_BODY, q, 6 * max(mi[2], 1))
+    crba(mf, mi, q, cq, sq, use_armature, M, w, wd.reshape(-1, 6))
     return -1
 
 
 # ---------------------------------------------------------------- ABA
 
-# workspace columns per body: R, p, v, c (velocity-product acceleration), articulated inertia
-# blocks A, B, C (3x3 each, [[A, B], [B^T, C]] in [linear; angular]), bias force pA, U (6),
-# 1 / D, u, and the acceleration (6)
-A_R, A_P, A_V, A_C, A_IA, A_IB, A_IC, A_PA, A_U, A_DINV, A_UU, A_ACC = 0, 9, 12, 18, 24, 33, 42, 51, 57, 63, 64, 65
-A_BODY = 71
+# ABA runs in world coordinates (spatial vectors at the world origin), so that articulated
+# inertias add without transforms. Workspace columns per body: world R, p, velocity v,
+# velocity-product acceleration c, motion subspace Psi (1-DoF joints), articulated inertia
+# blocks A, B, C ([[A, B], [B^T, C]], [linear; angular]), bias force pA, U = IA Psi, 1 / D, u,
+# acceleration a.
+A_R, A_P, A_V, A_C, A_PSI, A_IA, A_IB, A_IC, A_PA, A_U, A_DINV, A_UU, A_ACC = (
+    0, 9, 12, 18, 24, 30, 39, 48, 57, 63, 69, 70, 71)
+A_BODY = 77
 
 
 @jit
@@ -240,75 +270,12 @@ def sym_rank1_sub(M, x, y, s):
 
 
 @jit
-def rot_congruence(R, M):
-    """R M R^T for 3x3 R, M (9-tuples)."""
-    t = (
-        R[0] * M[0] + R[1] * M[3] + R[2] * M[6], R[0] * M[1] + R[1] * M[4] + R[2] * M[7], R[0] * M[2] + R[1] * M[5] + R[2] * M[8],
-        R[3] * M[0] + R[4] * M[3] + R[5] * M[6], R[3] * M[1] + R[4] * M[4] + R[5] * M[7], R[3] * M[2] + R[4] * M[5] + R[5] * M[8],
-        R[6] * M[0] + R[7] * M[3] + R[8] * M[6], R[6] * M[1] + R[7] * M[4] + R[8] * M[7], R[6] * M[2] + R[7] * M[5] + R[8] * M[8],
-    )
-    return (
-        t[0] * R[0] + t[1] * R[1] + t[2] * R[2], t[0] * R[3] + t[1] * R[4] + t[2] * R[5], t[0] * R[6] + t[1] * R[7] + t[2] * R[8],
-        t[3] * R[0] + t[4] * R[1] + t[5] * R[2], t[3] * R[3] + t[4] * R[4] + t[5] * R[5], t[3] * R[6] + t[4] * R[7] + t[5] * R[8],
-        t[6] * R[0] + t[7] * R[1] + t[8] * R[2], t[6] * R[3] + t[7] * R[4] + t[8] * R[5], t[6] * R[6] + t[7] * R[7] + t[8] * R[8],
-    )
-
-
-@jit
-def skew_mul(r, M):
-    """[r]x M for 3x3 M."""
-    return (
-        r[1] * M[6] - r[2] * M[3], r[1] * M[7] - r[2] * M[4], r[1] * M[8] - r[2] * M[5],
-        r[2] * M[0] - r[0] * M[6], r[2] * M[1] - r[0] * M[7], r[2] * M[2] - r[0] * M[8],
-        r[0] * M[3] - r[1] * M[0], r[0] * M[4] - r[1] * M[1], r[0] * M[5] - r[1] * M[2],
-    )
-
-
-@jit
-def mul_skew(M, r):
-    """M [r]x for 3x3 M."""
-    return (
-        M[1] * r[2] - M[2] * r[1], M[2] * r[0] - M[0] * r[2], M[0] * r[1] - M[1] * r[0],
-        M[4] * r[2] - M[5] * r[1], M[5] * r[0] - M[3] * r[2], M[3] * r[1] - M[4] * r[0],
-        M[7] * r[2] - M[8] * r[1], M[8] * r[0] - M[6] * r[2], M[6] * r[1] - M[7] * r[0],
-    )
-
-
-@jit
-def transpose3(M):
-    return (M[0], M[3], M[6], M[1], M[4], M[7], M[2], M[5], M[8])
-
-
-@jit
-def add33(X, Y):
-    return (X[0] + Y[0], X[1] + Y[1], X[2] + Y[2], X[3] + Y[3], X[4] + Y[4], X[5] + Y[5], X[6] + Y[6], X[7] + Y[7], X[8] + Y[8])
-
-
-@jit
-def sub33(X, Y):
-    return (X[0] - Y[0], X[1] - Y[1], X[2] - Y[2], X[3] - Y[3], X[4] - Y[4], X[5] - Y[5], X[6] - Y[6], X[7] - Y[7], X[8] - Y[8])
-
-
-@jit
-def articulated_to_parent(R, p, A, B, C):
-    """Blocks of X^T Ia X for the motion transform X from parent to child (parent_T_child = (R, p))."""
-    A1, B1, C1 = rot_congruence(R, A), rot_congruence(R, B), rot_congruence(R, C)
-    # [[1, 0], [[p]x, 1]] [[A1, B1], [B1^T, C1]] [[1, -[p]x], [0, 1]]:
-    # B2 = B1 - A1 [p]x,  C2 = C1 + [p]x B1 - B1^T [p]x - [p]x A1 [p]x  (and -B1^T [p]x = ([p]x B1)^T)
-    A1p = mul_skew(A1, p)
-    B2 = sub33(B1, A1p)
-    pB = skew_mul(p, B1)
-    C2 = sub33(add33(add33(C1, pB), transpose3(pB)), skew_mul(p, A1p))
-    return A1, B2, C2
-
-
-@jit
 def block_times(A, B, C, v, w):
     """[[A, B], [B^T, C]] (v, w)."""
     return add(mul_mv(A, v), mul_mv(B, w)), add(mul_mtv(B, v), mul_mv(C, w))
 
 
-@jit
+@jit_signature(types.none(ARRAY, I8, MAT3))
 def store_block(w, o, M):
     for k in range(9):
         w[o + k] = M[k]
@@ -352,24 +319,39 @@ def cholesky_solve6(M, rhs, out):
 
 @jit
 def aba(mf, mi, q, cq, sq, qd, tau, fext, use_fext, joint_terms, qdd, w, m6, r6):
-    """Forward dynamics qdd = M^-1 (tau - C qd - g + J^T fext - joint terms) in O(n)."""
+    """Forward dynamics qdd = M^-1 (tau - C qd - g + J^T fext - joint terms) in O(n), world frame."""
     nb = mi[0]
     for i in range(nb):
+        b = HI + BI * i
         R, p = joint_transform(mf, mi, i, q, cq, sq)
-        parent = mi[HI + BI * i + I_PARENT]
+        parent = mi[b + I_PARENT]
         if parent >= 0:
-            v, om = motion_to_child(R, p, vec3(w[parent], A_V), vec3(w[parent], A_V + 3))
+            Rp, pp = mat3(w[parent], A_R), vec3(w[parent], A_P)
+            p = add(pp, mul_mv(Rp, p))
+            R = mul_mm(Rp, R)
+            vp, wp = vec3(w[parent], A_V), vec3(w[parent], A_V + 3)
         else:
-            v = om = (0.0, 0.0, 0.0)
-        vj, wj, _, _ = joint_motion(mf, mi, i, qd, qd)
-        v, om = add(v, vj), add(om, wj)
-        cv, cw = cross_motion(v, om, vj, wj)
-        o = HF + BF * i + F_PHI
-        A, B, C = inertia_blocks(mf, o)
-        hv, hw = inertia_times(mf, o, v, om)
+            vp = wp = (0.0, 0.0, 0.0)
+        iv = mi[b + I_IV]
+        if mi[b + I_CODE] == FREE:
+            lv, lw = mul_mv(R, vec3(qd, iv)), mul_mv(R, vec3(qd, iv + 3))
+            vj, wj = add(lv, cross(p, lw)), lw
+        else:
+            sv, sw = joint_axis(mf, i)
+            psi_w = mul_mv(R, sw)
+            psi_v = add(mul_mv(R, sv), cross(p, psi_w))
+            store3(w[i], A_PSI, psi_v)
+            store3(w[i], A_PSI + 3, psi_w)
+            vj, wj = scale(psi_v, qd[iv]), scale(psi_w, qd[iv])
+        cv, cw = cross_motion(vp, wp, vj, wj)
+        v, om = add(vp, vj), add(wp, wj)
+        I = transform_inertia_to_parent(mf, HF + BF * i + F_PHI, R, p)
+        A, B, C = inertia_blocks(I, 0)
+        hv, hw = inertia_times(I, 0, v, om)
         pf, pn = cross_force(v, om, hv, hw)
         if use_fext:
-            pf, pn = sub(pf, vec3(fext[i], 0)), sub(pn, vec3(fext[i], 3))
+            ef, en = force_to_parent(R, p, vec3(fext[i], 0), vec3(fext[i], 3))
+            pf, pn = sub(pf, ef), sub(pn, en)
         store_mat3(w[i], A_R, R)
         store3(w[i], A_P, p)
         store3(w[i], A_V, v)
@@ -386,7 +368,7 @@ def aba(mf, mi, q, cq, sq, qd, tau, fext, use_fext, joint_terms, qdd, w, m6, r6)
         parent = mi[b + I_PARENT]
         d0 = mi[b + I_IV]
         if mi[b + I_CODE] == FREE:
-            # S = identity: the articulated inertia passed on is zero and the bias force is tau
+            # the articulated inertia passed on is zero and the bias force is tau in world coordinates
             if parent >= 0:
                 ff, fn = force_to_parent(mat3(w[i], A_R), vec3(w[i], A_P), vec3(tau, d0), vec3(tau, d0 + 3))
                 for k in range(3):
@@ -395,7 +377,7 @@ def aba(mf, mi, q, cq, sq, qd, tau, fext, use_fext, joint_terms, qdd, w, m6, r6)
             continue
         A, B, C = mat3(w[i], A_IA), mat3(w[i], A_IB), mat3(w[i], A_IC)
         pf, pn = vec3(w[i], A_PA), vec3(w[i], A_PA + 3)
-        sv, sw = joint_axis(mf, i)
+        sv, sw = vec3(w[i], A_PSI), vec3(w[i], A_PSI + 3)
         Uv, Uw = block_times(A, B, C, sv, sw)
         D = dot(sv, Uv) + dot(sw, Uw)
         u = tau[d0] - dot(sv, pf) - dot(sw, pn)
@@ -415,48 +397,47 @@ def aba(mf, mi, q, cq, sq, qd, tau, fext, use_fext, joint_terms, qdd, w, m6, r6)
             s = u * Dinv
             pa_f = add(add(pf, ic_v), scale(Uv, s))
             pa_n = add(add(pn, ic_w), scale(Uw, s))
-            R, p = mat3(w[i], A_R), vec3(w[i], A_P)
-            A2, B2, C2 = articulated_to_parent(R, p, A, B, C)
-            ff, fn = force_to_parent(R, p, pa_f, pa_n)
             for k in range(9):
-                w[parent, A_IA + k] += A2[k]
-                w[parent, A_IB + k] += B2[k]
-                w[parent, A_IC + k] += C2[k]
+                w[parent, A_IA + k] += A[k]
+                w[parent, A_IB + k] += B[k]
+                w[parent, A_IC + k] += C[k]
             for k in range(3):
-                w[parent, A_PA + k] += ff[k]
-                w[parent, A_PA + 3 + k] += fn[k]
+                w[parent, A_PA + k] += pa_f[k]
+                w[parent, A_PA + 3 + k] += pa_n[k]
     g = vec3(mf, 0)
     for i in range(nb):
         b = HI + BI * i
         parent = mi[b + I_PARENT]
-        R, p = mat3(w[i], A_R), vec3(w[i], A_P)
         if parent >= 0:
-            av, aw = motion_to_child(R, p, vec3(w[parent], A_ACC), vec3(w[parent], A_ACC + 3))
+            av, aw = vec3(w[parent], A_ACC), vec3(w[parent], A_ACC + 3)
         else:
-            av, aw = mul_mtv(R, scale(g, -1.0)), (0.0, 0.0, 0.0)
+            av, aw = scale(g, -1.0), (0.0, 0.0, 0.0)
         av, aw = add(av, vec3(w[i], A_C)), add(aw, vec3(w[i], A_C + 3))
         d0 = mi[b + I_IV]
         if mi[b + I_CODE] == FREE:
-            # qdd = IA^-1 (tau - pA) - a'
+            # a = IA^-1 (tau in world - pA); qdd = the body-frame twist rate of a - a'
+            R, p = mat3(w[i], A_R), vec3(w[i], A_P)
+            tf, tn = force_to_parent(R, p, vec3(tau, d0), vec3(tau, d0 + 3))
             for r in range(3):
                 for c in range(3):
                     m6[r, c] = w[i, A_IA + 3 * r + c]
                     m6[r, 3 + c] = w[i, A_IB + 3 * r + c]
                     m6[3 + r, c] = w[i, A_IB + 3 * c + r]
                     m6[3 + r, 3 + c] = w[i, A_IC + 3 * r + c]
-            for r in range(6):
-                r6[r] = tau[d0 + r] - w[i, A_PA + r]
+                r6[r] = tf[r] - w[i, A_PA + r]
+                r6[3 + r] = tn[r] - w[i, A_PA + 3 + r]
             cholesky_solve6(m6, r6, r6[6:])
+            a_v, a_w = vec3(r6, 6), vec3(r6, 9)
+            dv, dw = motion_to_child(R, p, sub(a_v, av), sub(a_w, aw))
             for r in range(3):
-                qdd[d0 + r] = r6[6 + r] - av[r]
-                qdd[d0 + 3 + r] = r6[9 + r] - aw[r]
-            av, aw = vec3(r6, 6), vec3(r6, 9)
+                qdd[d0 + r] = dv[r]
+                qdd[d0 + 3 + r] = dw[r]
+            av, aw = a_v, a_w
         else:
             Uv, Uw = vec3(w[i], A_U), vec3(w[i], A_U + 3)
             acc = w[i, A_DINV] * (w[i, A_UU] - dot(Uv, av) - dot(Uw, aw))
             qdd[d0] = acc
-            sv, sw = joint_axis(mf, i)
-            av, aw = add(av, scale(sv, acc)), add(aw, scale(sw, acc))
+            av, aw = add(av, scale(vec3(w[i], A_PSI), acc)), add(aw, scale(vec3(w[i], A_PSI + 3), acc))
         store3(w[i], A_ACC, av)
         store3(w[i], A_ACC + 3, aw)
 
@@ -486,9 +467,8 @@ def aba_one(mf, mi, q, qd, tau, joint_terms, qdd):
         return -2
     if not (finite_row(q) and finite_row(qd) and finite_row(tau)):
         return 0
-    w = np.empty((max(mi[0], 1), A_BODY))
-    m6, r6 = np.empty((6, 6)), np.empty(12)
-    cq, sq = np.empty(q.shape[0]), np.empty(q.shape[0])
-    sincos_block(q, cq, sq)
-    aba(mf, mi, q, cq, sq, qd, tau, w[:1], False, joint_terms, qdd, w, m6, r6)
+    w, scratch, cq, sq = sample_workspace(mi, A_BODY, q, 54)
+    m6, r6, fe = scratch[:36].reshape(6, 6), scratch[36:48], scratch[48:].reshape(1, 1, 6)[0]
+    no_fext = joint_terms < 0  # a non-literal flag: the same argument types as aba_batch's call
+    aba(mf, mi, q, cq, sq, qd, tau, fe, no_fext, joint_terms, qdd, w, m6, r6)
     return -1

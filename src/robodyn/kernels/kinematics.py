@@ -8,10 +8,9 @@ coordinates. Frames carry their placement in the kernel frame of their body (lay
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from ..model.layout import BI, HI, I_IV, I_NV, I_PARENT
-from .spatial import (BLOCK, add, cross, cross_motion, dof_axis, jit, joint_motion, joint_transform, mat3,
+from .spatial import (kernel, BLOCK, add, cross, cross_motion, dof_axis, jit, joint_motion, joint_transform, mat3,
                       motion_to_child, mul_mm, mul_mtv, mul_mv, store3, store_mat3, sub, trig_block, vec3)
 
 REFERENCE_WORLD, REFERENCE_LOCAL, REFERENCE_ALIGNED = 0, 1, 2
@@ -51,7 +50,7 @@ def store_homogeneous(out, R, p):
     out[3, 3] = 1.0
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@kernel
 def frame_poses(mf, mi, frame_bodies, frame_T, Q, out):
     """World poses (N, nf, 4, 4) of frames at placements frame_T (nf, 12) on frame_bodies."""
     pose = np.empty((max(mi[0], 1), 12))
@@ -77,7 +76,7 @@ def express_twist(v, w, Rf, pf, reference):
     return mul_mtv(Rf, v_point), mul_mtv(Rf, w)
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@kernel
 def frame_jacobian(mf, mi, Q, body, fT, reference, J):
     """Jacobians J (N, 6, nv) of the frame at placement fT on `body`, rows [linear; angular]."""
     pose = np.empty((max(mi[0], 1), 12))
@@ -130,7 +129,7 @@ def body_motions(mf, mi, q, cq, sq, qd, qdd, pose, vel, acc):
         store3(pose[i], 9, p)
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@kernel
 def frame_motion(mf, mi, Q, V, A, body, fT, reference, classical, vel_out, acc_out):
     """Frame velocity (N, 6) and acceleration (N, 6), rows [linear; angular].
 

@@ -1,4 +1,4 @@
-"""Joint torque regressor Y(q, qd, qdd) with tau = Y phi for the standard parameters phi, and energies.
+"""Joint torque regressor Y(q, qd, qdd) with tau = Y phi for the standard parameters phi.
 
 Body j's wrench f_j = I_j a_j + v_j x* I_j v_j is linear in its 10 parameters: f_j = A_j phi_j
 with A_j (6 x 10). Then tau_d = S_d . sum over the subtree of d's body of X* f_j, so the block
@@ -9,11 +9,10 @@ carried up the chain, column by column.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from ..model.layout import BF, BI, DF, F_ARMATURE, F_PHI, HF, HI, I_IV, I_NV, I_PARENT
 from .dynamics import finite_row
-from .spatial import (BLOCK, add, cross_force, cross_motion, dof_axis, dot, force_to_parent, inertia_times, jit, joint_motion,
+from .spatial import (kernel, BLOCK, add, cross_force, cross_motion, dof_axis, dot, force_to_parent, inertia_times, jit, joint_motion,
                       joint_transform, mat3, motion_to_child, mul_mm, mul_mtv, mul_mv, scale, store3, store_mat3,
                       trig_block, vec3)
 
@@ -23,8 +22,9 @@ G_BODY = 24
 
 
 @jit
-def regressor(mf, mi, q, cq, sq, qd, qdd, Y, w, blk, E):
+def regressor(mf, mi, q, cq, sq, qd, qdd, Y, w, blk, E, maps, convert):
     nb = mi[0]
+    tmp = E[0].copy()
     g = vec3(mf, 0)
     for i in range(nb):
         R, p = joint_transform(mf, mi, i, q, cq, sq)
@@ -53,6 +53,15 @@ def regressor(mf, mi, q, cq, sq, qd, qdd, Y, w, blk, E):
             gf, gn = cross_force(v, om, hv, hw)
             store3(blk[c], 0, add(f, gf))
             store3(blk[c], 3, add(n, gn))
+        if convert:  # columns for the user-frame parameters: blk <- blk @ maps[j]
+            for r in range(6):
+                for c in range(10):
+                    acc = 0.0
+                    for k in range(10):
+                        acc += blk[k, r] * maps[j, k, c]
+                    tmp[c] = acc
+                for c in range(10):
+                    blk[c, r] = tmp[c]
         i = j
         while i >= 0:
             bi = HI + BI * i
@@ -71,9 +80,13 @@ def regressor(mf, mi, q, cq, sq, qd, qdd, Y, w, blk, E):
             i = parent
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
-def regressor_batch(mf, mi, Q, V, A, Y):
-    """Y (N, nv, 10 nb) for states Q, V, A; returns the first sample with non-finite inputs or -1."""
+@kernel
+def regressor_batch(mf, mi, Q, V, A, maps, convert, Y):
+    """Y (N, nv, 10 nb) for states Q, V, A; returns the first sample with non-finite inputs or -1.
+
+    With `convert`, the columns are for the parameters in the user body frames, maps[j] (10, 10)
+    taking body j's user-frame parameters to its kernel-frame ones.
+    """
     w = np.empty((max(mi[0], 1), G_BODY))
     blk = np.empty((10, 6))
     E = np.eye(10)
@@ -88,53 +101,5 @@ def regressor_batch(mf, mi, Q, V, A, Y):
                     bad = k
                 continue
             Y[k] = 0.0
-            regressor(mf, mi, Q[k], cq[k - k0], sq[k - k0], V[k], A[k], Y[k], w, blk, E)
-    return bad
-
-
-@njit(cache=True, nogil=True, error_model="numpy")
-def energy_batch(mf, mi, Q, V, use_armature, T, U):
-    """Kinetic energy T (N,) (with rotor inertia when use_armature) and potential energy U (N,)."""
-    nb = mi[0]
-    dof0 = HF + BF * nb
-    w = np.empty((max(nb, 1), G_BODY))
-    cq, sq = np.empty((BLOCK, Q.shape[1])), np.empty((BLOCK, Q.shape[1]))
-    g = vec3(mf, 0)
-    bad = -1
-    for k0 in range(0, Q.shape[0], BLOCK):
-        k1 = min(Q.shape[0], k0 + BLOCK)
-        trig_block(Q, k0, k1, cq, sq)
-        for k in range(k0, k1):
-            q, qd = Q[k], V[k]
-            if not (finite_row(q) and finite_row(qd)):
-                if bad < 0:
-                    bad = k
-                continue
-            kinetic, potential = 0.0, 0.0
-            for i in range(nb):
-                R, p = joint_transform(mf, mi, i, q, cq[k - k0], sq[k - k0])
-                parent = mi[HI + BI * i + I_PARENT]
-                if parent >= 0:
-                    v, om = motion_to_child(R, p, vec3(w[parent], G_V), vec3(w[parent], G_V + 3))
-                    Rp, pp = mat3(w[parent], G_R), vec3(w[parent], G_P)
-                    p = add(pp, mul_mv(Rp, p))
-                    R = mul_mm(Rp, R)
-                else:
-                    v = om = (0.0, 0.0, 0.0)
-                vj, wj, _, _ = joint_motion(mf, mi, i, qd, qd)
-                v, om = add(v, vj), add(om, wj)
-                store_mat3(w[i], G_R, R)
-                store3(w[i], G_P, p)
-                store3(w[i], G_V, v)
-                store3(w[i], G_V + 3, om)
-                o = HF + BF * i + F_PHI
-                hv, hw = inertia_times(mf, o, v, om)
-                kinetic += 0.5 * (dot(v, hv) + dot(om, hw))
-                # potential: -g . (m p + R h), the mass-weighted world centre of mass
-                potential -= dot(g, add(scale(p, mf[o]), mul_mv(R, vec3(mf, o + 1))))
-            if use_armature:
-                for d in range(mi[2]):
-                    kinetic += 0.5 * mf[dof0 + DF * d + F_ARMATURE] * qd[d] * qd[d]
-            T[k] = kinetic
-            U[k] = potential
+            regressor(mf, mi, Q[k], cq[k - k0], sq[k - k0], V[k], A[k], Y[k], w, blk, E, maps, convert)
     return bad

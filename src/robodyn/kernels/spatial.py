@@ -8,25 +8,42 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from numba import njit, types
 
 from ..model.joints import FREE
 from ..model.layout import BF, BI, F_PP, F_PRISMATIC, F_RP, HF, HI, I_CODE, I_IQ, I_IV, I_NV
 from .trig import sincos_block
 
-jit = njit(cache=True, inline="never", nogil=True, error_model="numpy")
-# mid-sized helpers that LLVM does not inline by itself: inlined in numba IR instead
-jit_inline = njit(cache=True, inline="always", nogil=True, error_model="numpy")
+# Decorators. error_model="numpy": float division by zero gives inf/nan instead of a Python
+# exception (faster code; inputs are checked at the public boundary). fastmath is off.
+_OPTIONS = dict(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
+#: small helpers (LLVM inlines them)
+jit = njit(inline="never", **_OPTIONS)
+#: mid-sized helpers on hot paths, inlined in numba's IR (LLVM would not)
+jit_inline = njit(inline="always", **_OPTIONS)
+#: kernels called from Python
+kernel = njit(**_OPTIONS)
+
+# Helpers that take integer offsets get explicit signatures: called with constant offsets,
+# numba would otherwise compile one specialisation per constant (Literal[int]) value.
+F8, I8 = types.float64, types.int64
+ARRAY = types.Array(F8, 1, "C")
+VEC3, MAT3 = types.UniTuple(F8, 3), types.UniTuple(F8, 9)
+
+
+def jit_signature(signature):
+    """A small helper compiled for exactly `signature` (eagerly; loaded from the cache after the first time)."""
+    return njit(signature, inline="never", **_OPTIONS)
 
 # ---------------------------------------------------------------- 3-vectors
 
 
-@jit
+@jit_signature(VEC3(ARRAY, I8))
 def vec3(a, i):
     return (a[i], a[i + 1], a[i + 2])
 
 
-@jit
+@jit_signature(types.none(ARRAY, I8, VEC3))
 def store3(a, i, x):
     a[i], a[i + 1], a[i + 2] = x[0], x[1], x[2]
 
@@ -59,12 +76,12 @@ def cross(x, y):
 # ---------------------------------------------------------------- 3x3 matrices
 
 
-@jit
+@jit_signature(MAT3(ARRAY, I8))
 def mat3(a, i):
     return (a[i], a[i + 1], a[i + 2], a[i + 3], a[i + 4], a[i + 5], a[i + 6], a[i + 7], a[i + 8])
 
 
-@jit
+@jit_signature(types.none(ARRAY, I8, MAT3))
 def store_mat3(a, i, R):
     for k in range(9):
         a[i + k] = R[k]
@@ -189,26 +206,26 @@ BLOCK = 32
 # ---------------------------------------------------------------- spatial algebra
 
 
-@jit_inline
+@jit
 def motion_to_child(R, p, v, w):
     """A motion (v, w) in parent coordinates, seen in the child frame parent_T_child = (R, p)."""
     return mul_mtv(R, sub(v, cross(p, w))), mul_mtv(R, w)
 
 
-@jit_inline
+@jit
 def force_to_parent(R, p, f, n):
     """A force (f, n) in child coordinates, seen in the parent frame."""
     fp = mul_mv(R, f)
     return fp, add(mul_mv(R, n), cross(p, fp))
 
 
-@jit_inline
+@jit
 def cross_motion(v, w, u, x):
     """(v, w) x (u, x) for motions."""
     return add(cross(w, u), cross(v, x)), cross(w, x)
 
 
-@jit_inline
+@jit
 def cross_force(v, w, f, n):
     """(v, w) x* (f, n) for a motion acting on a force."""
     return cross(w, f), add(cross(w, n), cross(v, f))
@@ -226,7 +243,7 @@ def inertia_times(a, o, v, w):
     return sub(scale(v, m), cross(h, w)), add(Iw, cross(h, v))
 
 
-@jit
+@jit_signature(types.UniTuple(F8, 10)(ARRAY, I8, MAT3, VEC3))
 def transform_inertia_to_parent(a, o, R, p):
     """Standard parameters a[o:o+10] of a body in child coordinates, expressed in the parent
     frame parent_T_child = (R, p): the 10-tuple [m, h, Ixx, Ixy, Iyy, Ixz, Iyz, Izz]."""

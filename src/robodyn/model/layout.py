@@ -10,7 +10,7 @@ and the placement of a kernel frame in its parent's kernel frame is U_parent * P
 joint coordinates are unchanged. Inertial parameters, frames and external forces are mapped
 with U exactly (robodyn.model.layout.user_transforms); joint-space results need no mapping.
 
-Integer buffer ``mi``: header [nb, nq, nv, 0], then per body
+Integer buffer ``mi``: header [nb, nq, nv, branched], then per body
     [parent, joint code, q index, nq_j, v index, nv_j, 0, 0].
 Float buffer ``mf``: header [gx, gy, gz, 0], then per body
     [R_P (9, row-major), p_P (3), phi in the kernel frame (10), prismatic flag, 0],
@@ -80,7 +80,8 @@ def pack(model) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     P = kernel_placements(model, U)
     mi = np.zeros(HI + BI * nb, dtype=np.int64)
     mf = np.zeros(HF + BF * nb + DF * nv)
-    mi[:4] = (nb, model.nq, nv, 0)
+    branched = any(model.parents[i] != i - 1 for i in range(nb))
+    mi[:4] = (nb, model.nq, nv, int(branched))
     mf[:3] = model.gravity
     for i in range(nb):
         b = HI + BI * i
