@@ -1,0 +1,183 @@
+"""The manipulator equations against Pinocchio: tau, qdd, M, C, g, Y, energies, external forces.
+
+Pinocchio parses the same URDF independently (for generated models and the PUMA 560, the URDF
+that robodyn writes). Agreement is asserted to 1e-9 relative to the size of the result.
+"""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import robodyn
+from oracle import pin_model, pin_velocity_permutation, random_tree_urdf
+from robodyn.model.inertia import transform_parameters
+
+TREE = random_tree_urdf(12, seed=11)
+CASES = {
+    "panda": lambda: (robodyn.load("panda"), robodyn.load("panda").source, False),
+    "ur5": lambda: (robodyn.load("ur5"), robodyn.load("ur5").source, False),
+    "random_tree": lambda: (robodyn.Model.from_urdf(TREE), TREE, False),
+    "chain30": lambda: (robodyn.robots.chain(30), robodyn.robots.chain(30).to_urdf(), False),
+    "floating_tree": lambda: (robodyn.Model.from_urdf(TREE, floating_base=True), TREE, True),
+    "puma560_dh": lambda: (robodyn.robots.puma560(), robodyn.robots.puma560().to_urdf(), False),
+}
+
+
+class Oracle:
+    """A robodyn model, its Pinocchio twin and the coordinate maps between them."""
+
+    def __init__(self, name):
+        self.model, urdf, floating = CASES[name]()
+        self.pmodel = pin_model(urdf, floating)
+        self.pdata = self.pmodel.createData()
+        self.qmap, self.vmap = pin_velocity_permutation(self.model, self.pmodel)
+        cols = []
+        for j in self.model.joint_names:
+            jid = self.pmodel.getJointId(j) if j != "root_joint" else 1
+            cols += list(range(10 * (jid - 1), 10 * jid))
+        self.param_cols = np.array(cols)
+        # robodyn's body frame is Pinocchio's joint frame times the body offset (standard DH):
+        # parameters and forces given in the body frame map to the joint frame with it
+        S = self.model.body_offsets
+        self.offsets = S
+        eye = np.eye(10)
+        self.param_maps = [np.column_stack([transform_parameters(e, T[:3, :3], T[:3, 3]) for e in eye]) for T in S]
+
+    def force(self, i, f):
+        """A body-frame [force; moment] of body i as a Pinocchio (joint-frame) Force."""
+        R, p = self.offsets[i][:3, :3], self.offsets[i][:3, 3]
+        lin = R @ f[:3]
+        return pin.Force(lin, R @ f[3:] + np.cross(p, lin))
+
+    def regressor(self, Yp):
+        Y = Yp[self.vmap][:, self.param_cols].copy()
+        for i in range(self.model.nbodies):
+            Y[:, 10 * i : 10 * i + 10] = Y[:, 10 * i : 10 * i + 10] @ self.param_maps[i]
+        return Y
+
+    def q(self, q):
+        out = np.zeros(self.model.nq)
+        out[self.qmap] = q
+        return out
+
+    def v(self, v):
+        out = np.zeros(self.model.nv)
+        out[self.vmap] = v
+        return out
+
+    def back(self, x):
+        """A Pinocchio velocity-sized vector in robodyn's order."""
+        return np.asarray(x)[self.vmap]
+
+    def back2(self, X):
+        return np.asarray(X)[np.ix_(self.vmap, self.vmap)]
+
+
+@pytest.fixture(scope="module", params=list(CASES))
+def oracle(request):
+    return Oracle(request.param)
+
+
+def close(actual, expected, rtol=1e-9):
+    expected = np.asarray(expected)
+    scale = max(1.0, float(np.abs(expected).max()))
+    np.testing.assert_allclose(actual, expected, rtol=0, atol=rtol * scale)
+
+
+def states(model, n, seed):
+    rng = np.random.default_rng(seed)
+    return model.random_configuration(n, rng=seed), rng.normal(size=(n, model.nv)), rng.normal(size=(n, model.nv))
+
+
+def test_inverse_dynamics(oracle):
+    m, pm, pd = oracle.model, oracle.pmodel, oracle.pdata
+    Q, V, A = states(m, 20, 1)
+    tau_batch = robodyn.inverse_dynamics(m, Q, V, A, friction=False, armature=False)
+    for k in range(len(Q)):
+        expected = oracle.back(pin.rnea(pm, pd, oracle.q(Q[k]), oracle.v(V[k]), oracle.v(A[k])))
+        close(tau_batch[k], expected)
+        close(robodyn.inverse_dynamics(m, Q[k], V[k], A[k], friction=False, armature=False), expected)
+
+
+def test_forward_dynamics(oracle):
+    m, pm, pd = oracle.model, oracle.pmodel, oracle.pdata
+    Q, V, T = states(m, 20, 2)
+    T *= 10.0
+    qdd_batch = robodyn.forward_dynamics(m, Q, V, T, friction=False, armature=False)
+    for k in range(len(Q)):
+        expected = oracle.back(pin.aba(pm, pd, oracle.q(Q[k]), oracle.v(V[k]), oracle.v(T[k])))
+        close(qdd_batch[k], expected)
+        close(robodyn.forward_dynamics(m, Q[k], V[k], T[k], friction=False, armature=False), expected)
+
+
+def test_mass_gravity_coriolis(oracle):
+    m, pm, pd = oracle.model, oracle.pmodel, oracle.pdata
+    Q, V, _ = states(m, 10, 3)
+    M, C, G = (robodyn.mass_matrix(m, Q, armature=False), robodyn.coriolis_matrix(m, Q, V),
+               robodyn.gravity_torques(m, Q))
+    for k in range(len(Q)):
+        q, v = oracle.q(Q[k]), oracle.v(V[k])
+        Mp = pin.crba(pm, pd, q)
+        Mp = np.triu(Mp) + np.triu(Mp, 1).T
+        close(M[k], oracle.back2(Mp))
+        close(robodyn.mass_matrix(m, Q[k], armature=False), oracle.back2(Mp))
+        close(C[k], oracle.back2(pin.computeCoriolisMatrix(pm, pd, q, v)))
+        close(robodyn.coriolis_matrix(m, Q[k], V[k]), oracle.back2(pin.computeCoriolisMatrix(pm, pd, q, v)))
+        close(G[k], oracle.back(pin.computeGeneralizedGravity(pm, pd, q)))
+        close(robodyn.bias_torques(m, Q[k], V[k]), oracle.back(pin.nonLinearEffects(pm, pd, q, v)))
+
+
+def test_regressor(oracle):
+    m, pm, pd = oracle.model, oracle.pmodel, oracle.pdata
+    Q, V, A = states(m, 6, 4)
+    Y = robodyn.joint_torque_regressor(m, Q, V, A)
+    assert Y.shape == (6, m.nv, 10 * m.nbodies)
+    for k in range(len(Q)):
+        Yp = pin.computeJointTorqueRegressor(pm, pd, oracle.q(Q[k]), oracle.v(V[k]), oracle.v(A[k]))
+        close(Y[k], oracle.regressor(Yp))
+
+
+def test_energies(oracle):
+    m, pm, pd = oracle.model, oracle.pmodel, oracle.pdata
+    Q, V, _ = states(m, 5, 5)
+    T, U = robodyn.kinetic_energy(m, Q, V, armature=False), robodyn.potential_energy(m, Q)
+    for k in range(len(Q)):
+        q, v = oracle.q(Q[k]), oracle.v(V[k])
+        close(T[k], pin.computeKineticEnergy(pm, pd, q, v))
+        close(U[k], pin.computePotentialEnergy(pm, pd, q))
+
+
+def test_external_forces(oracle):
+    m, pm, pd = oracle.model, oracle.pmodel, oracle.pdata
+    Q, V, A = states(m, 4, 6)
+    F = np.random.default_rng(7).normal(size=(4, m.nbodies, 6))
+    tau = robodyn.inverse_dynamics(m, Q, V, A, F, friction=False, armature=False)
+    qdd = robodyn.forward_dynamics(m, Q, V, tau, F, friction=False, armature=False)
+    for k in range(len(Q)):
+        fext = [pin.Force.Zero() for _ in range(pm.njoints)]
+        for i, j in enumerate(m.joint_names):
+            jid = pm.getJointId(j) if j != "root_joint" else 1
+            fext[jid] = oracle.force(i, F[k, i])
+        q, v, a = oracle.q(Q[k]), oracle.v(V[k]), oracle.v(A[k])
+        close(tau[k], oracle.back(pin.rnea(pm, pd, q, v, a, fext)))
+        close(qdd[k], A[k])
+        close(oracle.back(pin.aba(pm, pd, q, v, oracle.v(tau[k]), fext)), A[k])
+    # one set of forces for every sample
+    close(robodyn.inverse_dynamics(m, Q, V, A, F[0], friction=False, armature=False)[1],
+          robodyn.inverse_dynamics(m, Q[1], V[1], A[1], F[0], friction=False, armature=False))
+
+
+def test_armature_matches_pinocchio():
+    o = Oracle("ur5")
+    arm = np.linspace(0.1, 0.6, 6)
+    model = o.model.with_armature(arm)
+    o.pmodel.armature = arm
+    pd = o.pmodel.createData()
+    Q, V, A = states(model, 5, 8)
+    for k in range(5):
+        q, v, a = o.q(Q[k]), o.v(V[k]), o.v(A[k])
+        close(robodyn.inverse_dynamics(model, Q[k], V[k], A[k], friction=False), o.back(pin.rnea(o.pmodel, pd, q, v, a)))
+        tau = robodyn.inverse_dynamics(model, Q[k], V[k], A[k], friction=False)
+        close(robodyn.forward_dynamics(model, Q[k], V[k], tau, friction=False), A[k])
+        Mp = pin.crba(o.pmodel, pd, q)
+        close(robodyn.mass_matrix(model, Q[k]), o.back2(np.triu(Mp) + np.triu(Mp, 1).T))
