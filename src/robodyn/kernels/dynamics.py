@@ -18,10 +18,11 @@ import math
 import numpy as np
 
 from ..model.joints import FREE
-from ..model.layout import BF, BI, DF, F_ARMATURE, F_COULOMB, F_PHI, F_VISCOUS, HF, HI, I_CODE, I_IV, I_NV, I_PARENT
+from ..model.layout import (BF, BI, DF, F_ARMATURE, F_COULOMB, F_PHI, F_PRISMATIC, F_VISCOUS, HF, HI, I_CODE, I_IV, I_NV,
+                            I_PARENT)
 from numba import types
 
-from .spatial import (ARRAY, I8, MAT3, jit_signature, kernel, BLOCK, add, cross, cross_force, cross_motion, dof_axis, dot, force_to_parent, inertia_times,
+from .spatial import (ARRAY, F8, I8, MAT3, jit_signature, kernel, BLOCK, add, cross, cross_force, cross_motion, dof_axis, dot, force_to_parent, inertia_times,
                       jit, joint_axis, joint_motion, joint_transform, mat3, motion_to_child, mul_mm, mul_mtv, mul_mv, scale,
                       store3, store_mat3, sub, transform_inertia_to_parent, trig_block, vec3)
 from .trig import sincos_block
@@ -104,22 +105,31 @@ def rnea(mf, mi, q, cq, sq, qd, qdd, fext, use_fext, gravity_scale, joint_terms,
         b = HI + BI * i
         f, n = vec3(w[i], W_F), vec3(w[i], W_F + 3)
         iv = mi[b + I_IV]
-        for c in range(mi[b + I_NV]):
-            sv, sw = dof_axis(mf, mi, i, c)
-            t = dot(sv, f) + dot(sw, n)
-            d = iv + c
-            o = dof_offset(mi, d)
-            if joint_terms & JOINT_ARMATURE:
-                t += mf[o + F_ARMATURE] * qdd[d]
-            if joint_terms & JOINT_FRICTION:
-                t += friction_torque(mf, o, qd[d])
-            tau[d] = t
+        if mi[b + I_NV] == 1:  # S^T f: the z force (prismatic) or the z moment (revolute)
+            pr = mf[HF + BF * i + F_PRISMATIC]
+            tau[iv] = pr * f[2] + (1.0 - pr) * n[2]
+        else:
+            store3(tau, iv, f)
+            store3(tau, iv + 3, n)
         parent = mi[b + I_PARENT]
         if parent >= 0:
             fp, n_p = force_to_parent(mat3(w[i], W_R), vec3(w[i], W_P), f, n)
             for k in range(3):
                 w[parent, W_F + k] += fp[k]
                 w[parent, W_F + 3 + k] += n_p[k]
+    if joint_terms:
+        add_joint_terms(mf, mi, qd, qdd, joint_terms, tau)
+
+
+@jit
+def add_joint_terms(mf, mi, qd, qdd, joint_terms, tau):
+    """tau += armature * qdd and/or viscous * qd + coulomb * sign(qd), per velocity dof."""
+    for d in range(mi[2]):
+        o = dof_offset(mi, d)
+        if joint_terms & JOINT_ARMATURE:
+            tau[d] += mf[o + F_ARMATURE] * qdd[d]
+        if joint_terms & JOINT_FRICTION:
+            tau[d] += friction_torque(mf, o, qd[d])
 
 
 @kernel
@@ -254,14 +264,36 @@ def crba_one(mf, mi, q, use_armature, M):
 # velocity-product acceleration c, motion subspace Psi (1-DoF joints), articulated inertia
 # blocks A, B, C ([[A, B], [B^T, C]], [linear; angular]), bias force pA, U = IA Psi, 1 / D, u,
 # acceleration a.
+# A and C are symmetric and stored as (xx, xy, xz, yy, yz, zz).
 A_R, A_P, A_V, A_C, A_PSI, A_IA, A_IB, A_IC, A_PA, A_U, A_DINV, A_UU, A_ACC = (
-    0, 9, 12, 18, 24, 30, 39, 48, 57, 63, 69, 70, 71)
-A_BODY = 77
+    0, 9, 12, 18, 24, 30, 36, 45, 51, 57, 63, 64, 65)
+A_BODY = 71
 
 
 @jit
-def sym_rank1_sub(M, x, y, s):
-    """M - s x y^T for 3x3 M (9-tuple)."""
+def sym6(a, o):
+    """A symmetric 3x3 matrix stored at a[o:o+6] as (xx, xy, xz, yy, yz, zz)."""
+    return (a[o], a[o + 1], a[o + 2], a[o + 3], a[o + 4], a[o + 5])
+
+
+@jit
+def sym_mv(S, x):
+    """S @ x for a symmetric S (6-tuple)."""
+    return (S[0] * x[0] + S[1] * x[1] + S[2] * x[2],
+            S[1] * x[0] + S[3] * x[1] + S[4] * x[2],
+            S[2] * x[0] + S[4] * x[1] + S[5] * x[2])
+
+
+@jit
+def sym_rank1_sub(S, x, s):
+    """S - s x x^T for a symmetric S (6-tuple)."""
+    return (S[0] - s * x[0] * x[0], S[1] - s * x[0] * x[1], S[2] - s * x[0] * x[2],
+            S[3] - s * x[1] * x[1], S[4] - s * x[1] * x[2], S[5] - s * x[2] * x[2])
+
+
+@jit
+def rank1_sub(M, x, y, s):
+    """M - s x y^T for a general 3x3 M (9-tuple)."""
     return (
         M[0] - s * x[0] * y[0], M[1] - s * x[0] * y[1], M[2] - s * x[0] * y[2],
         M[3] - s * x[1] * y[0], M[4] - s * x[1] * y[1], M[5] - s * x[1] * y[2],
@@ -271,23 +303,23 @@ def sym_rank1_sub(M, x, y, s):
 
 @jit
 def block_times(A, B, C, v, w):
-    """[[A, B], [B^T, C]] (v, w)."""
-    return add(mul_mv(A, v), mul_mv(B, w)), add(mul_mtv(B, v), mul_mv(C, w))
+    """[[A, B], [B^T, C]] (v, w) with A, C symmetric (6-tuples) and B a 9-tuple."""
+    return add(sym_mv(A, v), mul_mv(B, w)), add(mul_mtv(B, v), sym_mv(C, w))
 
 
-@jit_signature(types.none(ARRAY, I8, MAT3))
-def store_block(w, o, M):
-    for k in range(9):
-        w[o + k] = M[k]
+@jit_signature(types.none(ARRAY, I8, types.UniTuple(F8, 6)))
+def store_sym(w, o, S):
+    for k in range(6):
+        w[o + k] = S[k]
 
 
 @jit
-def inertia_blocks(a, o):
-    """Spatial inertia blocks [[m 1, -[h]x], [[h]x, I]] of standard parameters a[o:o+10]."""
-    m, hx, hy, hz = a[o], a[o + 1], a[o + 2], a[o + 3]
-    A = (m, 0.0, 0.0, 0.0, m, 0.0, 0.0, 0.0, m)
+def inertia_blocks(a):
+    """Spatial inertia blocks (m 1, -[h]x, I) of standard parameters a (10-tuple): symmetric, 9, symmetric."""
+    m, hx, hy, hz = a[0], a[1], a[2], a[3]
+    A = (m, 0.0, 0.0, m, 0.0, m)
     B = (0.0, hz, -hy, -hz, 0.0, hx, hy, -hx, 0.0)  # -[h]x
-    C = (a[o + 4], a[o + 5], a[o + 7], a[o + 5], a[o + 6], a[o + 8], a[o + 7], a[o + 8], a[o + 9])
+    C = (a[4], a[5], a[7], a[6], a[8], a[9])
     return A, B, C
 
 
@@ -346,8 +378,8 @@ def aba(mf, mi, q, cq, sq, qd, tau, fext, use_fext, joint_terms, qdd, w, m6, r6)
         cv, cw = cross_motion(vp, wp, vj, wj)
         v, om = add(vp, vj), add(wp, wj)
         I = transform_inertia_to_parent(mf, HF + BF * i + F_PHI, R, p)
-        A, B, C = inertia_blocks(I, 0)
-        hv, hw = inertia_times(I, 0, v, om)
+        A, B, C = inertia_blocks(I)
+        hv, hw = add(scale(v, I[0]), cross(om, (I[1], I[2], I[3]))), add(sym_mv(C, om), cross((I[1], I[2], I[3]), v))
         pf, pn = cross_force(v, om, hv, hw)
         if use_fext:
             ef, en = force_to_parent(R, p, vec3(fext[i], 0), vec3(fext[i], 3))
@@ -358,9 +390,9 @@ def aba(mf, mi, q, cq, sq, qd, tau, fext, use_fext, joint_terms, qdd, w, m6, r6)
         store3(w[i], A_V + 3, om)
         store3(w[i], A_C, cv)
         store3(w[i], A_C + 3, cw)
-        store_block(w[i], A_IA, A)
-        store_block(w[i], A_IB, B)
-        store_block(w[i], A_IC, C)
+        store_sym(w[i], A_IA, A)
+        store_mat3(w[i], A_IB, B)
+        store_sym(w[i], A_IC, C)
         store3(w[i], A_PA, pf)
         store3(w[i], A_PA + 3, pn)
     for i in range(nb - 1, -1, -1):
@@ -375,7 +407,7 @@ def aba(mf, mi, q, cq, sq, qd, tau, fext, use_fext, joint_terms, qdd, w, m6, r6)
                     w[parent, A_PA + k] += ff[k]
                     w[parent, A_PA + 3 + k] += fn[k]
             continue
-        A, B, C = mat3(w[i], A_IA), mat3(w[i], A_IB), mat3(w[i], A_IC)
+        A, B, C = sym6(w[i], A_IA), mat3(w[i], A_IB), sym6(w[i], A_IC)
         pf, pn = vec3(w[i], A_PA), vec3(w[i], A_PA + 3)
         sv, sw = vec3(w[i], A_PSI), vec3(w[i], A_PSI + 3)
         Uv, Uw = block_times(A, B, C, sv, sw)
@@ -392,15 +424,16 @@ def aba(mf, mi, q, cq, sq, qd, tau, fext, use_fext, joint_terms, qdd, w, m6, r6)
         w[i, A_DINV] = Dinv
         w[i, A_UU] = u
         if parent >= 0:
-            A, B, C = sym_rank1_sub(A, Uv, Uv, Dinv), sym_rank1_sub(B, Uv, Uw, Dinv), sym_rank1_sub(C, Uw, Uw, Dinv)
+            A, B, C = sym_rank1_sub(A, Uv, Dinv), rank1_sub(B, Uv, Uw, Dinv), sym_rank1_sub(C, Uw, Dinv)
             ic_v, ic_w = block_times(A, B, C, vec3(w[i], A_C), vec3(w[i], A_C + 3))
             s = u * Dinv
             pa_f = add(add(pf, ic_v), scale(Uv, s))
             pa_n = add(add(pn, ic_w), scale(Uw, s))
-            for k in range(9):
+            for k in range(6):
                 w[parent, A_IA + k] += A[k]
-                w[parent, A_IB + k] += B[k]
                 w[parent, A_IC + k] += C[k]
+            for k in range(9):
+                w[parent, A_IB + k] += B[k]
             for k in range(3):
                 w[parent, A_PA + k] += pa_f[k]
                 w[parent, A_PA + 3 + k] += pa_n[k]
@@ -418,12 +451,13 @@ def aba(mf, mi, q, cq, sq, qd, tau, fext, use_fext, joint_terms, qdd, w, m6, r6)
             # a = IA^-1 (tau in world - pA); qdd = the body-frame twist rate of a - a'
             R, p = mat3(w[i], A_R), vec3(w[i], A_P)
             tf, tn = force_to_parent(R, p, vec3(tau, d0), vec3(tau, d0 + 3))
+            sym_index = (0, 1, 2, 1, 3, 4, 2, 4, 5)
             for r in range(3):
                 for c in range(3):
-                    m6[r, c] = w[i, A_IA + 3 * r + c]
+                    m6[r, c] = w[i, A_IA + sym_index[3 * r + c]]
                     m6[r, 3 + c] = w[i, A_IB + 3 * r + c]
                     m6[3 + r, c] = w[i, A_IB + 3 * c + r]
-                    m6[3 + r, 3 + c] = w[i, A_IC + 3 * r + c]
+                    m6[3 + r, 3 + c] = w[i, A_IC + sym_index[3 * r + c]]
                 r6[r] = tf[r] - w[i, A_PA + r]
                 r6[3 + r] = tn[r] - w[i, A_PA + 3 + r]
             cholesky_solve6(m6, r6, r6[6:])
