@@ -125,14 +125,13 @@ def coriolis_batch(mf, mi, Q, V, C):
     s6 = np.empty(6)
     cq, sq = np.empty((BLOCK, Q.shape[1])), np.empty((BLOCK, Q.shape[1]))
     bad = -1
-    for k0 in range(0, Q.shape[0], BLOCK):
-        k1 = min(Q.shape[0], k0 + BLOCK)
-        trig_block(Q, k0, k1, cq, sq)
-        for k in range(k0, k1):
-            if not (finite_row(Q[k]) and finite_row(V[k])):
-                if bad < 0:
-                    bad = k
-                continue
-            C[k] = 0.0
-            coriolis(mf, mi, Q[k], cq[k - k0], sq[k - k0], V[k], C[k], w, wd, s6)
+    for k in range(Q.shape[0]):
+        if k % BLOCK == 0:  # cos and sin of the next block of samples
+            trig_block(Q, k, min(Q.shape[0], k + BLOCK), cq, sq)
+        if not (finite_row(Q[k]) and finite_row(V[k])):
+            if bad < 0:
+                bad = k
+            continue
+        C[k] = 0.0
+        coriolis(mf, mi, Q[k], cq[k % BLOCK], sq[k % BLOCK], V[k], C[k], w, wd, s6)
     return bad

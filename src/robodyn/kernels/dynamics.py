@@ -137,16 +137,15 @@ def rnea_batch(mf, mi, Q, V, A, FE, use_fext, gravity_scale, joint_terms, TAU):
     w = np.empty((max(mi[0], 1), W_BODY))
     cq, sq = np.empty((BLOCK, Q.shape[1])), np.empty((BLOCK, Q.shape[1]))
     bad = -1
-    for k0 in range(0, Q.shape[0], BLOCK):
-        k1 = min(Q.shape[0], k0 + BLOCK)
-        trig_block(Q, k0, k1, cq, sq)
-        for k in range(k0, k1):
-            if not (finite_row(Q[k]) and finite_row(V[k]) and finite_row(A[k])):
-                if bad < 0:
-                    bad = k
-                continue
-            rnea(mf, mi, Q[k], cq[k - k0], sq[k - k0], V[k], A[k], FE[k if use_fext else 0], use_fext,
-                 gravity_scale, joint_terms, TAU[k], w)
+    for k in range(Q.shape[0]):
+        if k % BLOCK == 0:  # cos and sin of the next block of samples
+            trig_block(Q, k, min(Q.shape[0], k + BLOCK), cq, sq)
+        if not (finite_row(Q[k]) and finite_row(V[k]) and finite_row(A[k])):
+            if bad < 0:
+                bad = k
+            continue
+        rnea(mf, mi, Q[k], cq[k % BLOCK], sq[k % BLOCK], V[k], A[k], FE[k if use_fext else 0], use_fext,
+             gravity_scale, joint_terms, TAU[k], w)
     return bad
 
 
@@ -234,15 +233,14 @@ def crba_batch(mf, mi, Q, use_armature, M):
     wd = np.empty((max(mi[2], 1), 6))
     cq, sq = np.empty((BLOCK, Q.shape[1])), np.empty((BLOCK, Q.shape[1]))
     bad = -1
-    for k0 in range(0, Q.shape[0], BLOCK):
-        k1 = min(Q.shape[0], k0 + BLOCK)
-        trig_block(Q, k0, k1, cq, sq)
-        for k in range(k0, k1):
-            if not finite_row(Q[k]):
-                if bad < 0:
-                    bad = k
-                continue
-            crba(mf, mi, Q[k], cq[k - k0], sq[k - k0], use_armature, M[k], w, wd)
+    for k in range(Q.shape[0]):
+        if k % BLOCK == 0:  # cos and sin of the next block of samples
+            trig_block(Q, k, min(Q.shape[0], k + BLOCK), cq, sq)
+        if not finite_row(Q[k]):
+            if bad < 0:
+                bad = k
+            continue
+        crba(mf, mi, Q[k], cq[k % BLOCK], sq[k % BLOCK], use_armature, M[k], w, wd)
     return bad
 
 
@@ -482,16 +480,15 @@ def aba_batch(mf, mi, Q, V, TAU, FE, use_fext, joint_terms, QDD):
     m6, r6 = np.empty((6, 6)), np.empty(12)
     cq, sq = np.empty((BLOCK, Q.shape[1])), np.empty((BLOCK, Q.shape[1]))
     bad = -1
-    for k0 in range(0, Q.shape[0], BLOCK):
-        k1 = min(Q.shape[0], k0 + BLOCK)
-        trig_block(Q, k0, k1, cq, sq)
-        for k in range(k0, k1):
-            if not (finite_row(Q[k]) and finite_row(V[k]) and finite_row(TAU[k])):
-                if bad < 0:
-                    bad = k
-                continue
-            aba(mf, mi, Q[k], cq[k - k0], sq[k - k0], V[k], TAU[k], FE[k if use_fext else 0], use_fext, joint_terms,
-                QDD[k], w, m6, r6)
+    for k in range(Q.shape[0]):
+        if k % BLOCK == 0:  # cos and sin of the next block of samples
+            trig_block(Q, k, min(Q.shape[0], k + BLOCK), cq, sq)
+        if not (finite_row(Q[k]) and finite_row(V[k]) and finite_row(TAU[k])):
+            if bad < 0:
+                bad = k
+            continue
+        aba(mf, mi, Q[k], cq[k % BLOCK], sq[k % BLOCK], V[k], TAU[k], FE[k if use_fext else 0], use_fext, joint_terms,
+            QDD[k], w, m6, r6)
     return bad
 
 

@@ -55,14 +55,13 @@ def frame_poses(mf, mi, frame_bodies, frame_T, Q, out):
     """World poses (N, nf, 4, 4) of frames at placements frame_T (nf, 12) on frame_bodies."""
     pose = np.empty((max(mi[0], 1), 12))
     cq, sq = np.empty((BLOCK, Q.shape[1])), np.empty((BLOCK, Q.shape[1]))
-    for k0 in range(0, Q.shape[0], BLOCK):
-        k1 = min(Q.shape[0], k0 + BLOCK)
-        trig_block(Q, k0, k1, cq, sq)
-        for k in range(k0, k1):
-            world_poses(mf, mi, Q[k], cq[k - k0], sq[k - k0], pose)
-            for j in range(frame_bodies.shape[0]):
-                R, p = frame_world_pose(pose, frame_bodies[j], frame_T[j])
-                store_homogeneous(out[k, j], R, p)
+    for k in range(Q.shape[0]):
+        if k % BLOCK == 0:  # cos and sin of the next block of samples
+            trig_block(Q, k, min(Q.shape[0], k + BLOCK), cq, sq)
+        world_poses(mf, mi, Q[k], cq[k % BLOCK], sq[k % BLOCK], pose)
+        for j in range(frame_bodies.shape[0]):
+            R, p = frame_world_pose(pose, frame_bodies[j], frame_T[j])
+            store_homogeneous(out[k, j], R, p)
 
 
 @jit
@@ -81,27 +80,26 @@ def frame_jacobian(mf, mi, Q, body, fT, reference, J):
     """Jacobians J (N, 6, nv) of the frame at placement fT on `body`, rows [linear; angular]."""
     pose = np.empty((max(mi[0], 1), 12))
     cq, sq = np.empty((BLOCK, Q.shape[1])), np.empty((BLOCK, Q.shape[1]))
-    for k0 in range(0, Q.shape[0], BLOCK):
-        k1 = min(Q.shape[0], k0 + BLOCK)
-        trig_block(Q, k0, k1, cq, sq)
-        for k in range(k0, k1):
-            world_poses(mf, mi, Q[k], cq[k - k0], sq[k - k0], pose)
-            J[k] = 0.0
-            Rf, pf = frame_world_pose(pose, body, fT)
-            i = body
-            while i >= 0:
-                R, p = mat3(pose[i], 0), vec3(pose[i], 9)
-                b = HI + BI * i
-                for c in range(mi[b + I_NV]):
-                    sv, sw = dof_axis(mf, mi, i, c)
-                    w = mul_mv(R, sw)
-                    v = add(mul_mv(R, sv), cross(p, w))
-                    v, w = express_twist(v, w, Rf, pf, reference)
-                    d = mi[b + I_IV] + c
-                    for r in range(3):
-                        J[k, r, d] = v[r]
-                        J[k, 3 + r, d] = w[r]
-                i = mi[b + I_PARENT]
+    for k in range(Q.shape[0]):
+        if k % BLOCK == 0:  # cos and sin of the next block of samples
+            trig_block(Q, k, min(Q.shape[0], k + BLOCK), cq, sq)
+        world_poses(mf, mi, Q[k], cq[k % BLOCK], sq[k % BLOCK], pose)
+        J[k] = 0.0
+        Rf, pf = frame_world_pose(pose, body, fT)
+        i = body
+        while i >= 0:
+            R, p = mat3(pose[i], 0), vec3(pose[i], 9)
+            b = HI + BI * i
+            for c in range(mi[b + I_NV]):
+                sv, sw = dof_axis(mf, mi, i, c)
+                w = mul_mv(R, sw)
+                v = add(mul_mv(R, sv), cross(p, w))
+                v, w = express_twist(v, w, Rf, pf, reference)
+                d = mi[b + I_IV] + c
+                for r in range(3):
+                    J[k, r, d] = v[r]
+                    J[k, 3 + r, d] = w[r]
+            i = mi[b + I_PARENT]
 
 
 @jit
@@ -141,28 +139,27 @@ def frame_motion(mf, mi, Q, V, A, body, fT, reference, classical, vel_out, acc_o
     pose, vel, acc = np.empty((n, 12)), np.empty((n, 6)), np.empty((n, 6))
     cq, sq = np.empty((BLOCK, Q.shape[1])), np.empty((BLOCK, Q.shape[1]))
     Rf_b, pf_b = mat3(fT, 0), vec3(fT, 9)
-    for k0 in range(0, Q.shape[0], BLOCK):
-        k1 = min(Q.shape[0], k0 + BLOCK)
-        trig_block(Q, k0, k1, cq, sq)
-        for k in range(k0, k1):
-            body_motions(mf, mi, Q[k], cq[k - k0], sq[k - k0], V[k], A[k], pose, vel, acc)
-            if body < 0:
-                vel_out[k] = 0.0
-                acc_out[k] = 0.0
-                continue
-            v, w = motion_to_child(Rf_b, pf_b, vec3(vel[body], 0), vec3(vel[body], 3))
-            av, aw = motion_to_child(Rf_b, pf_b, vec3(acc[body], 0), vec3(acc[body], 3))
-            if classical:
-                av = add(av, cross(w, v))
-            Rb = mat3(pose[body], 0)
-            Rf = mul_mm(Rb, Rf_b)
-            if reference != REFERENCE_LOCAL:
-                v, w, av, aw = mul_mv(Rf, v), mul_mv(Rf, w), mul_mv(Rf, av), mul_mv(Rf, aw)
-                if reference == REFERENCE_WORLD:
-                    pf = add(vec3(pose[body], 9), mul_mv(Rb, pf_b))
-                    v = add(v, cross(pf, w))
-                    if not classical:
-                        av = add(av, cross(pf, aw))
-            for r in range(3):
-                vel_out[k, r], vel_out[k, 3 + r] = v[r], w[r]
-                acc_out[k, r], acc_out[k, 3 + r] = av[r], aw[r]
+    for k in range(Q.shape[0]):
+        if k % BLOCK == 0:  # cos and sin of the next block of samples
+            trig_block(Q, k, min(Q.shape[0], k + BLOCK), cq, sq)
+        body_motions(mf, mi, Q[k], cq[k % BLOCK], sq[k % BLOCK], V[k], A[k], pose, vel, acc)
+        if body < 0:
+            vel_out[k] = 0.0
+            acc_out[k] = 0.0
+            continue
+        v, w = motion_to_child(Rf_b, pf_b, vec3(vel[body], 0), vec3(vel[body], 3))
+        av, aw = motion_to_child(Rf_b, pf_b, vec3(acc[body], 0), vec3(acc[body], 3))
+        if classical:
+            av = add(av, cross(w, v))
+        Rb = mat3(pose[body], 0)
+        Rf = mul_mm(Rb, Rf_b)
+        if reference != REFERENCE_LOCAL:
+            v, w, av, aw = mul_mv(Rf, v), mul_mv(Rf, w), mul_mv(Rf, av), mul_mv(Rf, aw)
+            if reference == REFERENCE_WORLD:
+                pf = add(vec3(pose[body], 9), mul_mv(Rb, pf_b))
+                v = add(v, cross(pf, w))
+                if not classical:
+                    av = add(av, cross(pf, aw))
+        for r in range(3):
+            vel_out[k, r], vel_out[k, 3 + r] = v[r], w[r]
+            acc_out[k, r], acc_out[k, 3 + r] = av[r], aw[r]

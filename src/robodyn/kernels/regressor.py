@@ -92,14 +92,13 @@ def regressor_batch(mf, mi, Q, V, A, maps, convert, Y):
     E = np.eye(10)
     cq, sq = np.empty((BLOCK, Q.shape[1])), np.empty((BLOCK, Q.shape[1]))
     bad = -1
-    for k0 in range(0, Q.shape[0], BLOCK):
-        k1 = min(Q.shape[0], k0 + BLOCK)
-        trig_block(Q, k0, k1, cq, sq)
-        for k in range(k0, k1):
-            if not (finite_row(Q[k]) and finite_row(V[k]) and finite_row(A[k])):
-                if bad < 0:
-                    bad = k
-                continue
-            Y[k] = 0.0
-            regressor(mf, mi, Q[k], cq[k - k0], sq[k - k0], V[k], A[k], Y[k], w, blk, E, maps, convert)
+    for k in range(Q.shape[0]):
+        if k % BLOCK == 0:  # cos and sin of the next block of samples
+            trig_block(Q, k, min(Q.shape[0], k + BLOCK), cq, sq)
+        if not (finite_row(Q[k]) and finite_row(V[k]) and finite_row(A[k])):
+            if bad < 0:
+                bad = k
+            continue
+        Y[k] = 0.0
+        regressor(mf, mi, Q[k], cq[k % BLOCK], sq[k % BLOCK], V[k], A[k], Y[k], w, blk, E, maps, convert)
     return bad
