@@ -20,9 +20,8 @@ import tempfile
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
-from _common import calls_for, machine, markdown_table, median_time, run_python  # noqa: E402
-
 import pinocchio as pin  # noqa: E402
+from _common import calls_for, machine, markdown_table, median_time, run_python  # noqa: E402
 
 import robodyn  # noqa: E402
 

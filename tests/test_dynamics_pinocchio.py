@@ -7,9 +7,9 @@ that robodyn writes). Agreement is asserted to 1e-9 relative to the size of the 
 import numpy as np
 import pinocchio as pin
 import pytest
+from oracle import pin_model, pin_velocity_permutation, random_tree_urdf
 
 import robodyn
-from oracle import pin_model, pin_velocity_permutation, random_tree_urdf
 from robodyn.model.inertia import transform_parameters
 
 TREE = random_tree_urdf(12, seed=11)

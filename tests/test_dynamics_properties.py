@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from oracle import random_tree_urdf
 
 import robodyn
-from oracle import random_tree_urdf
 
 MODELS = {
     "panda": robodyn.load("panda").with_joint_friction(viscous=0.0),

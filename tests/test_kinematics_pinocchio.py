@@ -3,9 +3,9 @@
 import numpy as np
 import pinocchio as pin
 import pytest
+from oracle import pin_model, pin_velocity_permutation, random_tree_urdf
 
 import robodyn
-from oracle import pin_model, pin_velocity_permutation, random_tree_urdf
 
 REFERENCES = {"world": pin.WORLD, "local": pin.LOCAL, "aligned": pin.LOCAL_WORLD_ALIGNED}
 

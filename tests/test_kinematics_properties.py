@@ -3,9 +3,9 @@
 import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
+from oracle import random_tree_urdf
 
 import robodyn
-from oracle import random_tree_urdf
 from robodyn.model.spatial import inverse_transform, se3_log
 
 MODELS = {

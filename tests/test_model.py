@@ -6,8 +6,14 @@ import numpy as np
 import pytest
 
 import robodyn
-from robodyn.model.inertia import (from_khalil, parameters_from_inertia, physical_violations, pseudo_inertia,
-                                   to_khalil, transform_parameters)
+from robodyn.model.inertia import (
+    from_khalil,
+    parameters_from_inertia,
+    physical_violations,
+    pseudo_inertia,
+    to_khalil,
+    transform_parameters,
+)
 from robodyn.model.spatial import so3_exp
 
 

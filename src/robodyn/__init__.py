@@ -4,12 +4,23 @@ from __future__ import annotations
 
 from ._parallel import num_threads, set_num_threads
 from .configuration import difference, integrate, neutral_configuration, normalize, random_configuration
-from .dynamics import (bias_torques, coriolis_matrix, coriolis_torques, forward_dynamics, friction_torques,
-                       gravity_torques, inverse_dynamics, joint_torque_regressor, kinetic_energy, mass_matrix,
-                       potential_energy, regressor_parameter_names, regressor_parameters)
+from .dynamics import (
+                       bias_torques,
+                       coriolis_matrix,
+                       coriolis_torques,
+                       forward_dynamics,
+                       friction_torques,
+                       gravity_torques,
+                       inverse_dynamics,
+                       joint_torque_regressor,
+                       kinetic_energy,
+                       mass_matrix,
+                       potential_energy,
+                       regressor_parameter_names,
+                       regressor_parameters,
+)
 from .errors import DataError, ModelError, RobodynError, SimulationError, URDFError
-from .kinematics import (Poses, forward_kinematics, frame_acceleration, frame_jacobian, frame_pose,
-                         frame_velocity)
+from .kinematics import Poses, forward_kinematics, frame_acceleration, frame_jacobian, frame_pose, frame_velocity
 from .model.builder import ModelBuilder
 from .model.inertia import from_khalil, to_khalil
 from .model.model import Geometry, Model

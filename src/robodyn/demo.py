@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 from .kinematics import frame_jacobian, frame_pose
 from .robots import load
 

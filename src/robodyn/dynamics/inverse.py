@@ -10,9 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..kernels.dynamics import rnea_batch, rnea_one
+from ..kernels.dynamics import JOINT_ARMATURE, JOINT_FRICTION, rnea_batch, rnea_one
 from ..model.model import Model
-from ..kernels.dynamics import JOINT_ARMATURE, JOINT_FRICTION
 from ._common import NDARRAY, external_forces, raise_nonfinite, run, state_batches
 
 Array = np.ndarray

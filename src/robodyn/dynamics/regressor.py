@@ -12,10 +12,10 @@ import numpy as np
 
 from ..kernels.regressor import regressor_batch
 from ..kinematics import forward_kinematics
-from .mass import mass_matrix
 from ..model.inertia import PARAMETER_NAMES, transform_parameters
 from ..model.model import Model
 from ._common import raise_nonfinite, run, state_batches
+from .mass import mass_matrix
 
 Array = np.ndarray
 

@@ -6,8 +6,9 @@ the body. Armature is not part of URDF and is not written.
 
 from __future__ import annotations
 
-import numpy as np
 from xml.sax.saxutils import quoteattr
+
+import numpy as np
 
 from .._files import atomic_write_text
 from ..model.inertia import mass_com_inertia

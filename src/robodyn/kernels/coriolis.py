@@ -16,9 +16,31 @@ import numpy as np
 
 from ..model.layout import BF, BI, F_PHI, HF, HI, I_IV, I_NV, I_PARENT
 from .dynamics import finite_row
-from .spatial import (kernel, BLOCK, add, cross, cross_force, cross_motion, dof_axis, dot, inertia_times, jit, joint_motion,
-                      joint_transform, mat3, motion_to_child, mul_mm, mul_mv, scale, store3, store_mat3, sub,
-                      transform_inertia_to_parent, trig_block, vec3)
+from .spatial import (
+    BLOCK,
+    add,
+    cross,
+    cross_force,
+    cross_motion,
+    dof_axis,
+    dot,
+    inertia_times,
+    jit,
+    joint_motion,
+    joint_transform,
+    kernel,
+    mat3,
+    motion_to_child,
+    mul_mm,
+    mul_mv,
+    scale,
+    store3,
+    store_mat3,
+    sub,
+    transform_inertia_to_parent,
+    trig_block,
+    vec3,
+)
 
 # workspace per body: world R (9), p (3), body velocity in body coordinates (6), world inertia (10), Bc (36)
 K_R, K_P, K_V, K_I, K_B = 0, 9, 12, 18, 28

@@ -16,15 +16,57 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
-from ..model.joints import FREE
-from ..model.layout import (BF, BI, DF, F_ARMATURE, F_COULOMB, F_PHI, F_PRISMATIC, F_VISCOUS, HF, HI, I_CODE, I_IV, I_NV,
-                            I_PARENT)
 from numba import types
 
-from .spatial import (ARRAY, F8, I8, MAT3, jit_signature, kernel, BLOCK, add, cross, cross_force, cross_motion, dof_axis, dot, force_to_parent, inertia_times,
-                      jit, joint_axis, joint_motion, joint_transform, mat3, motion_to_child, mul_mm, mul_mtv, mul_mv, scale,
-                      store3, store_mat3, sub, transform_inertia_to_parent, trig_block, vec3)
+from ..model.joints import FREE
+from ..model.layout import (
+    BF,
+    BI,
+    DF,
+    F_ARMATURE,
+    F_COULOMB,
+    F_PHI,
+    F_PRISMATIC,
+    F_VISCOUS,
+    HF,
+    HI,
+    I_CODE,
+    I_IV,
+    I_NV,
+    I_PARENT,
+)
+from .spatial import (
+    ARRAY,
+    BLOCK,
+    F8,
+    I8,
+    add,
+    cross,
+    cross_force,
+    cross_motion,
+    dof_axis,
+    dot,
+    force_to_parent,
+    inertia_times,
+    jit,
+    jit_signature,
+    joint_axis,
+    joint_motion,
+    joint_transform,
+    kernel,
+    mat3,
+    motion_to_child,
+    mul_mm,
+    mul_mtv,
+    mul_mv,
+    scale,
+    store3,
+    store_mat3,
+    sub,
+    transform_inertia_to_parent,
+    trig_block,
+    vec3,
+)
 from .trig import sincos_block
 
 JOINT_ARMATURE, JOINT_FRICTION = 1, 2
@@ -69,11 +111,11 @@ W_BODY = 30
 
 
 @jit
-def rnea(mf, mi, q, cq, sq, qd, qdd, fext, use_fext, gravity_scale, joint_terms, tau, w):
-    """tau = M qdd + C qd + gravity_scale * g - J^T fext (+ joint terms); fext (nb, 6) in kernel frames."""
-    nb = mi[0]
+def forward_pass(mf, mi, q, cq, sq, qd, qdd, gravity_scale, w):
+    """Per body: parent_T_body (R, p), velocity v and acceleration a (the base accelerating at
+    -gravity_scale * g), into w; the force slots are zeroed for the backward pass."""
     g = vec3(mf, 0)
-    for i in range(nb):
+    for i in range(mi[0]):
         R, p = joint_transform(mf, mi, i, q, cq, sq)
         parent = mi[HI + BI * i + I_PARENT]
         if parent >= 0:
@@ -85,25 +127,31 @@ def rnea(mf, mi, q, cq, sq, qd, qdd, fext, use_fext, gravity_scale, joint_terms,
         vj, wj, ajv, ajw = joint_motion(mf, mi, i, qd, qdd)
         v, om = add(v, vj), add(om, wj)
         cv, cw = cross_motion(v, om, vj, wj)
-        av, aw = add(add(av, ajv), cv), add(add(aw, ajw), cw)
-        o = HF + BF * i + F_PHI
-        f, n = inertia_times(mf, o, av, aw)
-        hv, hw = inertia_times(mf, o, v, om)
-        gf, gn = cross_force(v, om, hv, hw)
-        f, n = add(f, gf), add(n, gn)
-        if use_fext:
-            f, n = sub(f, vec3(fext[i], 0)), sub(n, vec3(fext[i], 3))
         store_mat3(w[i], W_R, R)
         store3(w[i], W_P, p)
         store3(w[i], W_V, v)
         store3(w[i], W_V + 3, om)
-        store3(w[i], W_A, av)
-        store3(w[i], W_A + 3, aw)
-        store3(w[i], W_F, f)
-        store3(w[i], W_F + 3, n)
-    for i in range(nb - 1, -1, -1):
+        store3(w[i], W_A, add(add(av, ajv), cv))
+        store3(w[i], W_A + 3, add(add(aw, ajw), cw))
+        for k in range(6):
+            w[i, W_F + k] = 0.0
+
+
+@jit
+def rnea(mf, mi, q, cq, sq, qd, qdd, fext, use_fext, gravity_scale, joint_terms, tau, w):
+    """tau = M qdd + C qd + gravity_scale * g - J^T fext (+ joint terms); fext (nb, 6) in kernel frames."""
+    forward_pass(mf, mi, q, cq, sq, qd, qdd, gravity_scale, w)
+    for i in range(mi[0] - 1, -1, -1):
+        # the body's own wrench I a + v x* I v - fext, plus what its children passed on
+        v, om = vec3(w[i], W_V), vec3(w[i], W_V + 3)
+        o = HF + BF * i + F_PHI
+        f, n = inertia_times(mf, o, vec3(w[i], W_A), vec3(w[i], W_A + 3))
+        hv, hw = inertia_times(mf, o, v, om)
+        gf, gn = cross_force(v, om, hv, hw)
+        f, n = add(add(f, gf), vec3(w[i], W_F)), add(add(n, gn), vec3(w[i], W_F + 3))
+        if use_fext:
+            f, n = sub(f, vec3(fext[i], 0)), sub(n, vec3(fext[i], 3))
         b = HI + BI * i
-        f, n = vec3(w[i], W_F), vec3(w[i], W_F + 3)
         iv = mi[b + I_IV]
         if mi[b + I_NV] == 1:  # S^T f: the z force (prismatic) or the z moment (revolute)
             pr = mf[HF + BF * i + F_PRISMATIC]

@@ -10,8 +10,27 @@ from __future__ import annotations
 import numpy as np
 
 from ..model.layout import BI, HI, I_IV, I_NV, I_PARENT
-from .spatial import (kernel, BLOCK, add, cross, cross_motion, dof_axis, jit, joint_motion, joint_transform, mat3,
-                      motion_to_child, mul_mm, mul_mtv, mul_mv, store3, store_mat3, sub, trig_block, vec3)
+from .spatial import (
+    BLOCK,
+    add,
+    cross,
+    cross_motion,
+    dof_axis,
+    jit,
+    joint_motion,
+    joint_transform,
+    kernel,
+    mat3,
+    motion_to_child,
+    mul_mm,
+    mul_mtv,
+    mul_mv,
+    store3,
+    store_mat3,
+    sub,
+    trig_block,
+    vec3,
+)
 
 REFERENCE_WORLD, REFERENCE_LOCAL, REFERENCE_ALIGNED = 0, 1, 2
 

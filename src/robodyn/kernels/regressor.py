@@ -10,43 +10,32 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..model.layout import BF, BI, DF, F_ARMATURE, F_PHI, HF, HI, I_IV, I_NV, I_PARENT
-from .dynamics import finite_row
-from .spatial import (kernel, BLOCK, add, cross_force, cross_motion, dof_axis, dot, force_to_parent, inertia_times, jit, joint_motion,
-                      joint_transform, mat3, motion_to_child, mul_mm, mul_mtv, mul_mv, scale, store3, store_mat3,
-                      trig_block, vec3)
-
-# workspace per body: R (9), p (3), v (6), a (6)
-G_R, G_P, G_V, G_A = 0, 9, 12, 18
-G_BODY = 24
+from ..model.layout import BI, HI, I_IV, I_NV, I_PARENT
+from .dynamics import W_A, W_BODY, W_P, W_R, W_V, finite_row, forward_pass
+from .spatial import (
+    BLOCK,
+    add,
+    cross_force,
+    dof_axis,
+    dot,
+    force_to_parent,
+    inertia_times,
+    jit,
+    kernel,
+    mat3,
+    store3,
+    trig_block,
+    vec3,
+)
 
 
 @jit
-def regressor(mf, mi, q, cq, sq, qd, qdd, Y, w, blk, E, maps, convert):
+def regressor(mf, mi, q, cq, sq, qd, qdd, Y, w, blk, E, maps, convert, tmp):
     nb = mi[0]
-    tmp = E[0].copy()
-    g = vec3(mf, 0)
-    for i in range(nb):
-        R, p = joint_transform(mf, mi, i, q, cq, sq)
-        parent = mi[HI + BI * i + I_PARENT]
-        if parent >= 0:
-            v, om = motion_to_child(R, p, vec3(w[parent], G_V), vec3(w[parent], G_V + 3))
-            av, aw = motion_to_child(R, p, vec3(w[parent], G_A), vec3(w[parent], G_A + 3))
-        else:
-            v = om = aw = (0.0, 0.0, 0.0)
-            av = mul_mtv(R, scale(g, -1.0))
-        vj, wj, ajv, ajw = joint_motion(mf, mi, i, qd, qdd)
-        v, om = add(v, vj), add(om, wj)
-        cv, cw = cross_motion(v, om, vj, wj)
-        store_mat3(w[i], G_R, R)
-        store3(w[i], G_P, p)
-        store3(w[i], G_V, v)
-        store3(w[i], G_V + 3, om)
-        store3(w[i], G_A, add(add(av, ajv), cv))
-        store3(w[i], G_A + 3, add(add(aw, ajw), cw))
+    forward_pass(mf, mi, q, cq, sq, qd, qdd, 1.0, w)
     for j in range(nb):
-        v, om = vec3(w[j], G_V), vec3(w[j], G_V + 3)
-        av, aw = vec3(w[j], G_A), vec3(w[j], G_A + 3)
+        v, om = vec3(w[j], W_V), vec3(w[j], W_V + 3)
+        av, aw = vec3(w[j], W_A), vec3(w[j], W_A + 3)
         for c in range(10):
             f, n = inertia_times(E[c], 0, av, aw)
             hv, hw = inertia_times(E[c], 0, v, om)
@@ -72,7 +61,7 @@ def regressor(mf, mi, q, cq, sq, qd, qdd, Y, w, blk, E, maps, convert):
                     Y[d, 10 * j + c] = dot(sv, vec3(blk[c], 0)) + dot(sw, vec3(blk[c], 3))
             parent = mi[bi + I_PARENT]
             if parent >= 0:
-                R, p = mat3(w[i], G_R), vec3(w[i], G_P)
+                R, p = mat3(w[i], W_R), vec3(w[i], W_P)
                 for c in range(10):
                     f, n = force_to_parent(R, p, vec3(blk[c], 0), vec3(blk[c], 3))
                     store3(blk[c], 0, f)
@@ -87,9 +76,10 @@ def regressor_batch(mf, mi, Q, V, A, maps, convert, Y):
     With `convert`, the columns are for the parameters in the user body frames, maps[j] (10, 10)
     taking body j's user-frame parameters to its kernel-frame ones.
     """
-    w = np.empty((max(mi[0], 1), G_BODY))
+    w = np.empty((max(mi[0], 1), W_BODY))
     blk = np.empty((10, 6))
     E = np.eye(10)
+    tmp = np.empty(10)
     cq, sq = np.empty((BLOCK, Q.shape[1])), np.empty((BLOCK, Q.shape[1]))
     bad = -1
     for k in range(Q.shape[0]):
@@ -100,5 +90,5 @@ def regressor_batch(mf, mi, Q, V, A, maps, convert, Y):
                 bad = k
             continue
         Y[k] = 0.0
-        regressor(mf, mi, Q[k], cq[k % BLOCK], sq[k % BLOCK], V[k], A[k], Y[k], w, blk, E, maps, convert)
+        regressor(mf, mi, Q[k], cq[k % BLOCK], sq[k % BLOCK], V[k], A[k], Y[k], w, blk, E, maps, convert, tmp)
     return bad
