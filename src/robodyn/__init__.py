@@ -25,6 +25,7 @@ from .model.builder import ModelBuilder
 from .model.inertia import from_khalil, to_khalil
 from .model.model import Geometry, Model
 from .robots import load
+from .simulation import SensorNoise, Trajectory, simulate
 
 __version__ = "0.1.0"
 
@@ -35,5 +36,5 @@ __all__ = [
     "DataError", "Geometry", "Model", "ModelBuilder", "ModelError", "Poses", "RobodynError", "SimulationError",
     "URDFError", "difference", "forward_kinematics", "frame_acceleration", "frame_jacobian", "frame_pose",
     "frame_velocity", "from_khalil", "integrate", "load", "neutral_configuration", "normalize", "num_threads",
-    "random_configuration", "set_num_threads", "to_khalil",
+    "random_configuration", "set_num_threads", "to_khalil", "SensorNoise", "Trajectory", "simulate",
 ]

@@ -22,6 +22,58 @@ def cmd_info(args) -> int:
     return 0
 
 
+def _controller(kind: str, model, omega: float, zeta: float, q_ref):
+    from .control import PID, ComputedTorque, FeedforwardPD, PDGravity
+
+    if kind == "none":
+        return None
+    if kind == "pid":
+        return PID.from_bandwidth(model, omega, zeta, q_ref=q_ref)
+    if kind == "computed-torque":
+        return ComputedTorque.from_bandwidth(model, omega, zeta)
+    pid = PID.from_bandwidth(model, omega, zeta, q_ref=q_ref)
+    cls = PDGravity if kind == "pd-gravity" else FeedforwardPD
+    return cls(model, pid.kp, pid.kd)
+
+
+def cmd_simulate(args) -> int:
+    from pathlib import Path
+
+    from .control.study import make_reference
+    from .info import table
+    from .progress import ProgressBar
+    from .simulation import SensorNoise, simulate
+
+    model = _load(args.robot)
+    q0 = model.named_configurations.get("home", model.neutral_configuration())
+    reference = make_reference(model, args.trajectory, q0, args.amplitude, args.duration, seed=args.seed)
+    reference.check_model_limits(model)
+    controller = _controller(args.controller, model, args.omega, args.zeta, q0)
+    noise = SensorNoise(args.noise_q, args.noise_v, args.seed) if (args.noise_q or args.noise_v) else None
+    traj = simulate(model, controller, q0, None, args.duration + args.settle, args.dt, reference=reference,
+                    integrator=args.integrator, control_dt=args.control_dt, noise=noise,
+                    progress=ProgressBar("simulate"))
+    out = Path(args.out)
+    files = [traj.save(out / "trajectory.csv"), traj.save(out / "trajectory.npz")] + traj.plot(out)
+    rows = [[j, f"{1e3 * r:.3f}", f"{1e3 * m:.3f}", f"{p:.2f}"]
+            for j, r, m, p in zip(traj.joint_names, traj.rms_error(), traj.max_error(), traj.peak_torque())]
+    print(f"{model.name}: {args.controller} on a {args.trajectory} reference, {len(traj) - 1} steps of {args.dt} s "
+          f"({args.integrator})")
+    print(table(["joint", "RMS error mrad", "max error mrad", "peak torque N m"], rows, align="lrrr"))
+    print("wrote " + ", ".join(str(f) for f in files))
+    return 0
+
+
+def cmd_compare_controllers(args) -> int:
+    from .control.study import compare_controllers
+
+    study = compare_controllers(args.robot, omega=args.omega, zeta=args.zeta, dt=args.dt)
+    print(study.summary())
+    files = study.write_plots(args.out)
+    print(f"wrote {len(files)} plots to {args.out}")
+    return 0
+
+
 def cmd_demo(args) -> int:
     from .demo import run_demo
 
@@ -35,6 +87,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("robot", help="built-in name (panda, ur5, puma560, planar2, chain<n>) or URDF path")
     p.add_argument("--floating-base", action="store_true", help="add a free joint at the root (URDF only)")
     p.set_defaults(func=cmd_info)
+    p = sub.add_parser("simulate", help="simulate a robot tracking a reference under a controller")
+    p.add_argument("robot")
+    p.add_argument("--controller", default="computed-torque",
+                   choices=["pid", "pd-gravity", "computed-torque", "feedforward-pd", "none"])
+    p.add_argument("--trajectory", default="quintic", choices=["quintic", "minimum-jerk", "via-points", "fourier"])
+    p.add_argument("--amplitude", type=float, default=0.5, help="joint motion amplitude (rad), default 0.5")
+    p.add_argument("--duration", type=float, default=2.0, help="reference duration (s), default 2")
+    p.add_argument("--settle", type=float, default=0.5, help="time simulated after the reference ends (s)")
+    p.add_argument("--dt", type=float, default=1e-3, help="physics step (s), default 1e-3")
+    p.add_argument("--control-dt", type=float, default=None, help="control period (s), a multiple of dt")
+    p.add_argument("--integrator", default="semi-implicit-euler", choices=["semi-implicit-euler", "rk4", "implicit-damping"])
+    p.add_argument("--omega", type=float, default=20.0, help="feedback bandwidth (rad/s), default 20")
+    p.add_argument("--zeta", type=float, default=1.0, help="damping ratio, default 1")
+    p.add_argument("--noise-q", type=float, default=0.0, help="position sensor noise std (rad)")
+    p.add_argument("--noise-v", type=float, default=0.0, help="velocity sensor noise std (rad/s)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("-o", "--out", default="out/simulate")
+    p.set_defaults(func=cmd_simulate)
+    p = sub.add_parser("compare-controllers", help="PID against computed torque, with and without model error")
+    p.add_argument("robot", nargs="?", default="panda")
+    p.add_argument("--omega", type=float, default=20.0)
+    p.add_argument("--zeta", type=float, default=1.0)
+    p.add_argument("--dt", type=float, default=1e-3)
+    p.add_argument("-o", "--out", default="out/compare-controllers")
+    p.set_defaults(func=cmd_compare_controllers)
     p = sub.add_parser("demo", help="run the demonstration pipeline on the Panda")
     p.add_argument("-o", "--out", default="out/demo", help="directory for the demo's files")
     p.set_defaults(func=cmd_demo)

@@ -2,6 +2,12 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
+import numpy as np
+
+from .control.study import compare_controllers
+from .dynamics import coriolis_matrix, forward_dynamics, gravity_torques, inverse_dynamics, mass_matrix
 from .kinematics import frame_jacobian, frame_pose
 from .robots import load
 
@@ -21,4 +27,19 @@ def run_demo(out_dir: str = "out/demo") -> int:
     print(frame_pose(model, q, "panda_hand_tcp"))
     print("frame Jacobian (world-aligned, rows [linear; angular]):")
     print(frame_jacobian(model, q, "panda_hand_tcp", reference="aligned"))
+
+    section("the manipulator equations at home, moving at 0.5 rad/s on every joint")
+    v, a = np.full(model.nv, 0.5), np.zeros(model.nv)
+    print("gravity torques g(q) [N m]      =", gravity_torques(model, q))
+    print("Coriolis torques C(q, qd) qd    =", coriolis_matrix(model, q, v) @ v)
+    print("inverse dynamics tau (a = 0)    =", inverse_dynamics(model, q, v, a))
+    print("forward dynamics of that tau    =", forward_dynamics(model, q, v, inverse_dynamics(model, q, v, a)))
+    print("mass matrix M(q) [kg m^2]:")
+    print(mass_matrix(model, q))
+
+    section("control: PID against computed torque, with and without model error")
+    study = compare_controllers(model)
+    print(study.summary())
+    files = study.write_plots(Path(out_dir) / "control")
+    print(f"plots: {len(files)} PNG files in {Path(out_dir) / 'control'}")
     return 0

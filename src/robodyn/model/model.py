@@ -226,6 +226,28 @@ class Model:
             )
         return self.replace(inertial=phi.reshape(self.nbodies, 10))
 
+    def with_payload(self, frame: str, mass: float, com=(0.0, 0.0, 0.0), inertia=None) -> "Model":
+        """A new model with a payload rigidly attached at `frame`: mass (kg), centre of mass in the
+        frame (m), rotational inertia about the centre of mass in frame axes (default: a point mass)."""
+        from .inertia import parameters_from_inertia, transform_parameters
+
+        k = self.frame_id(frame)
+        body = int(self.frame_bodies[k])
+        if body < 0:
+            raise ModelError(f"frame {frame!r} is fixed to the world; a payload there does not move")
+        if not (np.isfinite(mass) and mass > 0):
+            raise ModelError(f"payload mass must be positive, got {mass!r}")
+        I_c = np.zeros((3, 3)) if inertia is None else np.asarray(inertia, dtype=float)
+        T = self.frame_placements[k]
+        phi = transform_parameters(parameters_from_inertia(float(mass), com, I_c), T[:3, :3], T[:3, 3])
+        inertial = self.inertial.copy()
+        inertial[body] += phi
+        return self.replace(inertial=inertial)
+
+    def with_scaled_inertia(self, factor: float) -> "Model":
+        """A new model with every mass and inertia multiplied by `factor` (centres of mass unchanged)."""
+        return self.replace(inertial=self.inertial * float(factor))
+
     def with_gravity(self, gravity: Array) -> "Model":
         g = np.asarray(gravity, dtype=float)
         if g.shape != (3,) or not np.all(np.isfinite(g)):

@@ -1,0 +1,167 @@
+"""Joint-space controllers: state and desired state in, torque out.
+
+    tau = controller(t, q, v, q_d, v_d, a_d)
+
+Built-in controllers also run inside the compiled simulator (no Python per step):
+
+- PID: tau = Kp e + Ki int(e) + Kd de, with anti-windup (the integral term is bounded by
+  `integral_limit` and frozen while the output saturates in the error's direction);
+- PDGravity: tau = Kp e + Kd de + g(q);
+- ComputedTorque: tau = M(q) a_cmd + C(q, qd) qd + g(q), a_cmd = a_d + Kd de + Kp e
+  (inverse-dynamics control: with a perfect model each joint becomes e'' + Kd e' + Kp e = 0);
+- FeedforwardPD: tau = ID(q_d, v_d, a_d) + Kp e + Kd de.
+
+e = q_d - q and de = v_d - v. Model-based controllers use their own `model`, which may differ
+from the simulated plant (to study model error). Gains are per joint (scalars broadcast).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..dynamics import gravity_torques, inverse_dynamics, mass_matrix
+from ..errors import ModelError
+from ..kernels import simulation as _k
+from ..model.model import Model
+
+Array = np.ndarray
+
+
+def _gains(value, n: int, name: str, allow_inf: bool = False) -> Array:
+    try:
+        g = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
+    except ValueError:
+        raise ModelError(f"{name} needs {n} values (one per joint) or one, got {np.shape(value)}") from None
+    if np.any(np.isnan(g)) or (not allow_inf and not np.all(np.isfinite(g))) or np.any(g < 0):
+        raise ModelError(f"{name} must be {'' if allow_inf else 'finite and '}non-negative, got {value!r}")
+    return g
+
+
+def _fixed_base(model: Model, who: str) -> None:
+    if model.has_free_joint:
+        raise ModelError(f"{who} works in joint space and needs a fixed-base model; {model.name!r} has a free joint")
+
+
+class Controller:
+    """Base of the built-in controllers. `code` selects the compiled implementation."""
+
+    name = "controller"
+    code = _k.CTRL_EXTERNAL
+
+    def gain_matrix(self, nv: int) -> Array:
+        """(3, nv): Kp, Ki, Kd."""
+        return np.stack([self.kp, getattr(self, "ki", np.zeros(nv)), self.kd])
+
+    def reset(self) -> None:
+        """Clear internal state (the PID integral)."""
+
+    def __call__(self, t, q, v, q_d, v_d, a_d) -> Array:  # pragma: no cover - implemented by subclasses
+        raise NotImplementedError
+
+
+@dataclass
+class PID(Controller):
+    """Joint PID with anti-windup. integral_limit: bound on |Ki * integral| per joint (N m)."""
+
+    kp: Array
+    ki: Array
+    kd: Array
+    integral_limit: Array = np.inf
+    name: str = "pid"
+    dt: float = 1e-3  # the control period, used when called from Python
+    _integral: Array = field(default=None, repr=False)
+
+    code = _k.CTRL_PID
+
+    def __post_init__(self):
+        n = max(np.size(self.kp), np.size(self.ki), np.size(self.kd))
+        self.kp, self.ki, self.kd = (_gains(g, n, k) for g, k in ((self.kp, "kp"), (self.ki, "ki"), (self.kd, "kd")))
+        self.integral_limit = _gains(self.integral_limit, len(self.kp), "integral_limit", allow_inf=True)
+        self.reset()
+
+    @classmethod
+    def from_bandwidth(cls, model: Model, omega: float, zeta: float = 1.0, q_ref=None, integral_ratio: float = 0.1,
+                       **kw) -> "PID":
+        """Gains that give each joint, alone with its diagonal inertia M_ii(q_ref), natural frequency
+        omega (rad/s) and damping ratio zeta; Ki = integral_ratio * omega * Kp."""
+        q_ref = model.neutral_configuration() if q_ref is None else q_ref
+        m = np.diag(mass_matrix(model, q_ref))
+        kp = m * omega**2
+        return cls(kp, integral_ratio * omega * kp, 2 * zeta * omega * m, **kw)
+
+    def reset(self) -> None:
+        self._integral = np.zeros(len(self.kp))
+
+    def __call__(self, t, q, v, q_d, v_d, a_d) -> Array:
+        e = np.asarray(q_d) - q
+        self._integral = self._integral + e * self.dt
+        bound = np.where(self.ki > 0, self.integral_limit / np.where(self.ki > 0, self.ki, 1.0), np.inf)
+        self._integral = np.clip(self._integral, -bound, bound)
+        return self.kp * e + self.ki * self._integral + self.kd * (np.asarray(v_d) - v)
+
+
+@dataclass
+class PDGravity(Controller):
+    """tau = Kp e + Kd de + g(q), g from `model`."""
+
+    model: Model
+    kp: Array
+    kd: Array
+    name: str = "pd-gravity"
+
+    code = _k.CTRL_PD_GRAVITY
+
+    def __post_init__(self):
+        _fixed_base(self.model, "PD with gravity compensation")
+        self.kp, self.kd = _gains(self.kp, self.model.nv, "kp"), _gains(self.kd, self.model.nv, "kd")
+
+    def __call__(self, t, q, v, q_d, v_d, a_d) -> Array:
+        return self.kp * (np.asarray(q_d) - q) + self.kd * (np.asarray(v_d) - v) + gravity_torques(self.model, q)
+
+
+@dataclass
+class ComputedTorque(Controller):
+    """Inverse-dynamics control: tau = ID_model(q, qd, a_d + Kd de + Kp e) (M a + C qd + g + joint terms)."""
+
+    model: Model
+    kp: Array
+    kd: Array
+    name: str = "computed-torque"
+
+    code = _k.CTRL_COMPUTED_TORQUE
+
+    def __post_init__(self):
+        _fixed_base(self.model, "computed torque")
+        self.kp, self.kd = _gains(self.kp, self.model.nv, "kp"), _gains(self.kd, self.model.nv, "kd")
+
+    @classmethod
+    def from_bandwidth(cls, model: Model, omega, zeta=1.0, **kw) -> "ComputedTorque":
+        """Gains Kp = omega^2, Kd = 2 zeta omega: error dynamics e'' + 2 zeta omega e' + omega^2 e = 0."""
+        omega = np.asarray(omega, dtype=float)
+        return cls(model, omega**2, 2 * np.asarray(zeta, dtype=float) * omega, **kw)
+
+    def __call__(self, t, q, v, q_d, v_d, a_d) -> Array:
+        a_cmd = np.asarray(a_d) + self.kd * (np.asarray(v_d) - v) + self.kp * (np.asarray(q_d) - q)
+        return inverse_dynamics(self.model, np.asarray(q, float), np.asarray(v, float), a_cmd)
+
+
+@dataclass
+class FeedforwardPD(Controller):
+    """tau = ID_model(q_d, v_d, a_d) + Kp e + Kd de."""
+
+    model: Model
+    kp: Array
+    kd: Array
+    name: str = "feedforward-pd"
+
+    code = _k.CTRL_FEEDFORWARD_PD
+
+    def __post_init__(self):
+        _fixed_base(self.model, "feedforward plus PD")
+        self.kp, self.kd = _gains(self.kp, self.model.nv, "kp"), _gains(self.kd, self.model.nv, "kd")
+
+    def __call__(self, t, q, v, q_d, v_d, a_d) -> Array:
+        ff = inverse_dynamics(self.model, np.asarray(q_d, float), np.asarray(v_d, float), np.asarray(a_d, float))
+        return ff + self.kp * (np.asarray(q_d) - q) + self.kd * (np.asarray(v_d) - v)

@@ -1,0 +1,224 @@
+"""Reference trajectories: q_d(t), qd_d(t), qdd_d(t) for controllers and excitation.
+
+Every reference has ``evaluate(t) -> (q, v, a)`` for a time or an array of times (shapes (n,)
+or (N, n)), a ``duration`` and ``check_limits(...)``, which raises a DataError naming the joint,
+the limit and the time of the first violation. Constructors check the limits they are given.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import DataError
+
+Array = np.ndarray
+
+
+class Reference:
+    """Base class: subclasses implement _evaluate(t (N,)) -> (q, v, a) each (N, n)."""
+
+    duration: float
+    names: tuple[str, ...] | None = None
+
+    def evaluate(self, t) -> tuple[Array, Array, Array]:
+        t_arr = np.asarray(t, dtype=float)
+        q, v, a = self._evaluate(np.atleast_1d(t_arr).reshape(-1))
+        if t_arr.ndim == 0:
+            return q[0], v[0], a[0]
+        return q, v, a
+
+    def sample(self, dt: float) -> tuple[Array, Array, Array, Array]:
+        """(t, q, v, a) on a grid of step dt over [0, duration]."""
+        t = np.arange(0.0, self.duration + 0.5 * dt, dt)
+        return (t, *self.evaluate(t))
+
+    def check_limits(self, lower=None, upper=None, velocity=None, acceleration=None, names=None,
+                     samples: int = 2001) -> "Reference":
+        """Raise DataError at the first sampled violation of a position, velocity or acceleration limit."""
+        t = np.linspace(0.0, self.duration, samples)
+        q, v, a = self.evaluate(t)
+        names = names or self.names or [f"joint {j}" for j in range(q.shape[1])]
+        for label, values, lo, hi in (("position", q, lower, upper), ("velocity", v, None, velocity),
+                                      ("acceleration", a, None, acceleration)):
+            if hi is None:
+                continue
+            hi = np.broadcast_to(np.asarray(hi, dtype=float), (q.shape[1],))
+            lo = -hi if lo is None else np.broadcast_to(np.asarray(lo, dtype=float), (q.shape[1],))
+            bad = (values < lo - 1e-12) | (values > hi + 1e-12)
+            if bad.any():
+                k, j = np.argwhere(bad)[0]
+                raise DataError(f"reference violates the {label} limit of {names[j]!r} at t = {t[k]:.4g} s: "
+                                f"{values[k, j]:.6g} outside [{lo[j]:.6g}, {hi[j]:.6g}]")
+        return self
+
+    def check_model_limits(self, model, velocity_scale: float = 1.0, acceleration=None) -> "Reference":
+        """check_limits against a model's position and (scaled) velocity limits."""
+        return self.check_limits(model.lower, model.upper, model.velocity_limit * velocity_scale, acceleration,
+                                 names=model.joint_names)
+
+
+def _vectors(*xs):
+    arrs = [np.atleast_1d(np.asarray(x, dtype=float)) for x in xs]
+    n = max(a.shape[0] for a in arrs)
+    out = []
+    for a, x in zip(arrs, xs):
+        if a.shape[0] not in (1, n) or a.ndim != 1 or not np.all(np.isfinite(a)):
+            raise DataError(f"reference endpoint {x!r} must be finite and have {n} entries")
+        out.append(np.broadcast_to(a, (n,)).copy())
+    return out
+
+
+def _positive(name: str, x: float) -> float:
+    if not (np.isfinite(x) and x > 0):
+        raise DataError(f"{name} must be positive and finite, got {x!r}")
+    return float(x)
+
+
+@dataclass
+class QuinticReference(Reference):
+    """Quintic polynomial from (q0, v0, a0) at t = 0 to (q1, v1, a1) at t = duration, held after."""
+
+    q0: Array
+    q1: Array
+    duration: float
+    v0: Array = 0.0
+    v1: Array = 0.0
+    a0: Array = 0.0
+    a1: Array = 0.0
+
+    def __post_init__(self):
+        self.duration = _positive("duration", self.duration)
+        self.q0, self.q1, self.v0, self.v1, self.a0, self.a1 = _vectors(self.q0, self.q1, self.v0, self.v1, self.a0,
+                                                                        self.a1)
+        T = self.duration
+        # q(s) = c0 + c1 t + ... + c5 t^5 with the six boundary conditions (Craig / Spong)
+        A = np.array([[1, 0, 0, 0, 0, 0], [0, 1, 0, 0, 0, 0], [0, 0, 2, 0, 0, 0],
+                      [1, T, T**2, T**3, T**4, T**5], [0, 1, 2 * T, 3 * T**2, 4 * T**3, 5 * T**4],
+                      [0, 0, 2, 6 * T, 12 * T**2, 20 * T**3]])
+        self._c = np.linalg.solve(A, np.stack([self.q0, self.v0, self.a0, self.q1, self.v1, self.a1]))
+
+    def _evaluate(self, t):
+        tt = np.clip(t, 0.0, self.duration)[:, None]
+        c = self._c
+        q = c[0] + tt * (c[1] + tt * (c[2] + tt * (c[3] + tt * (c[4] + tt * c[5]))))
+        v = c[1] + tt * (2 * c[2] + tt * (3 * c[3] + tt * (4 * c[4] + tt * 5 * c[5])))
+        a = 2 * c[2] + tt * (6 * c[3] + tt * (12 * c[4] + tt * 20 * c[5]))
+        after = (t > self.duration)[:, None]  # held at q1, at rest, after the end
+        return q, np.where(after, 0.0, v), np.where(after, 0.0, a)
+
+
+def quintic(q0, q1, duration: float, v0=0.0, v1=0.0, a0=0.0, a1=0.0) -> QuinticReference:
+    """Point-to-point quintic with given boundary velocities and accelerations (default at rest)."""
+    return QuinticReference(q0, q1, duration, v0, v1, a0, a1)
+
+
+@dataclass
+class MinimumJerkReference(Reference):
+    """Minimum-jerk point-to-point motion q0 + (q1 - q0)(10 s^3 - 15 s^4 + 6 s^5), s = t / duration."""
+
+    q0: Array
+    q1: Array
+    duration: float
+
+    def __post_init__(self):
+        self.duration = _positive("duration", self.duration)
+        self.q0, self.q1 = _vectors(self.q0, self.q1)
+
+    def _evaluate(self, t):
+        T = self.duration
+        s = np.clip(t / T, 0.0, 1.0)[:, None]
+        d = self.q1 - self.q0
+        q = self.q0 + d * s**3 * (10 - 15 * s + 6 * s**2)
+        v = d * 30 * s**2 * (1 - s) ** 2 / T
+        a = d * 60 * s * (1 - s) * (1 - 2 * s) / T**2
+        return q, v, a
+
+
+def minimum_jerk(q0, q1, duration: float) -> MinimumJerkReference:
+    return MinimumJerkReference(q0, q1, duration)
+
+
+@dataclass
+class ViaPointReference(Reference):
+    """Through via points at given times: a quintic spline (C4), at rest at both ends."""
+
+    points: Array  # (K, n)
+    times: Array  # (K,) increasing, times[0] = 0
+
+    def __post_init__(self):
+        from scipy.interpolate import make_interp_spline
+
+        P = np.asarray(self.points, dtype=float)
+        T = np.asarray(self.times, dtype=float)
+        if P.ndim != 2 or T.shape != (P.shape[0],) or P.shape[0] < 2:
+            raise DataError(f"via points need shape (K, n) with K >= 2 and K times; got {P.shape} and {T.shape}")
+        if not (np.all(np.isfinite(P)) and np.all(np.isfinite(T))):
+            raise DataError("via points and times must be finite")
+        if T[0] != 0.0 or np.any(np.diff(T) <= 0):
+            raise DataError(f"via-point times must start at 0 and increase, got {T.tolist()}")
+        self.points, self.times, self.duration = P, T, float(T[-1])
+        if len(T) >= 3:
+            zero = [(1, np.zeros(P.shape[1])), (2, np.zeros(P.shape[1]))]
+            self._spline = make_interp_spline(T, P, k=5, bc_type=(zero, zero))
+        else:
+            self._spline = None
+            self._segment = QuinticReference(P[0], P[1], T[1])
+
+    def _evaluate(self, t):
+        if self._spline is None:
+            return self._segment._evaluate(t)
+        tt = np.clip(t, 0.0, self.duration)
+        q, v, a = self._spline(tt), self._spline(tt, 1), self._spline(tt, 2)
+        after = (t > self.duration)[:, None]
+        return q, np.where(after, 0.0, v), np.where(after, 0.0, a)
+
+
+def via_points(points, times) -> ViaPointReference:
+    return ViaPointReference(points, times)
+
+
+@dataclass
+class FourierReference(Reference):
+    """Finite Fourier series (Swevers et al. 1997), per joint i and harmonic l = 1..L:
+
+        q_i(t) = q0_i + sum_l a_il / (w_f l) sin(w_f l t) - b_il / (w_f l) cos(w_f l t)
+
+    with base angular frequency w_f = 2 pi / period. Periodic: starts and ends in the same state.
+    """
+
+    q0: Array  # (n,)
+    a: Array  # (n, L)
+    b: Array  # (n, L)
+    period: float
+    duration: float | None = None
+
+    def __post_init__(self):
+        self.period = _positive("period", self.period)
+        self.duration = self.period if self.duration is None else _positive("duration", self.duration)
+        self.q0 = np.asarray(self.q0, dtype=float)
+        self.a, self.b = np.asarray(self.a, dtype=float), np.asarray(self.b, dtype=float)
+        if self.a.ndim != 2 or self.a.shape != self.b.shape or self.q0.shape != (self.a.shape[0],):
+            raise DataError(f"Fourier coefficients need shapes a, b (n, L) and q0 (n,); got {self.a.shape}, "
+                            f"{self.b.shape}, {self.q0.shape}")
+        if not (np.all(np.isfinite(self.a)) and np.all(np.isfinite(self.b)) and np.all(np.isfinite(self.q0))):
+            raise DataError("Fourier coefficients must be finite")
+
+    @property
+    def harmonics(self) -> int:
+        return self.a.shape[1]
+
+    def _evaluate(self, t):
+        wf = 2 * np.pi / self.period
+        lw = wf * np.arange(1, self.harmonics + 1)  # (L,)
+        arg = t[:, None] * lw[None]  # (N, L)
+        s, c = np.sin(arg), np.cos(arg)
+        q = self.q0 + (s / lw) @ self.a.T - (c / lw) @ self.b.T
+        v = c @ self.a.T + s @ self.b.T
+        a = (-s * lw) @ self.a.T + (c * lw) @ self.b.T
+        return q, v, a
+
+
+def fourier_series(q0, a, b, period: float, duration: float | None = None) -> FourierReference:
+    return FourierReference(q0, a, b, period, duration)

@@ -1,0 +1,31 @@
+"""A small progress bar on stderr for runs longer than a second (no dependency)."""
+
+from __future__ import annotations
+
+import sys
+import time
+
+
+class ProgressBar:
+    """Call with a fraction in [0, 1]; prints only once the run has lasted `delay` seconds."""
+
+    def __init__(self, label: str, delay: float = 1.0, stream=None, width: int = 30):
+        self.label, self.delay, self.width = label, delay, width
+        self.stream = stream or sys.stderr
+        self.start = time.perf_counter()
+        self.shown = False
+
+    def __call__(self, fraction: float) -> None:
+        elapsed = time.perf_counter() - self.start
+        if elapsed < self.delay and fraction < 1.0:
+            return
+        if elapsed < self.delay and not self.shown:
+            return
+        self.shown = True
+        filled = int(self.width * min(max(fraction, 0.0), 1.0))
+        eta = elapsed / fraction - elapsed if fraction > 0 else float("nan")
+        self.stream.write(f"\r{self.label} [{'#' * filled}{'.' * (self.width - filled)}] {100 * fraction:5.1f}% "
+                          f"{elapsed:5.1f} s, {eta:4.1f} s left ")
+        if fraction >= 1.0:
+            self.stream.write("\n")
+        self.stream.flush()

@@ -1,0 +1,115 @@
+"""The result of a simulation: a Trajectory of states, torques and the reference, with files and plots."""
+
+from __future__ import annotations
+
+import io
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .._files import atomic_write_bytes, atomic_write_text
+from ..errors import DataError
+
+Array = np.ndarray
+
+
+@dataclass
+class Trajectory:
+    """Time series of one run. t (N,) s; q (N, nq); v, a, tau (N, nv); q_des, v_des, a_des the
+    controller's reference (NaN where there is none). a and tau at sample k act over [t_k, t_k+1);
+    the last sample has the final state and NaN torque and acceleration."""
+
+    t: Array
+    q: Array
+    v: Array
+    a: Array
+    tau: Array
+    q_des: Array
+    v_des: Array
+    a_des: Array
+    joint_names: tuple[str, ...]
+    controller: str = ""
+    meta: dict = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    # ------------------------------------------------------------------ metrics
+    @property
+    def error(self) -> Array:
+        """Tracking error q_des - q (N, nq)."""
+        return self.q_des - self.q
+
+    def rms_error(self) -> Array:
+        """RMS tracking error per joint over the samples with a reference."""
+        e = self.error
+        ok = np.all(np.isfinite(e), axis=1)
+        return np.sqrt(np.mean(e[ok] ** 2, axis=0))
+
+    def max_error(self) -> Array:
+        e = self.error
+        ok = np.all(np.isfinite(e), axis=1)
+        return np.abs(e[ok]).max(axis=0)
+
+    def peak_torque(self) -> Array:
+        tau = self.tau[np.all(np.isfinite(self.tau), axis=1)]
+        return np.abs(tau).max(axis=0) if len(tau) else np.full(self.tau.shape[1], np.nan)
+
+    # ------------------------------------------------------------------ files
+    def _columns(self) -> tuple[list[str], Array]:
+        names, data = ["t"], [self.t[:, None]]
+        for prefix, arr in (("q", self.q), ("dq", self.v), ("ddq", self.a), ("tau", self.tau),
+                            ("q_des", self.q_des), ("dq_des", self.v_des), ("ddq_des", self.a_des)):
+            cols = self.joint_names if arr.shape[1] == len(self.joint_names) else [str(j) for j in range(arr.shape[1])]
+            names += [f"{prefix}_{c}" for c in cols]
+            data.append(arr)
+        return names, np.hstack(data)
+
+    def save(self, path) -> Path:
+        """Write .npz or .csv (named columns t, q_<joint>, dq_, ddq_, tau_, q_des_, ...), atomically."""
+        path = Path(path)
+        if path.suffix == ".npz":
+            buf = io.BytesIO()
+            np.savez(buf, t=self.t, q=self.q, v=self.v, a=self.a, tau=self.tau, q_des=self.q_des, v_des=self.v_des,
+                     a_des=self.a_des, joint_names=np.array(self.joint_names), controller=np.array(self.controller))
+            return atomic_write_bytes(path, buf.getvalue())
+        if path.suffix == ".csv":
+            names, data = self._columns()
+            buf = io.StringIO()
+            buf.write(",".join(names) + "\n")
+            np.savetxt(buf, data, delimiter=",", fmt="%.17g")
+            text = buf.getvalue()
+            if self.controller:
+                text = f"# controller: {self.controller}\n" + text
+            return atomic_write_text(path, text)
+        raise DataError(f"trajectory files are .npz or .csv, got {str(path)!r}")
+
+    @classmethod
+    def load(cls, path) -> "Trajectory":
+        path = Path(path)
+        if not path.is_file():
+            raise DataError(f"trajectory file not found: {str(path)!r}")
+        if path.suffix == ".npz":
+            with np.load(path, allow_pickle=False) as z:
+                return cls(z["t"], z["q"], z["v"], z["a"], z["tau"], z["q_des"], z["v_des"], z["a_des"],
+                           tuple(str(n) for n in z["joint_names"]), str(z["controller"]))
+        lines = path.read_text().splitlines()
+        controller = ""
+        while lines and lines[0].startswith("#"):
+            if lines[0].startswith("# controller:"):
+                controller = lines[0].split(":", 1)[1].strip()
+            lines = lines[1:]
+        header = lines[0].split(",")
+        data = np.loadtxt(lines[1:], delimiter=",", ndmin=2)
+        joints = tuple(h[2:] for h in header if h.startswith("q_") and not h.startswith("q_des_"))
+        get = lambda prefix: data[:, [header.index(f"{prefix}_{j}") for j in joints]]  # noqa: E731
+        return cls(data[:, 0], get("q"), get("dq"), get("ddq"), get("tau"), get("q_des"), get("dq_des"),
+                   get("ddq_des"), joints, controller)
+
+    # ------------------------------------------------------------------ plots
+    def plot(self, out_dir, prefix: str = "") -> list[Path]:
+        """PNG plots per joint: position vs desired, tracking error, torque. Returns the files."""
+        from .plots import plot_trajectory
+
+        return plot_trajectory(self, Path(out_dir), prefix)

@@ -1,0 +1,223 @@
+"""simulate(): integrate the forward dynamics of a plant under a controller.
+
+Integrators: "semi-implicit-euler" (symplectic: v += dt qdd, then q moves with the new v),
+"rk4" (classic fourth order, torque held over the step) and "implicit-damping" (semi-implicit
+Euler with the joint viscous damping taken implicitly, (M + dt D) qdd = tau - h - D v, stable
+for stiff damping; MuJoCo's implicit damping does the same).
+
+Joint position limits: "clamp" (default) stops a joint at its limit like an inelastic hard
+stop (position clamped, velocity into the limit zeroed); "error" stops the simulation with a
+SimulationError; "ignore" lets joints pass. Torques saturate at the model's effort limits
+(torque_limits=True) or at given values.
+
+Built-in controllers and the plant run in compiled code; a Python controller (any callable
+tau = f(t, q, v, q_d, v_d, a_d)) is called once per control period. On failure (non-finite
+state or torque, a limit in "error" mode, a controller's bad output) a SimulationError names
+the time step and joint, and carries what was simulated so far as `.result`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from ..control.controllers import Controller
+from ..control.references import Reference
+from ..errors import DataError, SimulationError
+from ..kernels import simulation as _k
+from ..kernels.dynamics import JOINT_ARMATURE, JOINT_FRICTION
+from ..model.layout import BF, DF, F_ARMATURE, HF
+from ..model.model import Model
+from .result import Trajectory
+
+Array = np.ndarray
+
+INTEGRATORS = {"semi-implicit-euler": _k.SEMI_IMPLICIT_EULER, "rk4": _k.RK4, "implicit-damping": _k.SEMI_IMPLICIT_EULER}
+LIMITS = {"ignore": _k.LIMITS_IGNORE, "clamp": _k.LIMITS_CLAMP, "error": _k.LIMITS_ERROR}
+CHUNK = 2000  # physics steps per compiled call (progress reports and interrupts in between)
+
+
+@dataclass
+class SensorNoise:
+    """White Gaussian noise on the positions (rad or m) and velocities the controller sees."""
+
+    q: float = 0.0
+    v: float = 0.0
+    seed: int | None = None
+
+    def draw(self, n: int, nq: int, nv: int) -> Array:
+        rng = np.random.default_rng(self.seed)
+        out = np.zeros((n, 2, max(nq, nv)))
+        if self.q:
+            out[:, 0, :nq] = rng.normal(0.0, self.q, (n, nq))
+        if self.v:
+            out[:, 1, :nv] = rng.normal(0.0, self.v, (n, nv))
+        return out
+
+
+def _positive(name: str, x) -> float:
+    try:
+        x = float(x)
+    except (TypeError, ValueError):
+        raise DataError(f"{name} must be a number, got {x!r}") from None
+    if not (math.isfinite(x) and x > 0):
+        raise DataError(f"{name} must be positive and finite, got {x}")
+    return x
+
+
+def _state(model: Model, q0, v0) -> tuple[Array, Array]:
+    q = model.neutral_configuration() if q0 is None else np.array(q0, dtype=float)
+    v = np.zeros(model.nv) if v0 is None else np.array(v0, dtype=float)
+    if q.shape != (model.nq,) or v.shape != (model.nv,):
+        raise DataError(f"initial state needs q0 of shape ({model.nq},) and v0 of shape ({model.nv},), "
+                        f"got {q.shape} and {v.shape}")
+    for name, x, names in (("q0", q, model.configuration_names), ("v0", v, model.velocity_names)):
+        bad = np.flatnonzero(~np.isfinite(x))
+        if bad.size:
+            raise DataError(f"{name} is not finite at {names[bad[0]]!r}")
+    return q, v
+
+
+def _plant_buffers(model: Model, dt: float, implicit: bool, friction: bool, armature: bool):
+    mf, mi = model._buffers
+    terms = (JOINT_FRICTION if friction else 0) | (JOINT_ARMATURE if armature else 0)
+    if implicit and friction and np.any(model.viscous):
+        mf = mf.copy()
+        base = HF + BF * model.nbodies
+        for d in range(model.nv):
+            mf[base + DF * d + F_ARMATURE] = (model.armature[d] if armature else 0.0) + dt * model.viscous[d]
+        terms |= JOINT_ARMATURE
+    return mf, mi, terms
+
+
+def _references(reference: Reference | None, q0: Array, nv: int, times: Array) -> Array:
+    """(n, 3, nv) = (q_d, v_d, a_d) at the control instants."""
+    ref = np.zeros((len(times), 3, nv))
+    if reference is None:
+        ref[:, 0, :] = q0[:nv]
+        return ref
+    q, v, a = reference.evaluate(times)
+    if q.shape[1] != nv:
+        raise DataError(f"reference has {q.shape[1]} joints, the model {nv} velocity coordinates")
+    ref[:, 0], ref[:, 1], ref[:, 2] = q, v, a
+    return ref
+
+
+def _failure(model: Model, status: Array, dt: float) -> str:
+    code, step, joint = (int(x) for x in status)
+    where = f"at step {step} (t = {step * dt:.6g} s)"
+    if code == _k.STATUS_LIMIT:
+        return f"joint {model.joint_names[joint]!r} left its position limits {where}"
+    jname = f" in {model.velocity_names[joint]!r}" if joint >= 0 else " in the controller's torque"
+    return f"simulation diverged{jname} {where}: the state or torque is not finite"
+
+
+def simulate(model: Model, controller: Controller | Callable | None = None, q0=None, v0=None,
+             duration: float = 1.0, dt: float = 1e-3, *, integrator: str = "semi-implicit-euler",
+             reference: Reference | None = None, control_dt: float | None = None, noise: SensorNoise | None = None,
+             position_limits: str = "clamp", torque_limits=True, friction: bool = True, armature: bool = True,
+             progress: Callable[[float], None] | None = None) -> Trajectory:
+    """Simulate `model` from (q0, v0) for `duration` s with physics step `dt` s (see module doc)."""
+    duration, dt = _positive("duration", duration), _positive("dt", dt)
+    if integrator not in INTEGRATORS:
+        raise DataError(f"integrator must be one of {sorted(INTEGRATORS)}, got {integrator!r}")
+    if position_limits not in LIMITS:
+        raise DataError(f"position_limits must be one of {sorted(LIMITS)}, got {position_limits!r}")
+    control_every = 1
+    if control_dt is not None:
+        ratio = _positive("control_dt", control_dt) / dt
+        control_every = int(round(ratio))
+        if control_every < 1 or abs(ratio - control_every) > 1e-9 * ratio:
+            raise DataError(f"control_dt = {control_dt} must be a whole multiple of dt = {dt}")
+    q0, v0 = _state(model, q0, v0)
+    nsteps = int(round(duration / dt))
+    n_ctrl = nsteps // control_every + 1
+    ctrl_times = np.arange(n_ctrl) * control_every * dt
+    if reference is not None:
+        if not isinstance(reference, Reference):
+            raise DataError(f"reference must be a robodyn Reference, got {type(reference).__name__}")
+    ref = _references(reference, q0, model.nv, ctrl_times)
+    if isinstance(noise, dict):
+        noise = SensorNoise(**noise)
+    noise_arr = noise.draw(n_ctrl, model.nq, model.nv) if noise is not None else np.zeros((n_ctrl, 2, max(model.nq, model.nv)))
+    if torque_limits is True:
+        tau_limit = model.effort_limit.copy()
+    elif torque_limits is False or torque_limits is None:
+        tau_limit = np.full(model.nv, np.inf)
+    else:
+        tau_limit = np.broadcast_to(np.asarray(torque_limits, dtype=float), (model.nv,)).copy()
+    pmf, pmi, pterms = _plant_buffers(model, dt, integrator == "implicit-damping", friction, armature)
+
+    builtin = isinstance(controller, Controller) and controller.code != _k.CTRL_EXTERNAL
+    if builtin:
+        cmodel = getattr(controller, "model", None) or model
+        if cmodel.nv != model.nv:
+            raise DataError(f"the controller's model has nv = {cmodel.nv}, the plant nv = {model.nv}")
+        cmf, cmi = cmodel._buffers
+        cterms = JOINT_FRICTION | JOINT_ARMATURE
+        code, gains = controller.code, controller.gain_matrix(model.nv)
+        ilimit = getattr(controller, "integral_limit", np.full(model.nv, np.inf))
+        controller.reset()
+        name = controller.name
+    else:
+        if controller is not None and not callable(controller):
+            raise DataError(f"controller must be a robodyn controller or a callable, got {type(controller).__name__}")
+        cmf, cmi, cterms = pmf, pmi, 0
+        code, gains, ilimit = _k.CTRL_EXTERNAL, np.zeros((3, model.nv)), np.full(model.nv, np.inf)
+        name = getattr(controller, "name", getattr(controller, "__name__", "python")) if controller else "none"
+
+    Q = np.full((nsteps + 1, model.nq), np.nan)
+    V = np.full((nsteps + 1, model.nv), np.nan)
+    A = np.full((nsteps + 1, model.nv), np.nan)
+    TAU = np.full((nsteps + 1, model.nv), np.nan)
+    DES = np.full((nsteps + 1, 3, model.nv), np.nan)
+    Q[0], V[0] = q0, v0
+    integ, tau_ext = np.zeros(model.nv), np.zeros(model.nv)
+    status = np.full(3, -1, dtype=np.int64)
+    lower, upper = model.lower, model.upper
+    args = (pmf, pmi, pterms, cmf, cmi, cterms, code, gains, ilimit, tau_limit, lower, upper,
+            LIMITS[position_limits], INTEGRATORS[integrator], dt, control_every)
+
+    done, failure = 0, None
+    step = CHUNK if controller is None or builtin else control_every
+    while done < nsteps and failure is None:
+        n = min(step, nsteps - done)
+        if not builtin and controller is not None:
+            c = done // control_every
+            qm = Q[done] + noise_arr[c, 0, : model.nq]
+            vm = V[done] + noise_arr[c, 1, : model.nv]
+            try:
+                tau = np.asarray(controller(done * dt, qm, vm, ref[c, 0], ref[c, 1], ref[c, 2]), dtype=float)
+            except (TypeError, ValueError) as e:
+                failure = f"controller {name!r} failed at step {done} (t = {done * dt:.6g} s): {e}"
+                break
+            if tau.shape != (model.nv,):
+                failure = (f"controller {name!r} returned shape {tau.shape} at step {done} (t = {done * dt:.6g} s); "
+                           f"expected ({model.nv},)")
+                break
+            bad = np.flatnonzero(~np.isfinite(tau))
+            if bad.size:
+                failure = (f"controller {name!r} returned a non-finite torque for {model.velocity_names[bad[0]]!r} "
+                           f"at step {done} (t = {done * dt:.6g} s)")
+                break
+            tau_ext[:] = tau
+        taken = _k.simulate_chunk(*args, done, n, ref, noise_arr, tau_ext, integ, Q, V, A, TAU, DES, status)
+        done += taken
+        if status[0] != _k.STATUS_OK:
+            failure = _failure(model, status, dt)
+        if progress is not None:
+            progress(done / nsteps)
+    last = done
+    DES[last] = _references(reference, q0, model.nv, np.array([last * dt]))[0]  # so the final error counts too
+    traj = Trajectory(
+        t=np.arange(last + 1) * dt, q=Q[: last + 1], v=V[: last + 1], a=A[: last + 1], tau=TAU[: last + 1],
+        q_des=DES[: last + 1, 0], v_des=DES[: last + 1, 1], a_des=DES[: last + 1, 2],
+        joint_names=model.velocity_names, controller=name,
+        meta={"model": model.name, "dt": dt, "integrator": integrator, "control_dt": control_every * dt},
+    )
+    if failure is not None:
+        raise SimulationError(failure + f"; the {last + 1} samples simulated so far are in .result", traj)
+    return traj
