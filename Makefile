@@ -29,6 +29,7 @@ test: $(VENV)/.test-installed
 
 bench: $(VENV)/.bench-installed
 	$(BIN)/python benchmarks/dynamics.py
+	$(BIN)/python benchmarks/simulate.py
 
 clean:
 	rm -rf $(VENV)
