@@ -74,6 +74,50 @@ def cmd_compare_controllers(args) -> int:
     return 0
 
 
+def cmd_excite(args) -> int:
+    from pathlib import Path
+
+    from .identification.excitation import ExcitationLimits, design_excitation
+
+    model = _load(args.robot)
+    limits = ExcitationLimits.of(model, velocity_scale=args.velocity_scale, acceleration=args.max_acceleration)
+    print(f"designing a {args.harmonics}-harmonic excitation of {args.duration} s for {model.name} ...")
+    ex = design_excitation(model, args.duration, args.harmonics, limits=limits, seed=args.seed,
+                           restarts=args.restarts, max_iterations=args.iterations)
+    ex.reference.check_limits(limits.lower, limits.upper, limits.velocity, limits.acceleration, names=model.joint_names)
+    out = Path(args.out)
+    ex.reference.save_csv(out, args.dt, model.joint_names)
+    coeff = out.with_suffix(".json")
+    import json
+
+    from ._files import atomic_write_text
+
+    r = ex.reference
+    atomic_write_text(coeff, json.dumps({"robot": model.name, "period": r.period, "harmonics": r.harmonics,
+                                         "q0": r.q0.tolist(), "a": r.a.tolist(), "b": r.b.tolist(),
+                                         "condition_number": ex.condition,
+                                         "random_condition_number": ex.random_condition}, indent=1))
+    print(ex.summary())
+    print(f"wrote {out} (t, q_, dq_, ddq_ columns at {1 / args.dt:g} Hz) and {coeff} (Fourier coefficients)")
+    return 0
+
+
+def cmd_identify(args) -> int:
+    from .identification import identify
+    from .progress import ProgressBar
+
+    model = _load(args.robot)
+    prep = {"cutoff": args.cutoff, "trim": args.trim, "decimate": args.decimate}
+    if args.rate:
+        prep["rate"] = args.rate
+    run = identify(model, args.log, method=args.method, validation_log=args.validate,
+                   validation_fraction=args.holdout if args.validate is None else 0.0, prepare_options=prep,
+                   out_dir=args.out, progress=ProgressBar("identify"))
+    print(run.summary())
+    print("wrote " + ", ".join(str(f) for f in run.files))
+    return 0
+
+
 def cmd_demo(args) -> int:
     from .demo import run_demo
 
@@ -112,6 +156,30 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--dt", type=float, default=1e-3)
     p.add_argument("-o", "--out", default="out/compare-controllers")
     p.set_defaults(func=cmd_compare_controllers)
+    p = sub.add_parser("excite", help="design an optimised Fourier excitation trajectory for identification")
+    p.add_argument("robot")
+    p.add_argument("--duration", type=float, default=20.0, help="period of the trajectory (s), default 20")
+    p.add_argument("--harmonics", type=int, default=5)
+    p.add_argument("--dt", type=float, default=1e-3, help="sample step of the written trajectory (s)")
+    p.add_argument("--velocity-scale", type=float, default=0.8, help="fraction of the velocity limits to use")
+    p.add_argument("--max-acceleration", type=float, default=5.0, help="acceleration bound (rad/s^2)")
+    p.add_argument("--restarts", type=int, default=2)
+    p.add_argument("--iterations", type=int, default=4, help="optimiser iterations per restart")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("-o", "--out", default="out/excitation.csv")
+    p.set_defaults(func=cmd_excite)
+    p = sub.add_parser("identify", help="identify inertial and friction parameters from a log")
+    p.add_argument("robot")
+    p.add_argument("log", help="CSV (t, q_<joint>, [dq_<joint>], tau_<joint>) or .npz")
+    p.add_argument("--method", default="physical", choices=["ols", "wls", "regularized", "physical"])
+    p.add_argument("--validate", default=None, help="a second log for validation (default: hold out the end)")
+    p.add_argument("--holdout", type=float, default=0.3, help="fraction of the log held out for validation")
+    p.add_argument("--cutoff", type=float, default=10.0, help="low-pass cut-off (Hz)")
+    p.add_argument("--rate", type=float, default=None, help="resampling rate (Hz), default: the log's")
+    p.add_argument("--trim", type=float, default=0.2, help="seconds removed at each end after filtering")
+    p.add_argument("--decimate", type=int, default=5)
+    p.add_argument("-o", "--out", default="out/identify")
+    p.set_defaults(func=cmd_identify)
     p = sub.add_parser("demo", help="run the demonstration pipeline on the Panda")
     p.add_argument("-o", "--out", default="out/demo", help="directory for the demo's files")
     p.set_defaults(func=cmd_demo)

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from .control.study import compare_controllers
+from .identification.demo import run_identification_demo
 from .dynamics import coriolis_matrix, forward_dynamics, gravity_torques, inverse_dynamics, mass_matrix
 from .kinematics import frame_jacobian, frame_pose
 from .robots import load
@@ -42,4 +43,7 @@ def run_demo(out_dir: str = "out/demo") -> int:
     print(study.summary())
     files = study.write_plots(Path(out_dir) / "control")
     print(f"plots: {len(files)} PNG files in {Path(out_dir) / 'control'}")
+
+    section("identification: excite, record, identify, control with the identified model")
+    print(run_identification_demo(model, out_dir))
     return 0

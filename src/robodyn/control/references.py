@@ -34,6 +34,19 @@ class Reference:
         t = np.arange(0.0, self.duration + 0.5 * dt, dt)
         return (t, *self.evaluate(t))
 
+    def save_csv(self, path, dt: float = 1e-3, names=None):
+        """Write t, q_<joint>, dq_<joint>, ddq_<joint> sampled every dt s over one duration (atomically)."""
+        import io
+
+        from .._files import atomic_write_text
+
+        t, q, v, a = self.sample(dt)
+        names = names or self.names or [str(j) for j in range(q.shape[1])]
+        header = ["t"] + [f"{p}_{n}" for p in ("q", "dq", "ddq") for n in names]
+        buf = io.StringIO()
+        np.savetxt(buf, np.column_stack([t, q, v, a]), delimiter=",", fmt="%.12g", header=",".join(header), comments="")
+        return atomic_write_text(path, buf.getvalue())
+
     def check_limits(self, lower=None, upper=None, velocity=None, acceleration=None, names=None,
                      samples: int = 2001) -> "Reference":
         """Raise DataError at the first sampled violation of a position, velocity or acceleration limit."""

@@ -31,15 +31,13 @@ def joint_torque_regressor(model: Model, q, v, a, *, friction: bool = False, off
     (Q, V, A), single = state_batches(model, q=q, v=v, a=a)
     n, nv, p_in = Q.shape[0], model.nv, 10 * model.nbodies
     extra = nv * (2 * friction + offset + armature)
-    Y = np.zeros((n, nv, p_in + extra))
-    Yin = np.empty((n, nv, p_in)) if extra else Y
+    Y = np.empty((n, nv, p_in + extra))  # the kernel zeroes each sample's block, then fills the first p_in columns
     convert = not model._kernel_frames_are_user_frames
     maps = parameter_maps(model) if convert else NO_MAPS
-    bad = run(n, lambda s, e: regressor_batch(mf, mi, Q[s:e], V[s:e], A[s:e], maps, convert, Yin[s:e]))
+    bad = run(n, lambda s, e: regressor_batch(mf, mi, Q[s:e], V[s:e], A[s:e], maps, convert, Y[s:e]))
     if bad >= 0:
         raise_nonfinite(model, bad, single, q=Q, v=V, a=A)
     if extra:
-        Y[:, :, :p_in] = Yin
         col = p_in
         diag = np.arange(nv)
         for on, values in ((friction, V), (friction, np.sign(V)), (offset, np.ones_like(V)), (armature, A)):

@@ -71,7 +71,8 @@ def regressor(mf, mi, q, cq, sq, qd, qdd, Y, w, blk, E, maps, convert, tmp):
 
 @kernel
 def regressor_batch(mf, mi, Q, V, A, maps, convert, Y):
-    """Y (N, nv, 10 nb) for states Q, V, A; returns the first sample with non-finite inputs or -1.
+    """Y (N, nv, >= 10 nb) for states Q, V, A: each sample's block is zeroed and its first 10 nb
+    columns filled; returns the first sample with non-finite inputs or -1.
 
     With `convert`, the columns are for the parameters in the user body frames, maps[j] (10, 10)
     taking body j's user-frame parameters to its kernel-frame ones.

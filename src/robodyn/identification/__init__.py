@@ -1,0 +1,20 @@
+"""Dynamic parameter identification: logs, preprocessing, base parameters, estimators, excitation.
+
+    run = robodyn.identification.identify(model, "log.csv", method="physical", out_dir="out/")
+    print(run.summary())
+"""
+
+from .base import BaseParameters, find_base_parameters
+from .data import IdentificationWarning, MotionLog, check_log, load_log
+from .estimators import OLS, WLS, IdentificationResult, PhysicallyConsistent, Regularized
+from .excitation import Excitation, ExcitationLimits, design_excitation, random_excitation
+from .physical import is_physical
+from .preprocess import Samples, prepare
+from .report import Identification, Validation, identify, parameters_json, validate
+
+__all__ = [
+    "BaseParameters", "Excitation", "ExcitationLimits", "Identification", "IdentificationResult",
+    "IdentificationWarning", "MotionLog", "OLS", "PhysicallyConsistent", "Regularized", "Samples", "Validation", "WLS",
+    "check_log", "design_excitation", "find_base_parameters", "identify", "is_physical", "load_log", "parameters_json",
+    "prepare", "random_excitation", "validate",
+]

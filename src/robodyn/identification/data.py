@@ -1,0 +1,196 @@
+"""Motion logs: time, joint positions, optional velocities, joint torques (or motor currents).
+
+Files: CSV with a header row ``t, q_<joint>..., [dq_<joint>...], tau_<joint>...`` named after
+the model's joints (`columns` maps other names), or .npz with arrays t, q, [dq], tau. Motor
+currents (`current_<joint>` columns, or any names mapped) become torques with per-joint torque
+constants. Reading checks what real logs get wrong, naming the rows and columns:
+
+- a missing column, or rows with the wrong number of fields: error;
+- non-increasing time stamps: error (the rows are named);
+- rows with NaN or inf: dropped, with a warning naming them (an error above 10 % of the rows);
+- positions beyond 100 rad, or torques far beyond the effort limits: error (wrong units);
+- too few samples for the parameters: error.
+Stale rows, jitter, outliers and gaps are handled by robodyn.identification.preprocess.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import DataError, suggest
+from ..model.model import Model
+
+Array = np.ndarray
+
+
+class IdentificationWarning(UserWarning):
+    """Something in the data or the fit that deserves attention but does not stop it."""
+
+
+@dataclass
+class MotionLog:
+    """A raw log: t (N,) s, q (N, n) rad or m, dq (N, n) or None, tau (N, n) N m or N."""
+
+    t: Array
+    q: Array
+    dq: Array | None
+    tau: Array
+    joint_names: tuple[str, ...]
+    source: str = ""
+    rows: Array | None = None  # the file's data-row number of each sample (1 = first row after the header)
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    def save(self, path) -> Path:
+        """Write the log as CSV (default schema) or .npz, atomically."""
+        from .._files import atomic_write_bytes, atomic_write_text
+
+        path = Path(path)
+        if path.suffix == ".npz":
+            import io
+
+            buf = io.BytesIO()
+            arrays = dict(t=self.t, q=self.q, tau=self.tau, joint_names=np.array(self.joint_names))
+            if self.dq is not None:
+                arrays["dq"] = self.dq
+            np.savez(buf, **arrays)
+            return atomic_write_bytes(path, buf.getvalue())
+        names = ["t"] + [f"q_{j}" for j in self.joint_names]
+        data = [self.t[:, None], self.q]
+        if self.dq is not None:
+            names += [f"dq_{j}" for j in self.joint_names]
+            data.append(self.dq)
+        names += [f"tau_{j}" for j in self.joint_names]
+        data.append(self.tau)
+        import io
+
+        buf = io.StringIO()
+        np.savetxt(buf, np.hstack(data), delimiter=",", fmt="%.10g", header=",".join(names), comments="")
+        return atomic_write_text(path, buf.getvalue())
+
+
+def _read_csv(path: Path) -> tuple[list[str], Array]:
+    text = path.read_text()
+    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+    if not lines:
+        raise DataError(f"{path}: the file is empty")
+    header = [h.strip() for h in lines[0].split(",")]
+    try:
+        data = np.loadtxt(lines[1:], delimiter=",", ndmin=2) if len(lines) > 1 else np.zeros((0, len(header)))
+    except ValueError:
+        for k, line in enumerate(lines[1:], start=1):
+            fields = line.split(",")
+            if len(fields) != len(header):
+                raise DataError(f"{path}: data row {k} has {len(fields)} fields, the header {len(header)}") from None
+            for name, field in zip(header, fields):
+                try:
+                    float(field)
+                except ValueError:
+                    raise DataError(f"{path}: data row {k}, column {name!r}: {field.strip()!r} is not a number") from None
+        raise
+    if data.shape[1] != len(header):
+        raise DataError(f"{path}: rows have {data.shape[1]} fields, the header {len(header)}")
+    return header, data
+
+
+def load_log(path, model: Model, *, columns: dict[str, str] | None = None, torque_constants=None,
+             check_units: bool = True) -> MotionLog:
+    """Read a log for `model` (see the module docstring).
+
+    columns: maps the default names (e.g. "tau_panda_joint1") to the file's names.
+    torque_constants: per-joint N m / A when the file has currents `current_<joint>` instead of torques.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise DataError(f"log file not found: {str(path)!r}")
+    mapping = columns or {}
+    joints = model.joint_names
+    if path.suffix == ".npz":
+        with np.load(path, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+        missing = [k for k in ("t", "q", "tau") if k not in arrays]
+        if missing:
+            raise DataError(f"{path}: missing arrays {missing} (need t, q, tau and optionally dq)")
+        t, q, tau, dq = arrays["t"], arrays["q"], arrays["tau"], arrays.get("dq")
+        for name, arr in (("q", q), ("tau", tau), ("dq", dq)):
+            if arr is not None and (arr.ndim != 2 or arr.shape != (len(t), len(joints))):
+                raise DataError(f"{path}: array {name} has shape {arr.shape}, expected ({len(t)}, {len(joints)})")
+        rows = np.arange(1, len(t) + 1)
+    else:
+        header, data = _read_csv(path)
+        index = {name: k for k, name in enumerate(header)}
+
+        def column(default: str, required: bool = True):
+            name = mapping.get(default, default)
+            if name in index:
+                return data[:, index[name]]
+            if required:
+                raise DataError(f"{path}: " + suggest(name, header, "column") + f" (the log needs {default!r})")
+            return None
+
+        t = column("t")
+        q = np.column_stack([column(f"q_{j}") for j in joints])
+        dq_cols = [column(f"dq_{j}", required=False) for j in joints]
+        dq = np.column_stack(dq_cols) if all(c is not None for c in dq_cols) else None
+        tau_cols = [column(f"tau_{j}", required=False) for j in joints]
+        if all(c is not None for c in tau_cols):
+            tau = np.column_stack(tau_cols)
+        else:
+            if torque_constants is None:
+                missing = [f"tau_{j}" for j, c in zip(joints, tau_cols) if c is None]
+                raise DataError(f"{path}: missing torque columns {missing} (or give currents and torque_constants)")
+            kt = np.broadcast_to(np.asarray(torque_constants, dtype=float), (len(joints),))
+            tau = np.column_stack([column(f"current_{j}") for j in joints]) * kt
+        rows = np.arange(1, len(t) + 1)
+    return check_log(MotionLog(np.asarray(t, float), np.asarray(q, float), None if dq is None else np.asarray(dq, float),
+                               np.asarray(tau, float), joints, str(path), rows), model, check_units=check_units)
+
+
+def _rows(rows: Array, idx: Array) -> str:
+    shown = ", ".join(str(int(r)) for r in rows[idx[:8]])
+    return shown + (f" and {len(idx) - 8} more" if len(idx) > 8 else "")
+
+
+def check_log(log: MotionLog, model: Model, *, check_units: bool = True, min_samples: int | None = None) -> MotionLog:
+    """Validate a log (see the module docstring); returns it with non-finite rows removed."""
+    src = f"{log.source}: " if log.source else ""
+    rows = log.rows if log.rows is not None else np.arange(1, len(log.t) + 1)
+    parts = [log.t[:, None], log.q, log.tau] + ([log.dq] if log.dq is not None else [])
+    finite = np.all(np.isfinite(np.hstack(parts)), axis=1)
+    if not np.all(finite):
+        bad = np.flatnonzero(~finite)
+        if len(bad) > 0.1 * len(finite):
+            raise DataError(f"{src}{len(bad)} of {len(finite)} rows hold NaN or inf (rows {_rows(rows, bad)})")
+        warnings.warn(f"{src}dropped {len(bad)} rows with NaN or inf: rows {_rows(rows, bad)}", IdentificationWarning,
+                      stacklevel=3)
+        keep = finite
+        log = MotionLog(log.t[keep], log.q[keep], None if log.dq is None else log.dq[keep], log.tau[keep],
+                        log.joint_names, log.source, rows[keep])
+        rows = log.rows
+    dt = np.diff(log.t)
+    if np.any(dt <= 0):
+        bad = np.flatnonzero(dt <= 0) + 1
+        raise DataError(f"{src}time does not increase at rows {_rows(rows, bad)} "
+                        f"(t = {log.t[bad[0] - 1]:.6g} then {log.t[bad[0]]:.6g} s)")
+    need = min_samples if min_samples is not None else 20
+    if len(log.t) < need:
+        raise DataError(f"{src}only {len(log.t)} samples; identification needs at least {need}")
+    if check_units:
+        qmax = np.abs(log.q).max(axis=0)
+        if np.any(qmax > 100.0):
+            j = int(np.argmax(qmax))
+            raise DataError(f"{src}positions of {log.joint_names[j]!r} reach {qmax[j]:.4g}: not radians or metres "
+                            "(degrees or encoder counts?)")
+        limit = np.where(np.isfinite(model.effort_limit), model.effort_limit, np.inf)
+        tmax = np.abs(log.tau).max(axis=0)
+        ratio = tmax / limit
+        if np.any(ratio > 20.0):
+            j = int(np.argmax(ratio))
+            raise DataError(f"{src}torques of {log.joint_names[j]!r} reach {tmax[j]:.4g}, {ratio[j]:.0f}x the effort "
+                            f"limit {limit[j]:.4g} N m: not in N m (mN m? motor side?)")
+    return log

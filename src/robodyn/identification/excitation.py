@@ -1,0 +1,155 @@
+"""Excitation trajectories: finite Fourier series (Swevers et al. 1997) optimised so that the
+base regressor along them is well conditioned.
+
+Per joint i, with harmonics l = 1..L and w = 2 pi / period,
+    qd_i(t) = sum_l a_il cos(l w t) + b_il sin(l w t),
+    q_i(t) = c_i + sum_l a_il / (l w) sin(l w t) - b_il / (l w) cos(l w t).
+Rest at t = 0 (and so at the end of each period) fixes a_i1 = -sum_{l>1} a_il (zero velocity)
+and b_i1 = -sum_{l>1} l b_il (zero acceleration); c_i puts q_i(0) at the start pose. Any
+remaining coefficients are a shape; the shape is scaled to the largest amplitude within the
+position (about the start pose, with a margin), velocity and acceleration limits, so the search
+over shapes is unconstrained. The objective is the log condition number of the base
+regressor sampled along one period.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import minimize
+
+from ..control.references import FourierReference
+from ..errors import DataError
+from ..model.model import Model
+from .base import BaseParameters, find_base_parameters
+from .estimators import base_regressor
+
+Array = np.ndarray
+
+
+def coefficients_from_shape(x: Array, n: int, L: int) -> tuple[Array, Array]:
+    """(a, b) (n, L) at rest at t = 0 from the free shape x (2 n (L - 1))."""
+    free = x.reshape(2, n, L - 1)
+    a, b = np.zeros((n, L)), np.zeros((n, L))
+    a[:, 1:], b[:, 1:] = free[0], free[1]
+    a[:, 0] = -a[:, 1:].sum(axis=1)
+    b[:, 0] = -(np.arange(2, L + 1) * b[:, 1:]).sum(axis=1)
+    return a, b
+
+
+def reference_from_coefficients(q_start: Array, a: Array, b: Array, period: float) -> FourierReference:
+    """The Fourier reference through q_start at t = 0 (q_start = c + sum -b / (l w))."""
+    w = 2 * np.pi / period
+    lw = w * np.arange(1, a.shape[1] + 1)
+    c = q_start + (b / lw).sum(axis=1)
+    return FourierReference(c, a, b, period)
+
+
+@dataclass
+class ExcitationLimits:
+    lower: Array
+    upper: Array
+    velocity: Array
+    acceleration: Array
+
+    @classmethod
+    def of(cls, model: Model, velocity_scale: float = 0.8, acceleration=5.0, position_margin: float = 0.1):
+        """Limits from a model: joint ranges shrunk by `position_margin` rad, velocity limits scaled,
+        and an acceleration bound (rad/s^2, scalar or per joint)."""
+        lower, upper = model.lower + position_margin, model.upper - position_margin
+        lower = np.where(np.isfinite(lower), lower, -np.pi)
+        upper = np.where(np.isfinite(upper), upper, np.pi)
+        vel = np.where(np.isfinite(model.velocity_limit), model.velocity_limit, 3.0) * velocity_scale
+        acc = np.broadcast_to(np.asarray(acceleration, dtype=float), (model.nv,)).copy()
+        return cls(lower, upper, vel, acc)
+
+
+def feasible_scale(ref: FourierReference, q_start: Array, limits: ExcitationLimits, samples: int = 1000,
+                   safety: float = 0.99) -> float:
+    """The largest factor on (a, b) that keeps the sampled motion within the limits, times `safety`
+    (room for the peaks between samples)."""
+    t = np.linspace(0.0, ref.period, samples, endpoint=False)
+    q, v, a = ref.evaluate(t)
+    dq = q - q_start  # the motion about the start pose scales with the coefficients
+    with np.errstate(divide="ignore", invalid="ignore"):
+        up = np.where(dq.max(0) > 0, (limits.upper - q_start) / dq.max(0), np.inf)
+        down = np.where(dq.min(0) < 0, (limits.lower - q_start) / dq.min(0), np.inf)
+        sv = limits.velocity / np.abs(v).max(0)
+        sa = limits.acceleration / np.abs(a).max(0)
+    return safety * float(np.nanmin(np.concatenate([up, down, sv, sa])))
+
+
+def regressor_condition(model: Model, base: BaseParameters, ref: FourierReference, samples: int = 100) -> float:
+    """Condition number of the base regressor stacked at `samples` times of one period."""
+    t = np.linspace(0.0, ref.period, samples, endpoint=False)
+    q, v, a = ref.evaluate(t)
+    W = base_regressor(model, base, q, v, a).reshape(-1, base.count)
+    s = np.linalg.svd(W, compute_uv=False)
+    return float(s[0] / s[-1]) if s[-1] > 0 else np.inf
+
+
+@dataclass
+class Excitation:
+    reference: FourierReference
+    condition: float
+    random_condition: float
+    base: BaseParameters
+    iterations: int
+
+    def summary(self) -> str:
+        r = self.reference
+        return (f"excitation: {r.harmonics} harmonics, period {r.period:g} s; base regressor condition number "
+                f"{self.condition:.4g} (a random Fourier trajectory within the same limits: {self.random_condition:.4g}, "
+                f"{self.random_condition / self.condition:.1f}x higher)")
+
+
+def random_excitation(model: Model, q_start: Array, period: float, harmonics: int, limits: ExcitationLimits,
+                      rng) -> FourierReference:
+    """A random Fourier trajectory at rest at t = 0, scaled to the limits."""
+    n = model.nv
+    a, b = coefficients_from_shape(rng.normal(size=2 * n * (harmonics - 1)), n, harmonics)
+    ref = reference_from_coefficients(q_start, a, b, period)
+    s = feasible_scale(ref, q_start, limits)
+    return reference_from_coefficients(q_start, s * a, s * b, period)
+
+
+def design_excitation(model: Model, period: float = 10.0, harmonics: int = 5, *, q_start=None,
+                      limits: ExcitationLimits | None = None, base: BaseParameters | None = None,
+                      samples: int = 60, restarts: int = 2, max_iterations: int = 4, seed: int = 0,
+                      friction: bool = True) -> Excitation:
+    """Optimise a Fourier excitation for the condition number of the base regressor (see module doc)."""
+    if harmonics < 2:
+        raise DataError("an excitation at rest at both ends needs at least 2 harmonics")
+    if model.has_free_joint:
+        raise DataError("excitation design works in joint space and needs a fixed-base model")
+    n = model.nv
+    q_start = model.named_configurations.get("home", model.neutral_configuration()) if q_start is None else np.asarray(q_start, float)
+    limits = limits or ExcitationLimits.of(model)
+    if np.any(q_start < limits.lower) or np.any(q_start > limits.upper):
+        j = int(np.argmax((q_start < limits.lower) | (q_start > limits.upper)))
+        raise DataError(f"start pose of {model.joint_names[j]!r} ({q_start[j]:.4g}) is outside the excitation limits")
+    base = base or find_base_parameters(model, friction=friction, offset=friction)
+    rng = np.random.default_rng(seed)
+
+    def scaled(x):
+        a, b = coefficients_from_shape(x, n, harmonics)
+        ref = reference_from_coefficients(q_start, a, b, period)
+        s = feasible_scale(ref, q_start, limits)
+        return reference_from_coefficients(q_start, s * a, s * b, period)
+
+    def objective(x):
+        return np.log(regressor_condition(model, base, scaled(x), samples))
+
+    best, iterations = None, 0
+    for _ in range(restarts):
+        x0 = rng.normal(size=2 * n * (harmonics - 1))
+        res = minimize(objective, x0, method="Powell", options={"maxiter": max_iterations, "xtol": 1e-3, "ftol": 1e-4})
+        iterations += res.nit
+        if best is None or res.fun < best.fun:
+            best = res
+    ref = scaled(best.x)
+    cond = regressor_condition(model, base, ref, 4 * samples)
+    rand = np.median([regressor_condition(model, base, random_excitation(model, q_start, period, harmonics, limits, rng),
+                                          4 * samples) for _ in range(5)])
+    return Excitation(ref, cond, float(rand), base, iterations)

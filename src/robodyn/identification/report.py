@@ -1,0 +1,198 @@
+"""Validation, the identify pipeline, and its files: parameters.json, report.md, plots, model.urdf."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .._files import atomic_write_bytes, atomic_write_text
+from ..dynamics import inverse_dynamics
+from ..info import table
+from ..model.model import Model
+from .data import load_log
+from .estimators import ESTIMATORS, Estimator, IdentificationResult
+from .physical import is_physical
+from .preprocess import Samples, prepare
+
+Array = np.ndarray
+
+
+@dataclass
+class Validation:
+    """Torque prediction on held-out samples, per joint, for the identified and the CAD model."""
+
+    joint_names: tuple[str, ...]
+    rms: Array
+    relative: Array
+    cad_rms: Array
+    cad_relative: Array
+    samples: int
+
+    def summary(self) -> str:
+        rows = [[j, f"{r:.4g}", f"{100 * rr:.2f}", f"{c:.4g}", f"{100 * cr:.2f}"]
+                for j, r, rr, c, cr in zip(self.joint_names, self.rms, self.relative, self.cad_rms, self.cad_relative)]
+        return (f"validation on {self.samples} held-out samples:\n"
+                + table(["joint", "identified RMS N m", "identified %", "CAD RMS N m", "CAD %"], rows, align="lrrrr"))
+
+
+def validate(estimator: Estimator, samples: Samples, cad: Model | None = None) -> Validation:
+    """Predict the held-out torques with the identified model and with the CAD model (its friction included)."""
+    cad = cad or estimator.model
+    tau_rms = np.maximum(np.sqrt(np.mean(samples.tau**2, axis=0)), 1e-12)
+    err = samples.tau - estimator.predict(samples)
+    cad_err = samples.tau - inverse_dynamics(cad, samples.q, samples.v, samples.a, armature=False)
+    rms, cad_rms = np.sqrt(np.mean(err**2, axis=0)), np.sqrt(np.mean(cad_err**2, axis=0))
+    return Validation(estimator.model.joint_names, rms, rms / tau_rms, cad_rms, cad_rms / tau_rms, len(samples))
+
+
+@dataclass
+class Identification:
+    """Everything an identification run produced."""
+
+    estimator: Estimator
+    result: IdentificationResult
+    fit_samples: Samples
+    validation: Validation | None
+    files: list = field(default_factory=list)
+
+    def summary(self) -> str:
+        parts = [self.result.summary()]
+        if self.validation is not None:
+            parts.append(self.validation.summary())
+        return "\n\n".join(parts)
+
+
+def parameters_json(result: IdentificationResult, validation: Validation | None = None) -> dict:
+    """The identified parameters as JSON-ready data (see robodyn identify)."""
+    base = result.base
+    out = {
+        "robot": result.model.name,
+        "method": result.method,
+        "parameter_order": "per body [m, m*cx, m*cy, m*cz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz], inertia about the body frame origin",
+        "samples": result.samples,
+        "condition_number": result.cond,
+        "rank_tolerance": base.tolerance,
+        "base_parameters": [
+            {"index": k, "value": float(result.phi_b[k]), "std": float(result.std[k]),
+             "relative_std_percent": float(result.relative_std[k]), "description": d}
+            for k, d in enumerate(base.descriptions())
+        ],
+        "friction": result.friction,
+        "residual_rms": dict(zip(result.model.joint_names, map(float, result.residual_rms))),
+        "warnings": list(result.warnings),
+    }
+    if result.standard is not None:
+        nb = result.model.nbodies
+        out["standard_parameters"] = [float(x) for x in result.standard[: 10 * nb]]
+        out["physically_consistent"] = bool(is_physical(result.standard[: 10 * nb]))
+    if validation is not None:
+        out["validation"] = {j: {"rms": float(r), "relative": float(rr), "cad_rms": float(c), "cad_relative": float(cr)}
+                             for j, r, rr, c, cr in zip(validation.joint_names, validation.rms, validation.relative,
+                                                        validation.cad_rms, validation.cad_relative)}
+    return out
+
+
+def torque_plot(estimator: Estimator, samples: Samples, path: Path, cad: Model | None = None) -> Path:
+    """Measured against predicted torque per joint (PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..simulation.plots import _figure_bytes
+
+    pred = estimator.predict(samples)
+    cad_pred = inverse_dynamics(cad or estimator.model, samples.q, samples.v, samples.a, armature=False)
+    n = samples.tau.shape[1]
+    cols = min(n, 4)
+    rows = int(np.ceil(n / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(3.8 * cols, 2.6 * rows), squeeze=False, sharex=True)
+    axes = axes.ravel()
+    for j in range(n):
+        ax = axes[j]
+        ax.plot(samples.t, samples.tau[:, j], lw=0.8, label="measured")
+        ax.plot(samples.t, pred[:, j], lw=0.8, ls="--", label="identified")
+        ax.plot(samples.t, cad_pred[:, j], lw=0.6, ls=":", label="CAD")
+        ax.set_title(samples.joint_names[j], fontsize=9)
+        ax.tick_params(labelsize=7)
+    for ax in axes[n:]:
+        ax.axis("off")
+    axes[0].legend(fontsize=7)
+    fig.supxlabel("t (s)", fontsize=8)
+    fig.supylabel("torque (N m)", fontsize=8)
+    fig.tight_layout()
+    atomic_write_bytes(path, _figure_bytes(fig))
+    plt.close(fig)
+    return path
+
+
+def report_markdown(run: Identification) -> str:
+    r = run.result
+    lines = [f"# Identification of {r.model.name}", "", f"Method: {r.method}. Samples: {r.samples}. "
+             f"Condition number of the base regressor: {r.cond:.4g}.", "",
+             "## Preprocessing", "", "```", json.dumps(run.fit_samples.info, indent=1, default=str), "```", "",
+             "## Base parameters", "", "| # | estimate | std | %σ | combination |", "|---|---|---|---|---|"]
+    for k, d in enumerate(r.base.descriptions()):
+        lines.append(f"| {k} | {r.phi_b[k]:.6g} | {r.std[k]:.3g} | {r.relative_std[k]:.2f} | {d} |")
+    lines += ["", "## Friction", "", "| joint | viscous N m s/rad | Coulomb N m | offset N m |", "|---|---|---|---|"]
+    for j, f in r.friction.items():
+        lines.append(f"| {j} | {f['viscous']:.5g} | {f['coulomb']:.5g} | {f['offset']:.5g} |")
+    lines += ["", "## Residuals on the fitted data", "", "| joint | RMS N m | relative % |", "|---|---|---|"]
+    for j, x, y in zip(r.model.joint_names, r.residual_rms, r.relative_residual_rms):
+        lines.append(f"| {j} | {x:.4g} | {100 * y:.2f} |")
+    if run.validation is not None:
+        v = run.validation
+        lines += ["", f"## Validation on {v.samples} held-out samples", "",
+                  "| joint | identified RMS N m | identified % | CAD RMS N m | CAD % |", "|---|---|---|---|---|"]
+        for j, a, b, c, d in zip(v.joint_names, v.rms, v.relative, v.cad_rms, v.cad_relative):
+            lines.append(f"| {j} | {a:.4g} | {100 * b:.2f} | {c:.4g} | {100 * d:.2f} |")
+    if r.warnings:
+        lines += ["", "## Warnings", ""] + [f"- {w}" for w in r.warnings]
+    lines += ["", "Plots: `torques_fit.png` (fitted data), `torques_validation.png` (held-out data)."]
+    return "\n".join(lines) + "\n"
+
+
+def identify(model: Model, log, *, method: str = "physical", validation_log=None, validation_fraction: float = 0.3,
+             columns=None, torque_constants=None, prepare_options: dict | None = None, out_dir=None,
+             progress=None, **estimator_options) -> Identification:
+    """The whole pipeline: read, prepare, fit, validate; with out_dir, write the files.
+
+    log: a path or a MotionLog. Validation uses `validation_log` when given, else the last
+    `validation_fraction` of the log (in time). Files: parameters.json, report.md,
+    torques_fit.png, torques_validation.png, and model.urdf for physically consistent fits.
+    """
+    from .data import MotionLog
+
+    if method not in ESTIMATORS:
+        from ..errors import DataError
+
+        raise DataError(f"method must be one of {sorted(ESTIMATORS)}, got {method!r}")
+    opts = dict(cutoff=10.0, trim=0.2, decimate=5, min_speed=0.05) | (prepare_options or {})
+    raw = log if isinstance(log, MotionLog) else load_log(log, model, columns=columns, torque_constants=torque_constants)
+    samples = prepare(raw, **opts)
+    if validation_log is not None:
+        vraw = validation_log if isinstance(validation_log, MotionLog) else load_log(validation_log, model, columns=columns,
+                                                                                      torque_constants=torque_constants)
+        fit, held = samples, prepare(vraw, **opts)
+    elif validation_fraction > 0:
+        fit, held = samples.split(1.0 - validation_fraction)
+    else:
+        fit, held = samples, None
+    estimator = ESTIMATORS[method](model, progress=progress, **estimator_options).fit(fit)
+    validation = validate(estimator, held) if held is not None and len(held) else None
+    run = Identification(estimator, estimator.result_, fit, validation)
+    if out_dir is not None:
+        out = Path(out_dir)
+        run.files.append(atomic_write_text(out / "parameters.json", json.dumps(parameters_json(run.result, validation), indent=1)))
+        run.files.append(torque_plot(estimator, fit, out / "torques_fit.png"))
+        if held is not None and len(held):
+            run.files.append(torque_plot(estimator, held, out / "torques_validation.png"))
+        run.files.append(atomic_write_text(out / "report.md", report_markdown(run)))
+        if run.result.standard is not None:
+            identified = run.result.identified_model()
+            run.files.append(Path(out / "model.urdf"))
+            identified.to_urdf(out / "model.urdf")
+    return run
