@@ -56,3 +56,45 @@ def test_compare_controllers_prints_the_study(capsys, tmp_path):
 def test_bad_simulation_arguments_are_clean_errors(capsys, tmp_path):
     assert cli.main(["simulate", "panda", "--dt", "-1", "-o", str(tmp_path)]) == 2
     assert "dt must be positive" in capsys.readouterr().err
+
+
+def test_excite_writes_a_trajectory_within_limits(capsys, tmp_path):
+    import numpy as np
+
+    import robodyn
+
+    out = tmp_path / "exc.csv"
+    assert cli.main(["excite", "ur5", "--duration", "6", "--harmonics", "3", "--iterations", "1", "--restarts", "1",
+                     "-o", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "condition number" in text and "higher" in text
+    data = np.genfromtxt(out, delimiter=",", names=True)
+    model = robodyn.load("ur5")
+    q = np.column_stack([data[f"q_{j}"] for j in model.joint_names])
+    assert np.all(q >= model.lower) and np.all(q <= model.upper)
+    assert abs(data["dq_shoulder_pan_joint"][0]) < 1e-12  # starts at rest
+    assert (tmp_path / "exc.json").exists()
+
+
+def test_identify_writes_parameters_report_and_urdf(capsys, tmp_path):
+    import json
+    from pathlib import Path
+
+    log = Path(__file__).resolve().parents[2] / "shared" / "data" / "panda-sim-excitation" / "log.csv"
+    if not log.exists():
+        import pytest
+
+        pytest.skip("the shared Panda log is not beside the project")
+    assert cli.main(["identify", "panda", str(log), "--method", "wls", "-o", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "weighted least squares" in out and "validation on" in out
+    params = json.loads((tmp_path / "parameters.json").read_text())
+    assert params["method"] == "weighted least squares" and len(params["base_parameters"]) == 64
+    assert not (tmp_path / "model.urdf").exists()  # only physically consistent fits give a URDF
+
+
+def test_identify_bad_log_is_a_clean_error(capsys, tmp_path):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t,q_a\n0,1\n")
+    assert cli.main(["identify", "panda", str(bad), "-o", str(tmp_path / "out")]) == 2
+    assert "unknown column 'q_panda_joint1'" in capsys.readouterr().err
