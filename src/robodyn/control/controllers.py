@@ -103,38 +103,38 @@ class PID(Controller):
 
 
 @dataclass
-class PDGravity(Controller):
-    """tau = Kp e + Kd de + g(q), g from `model`."""
+class ModelBasedPD(Controller):
+    """Common part of the model-based controllers: the controller's model and per-joint PD gains."""
 
     model: Model
     kp: Array
     kd: Array
+    name: str = "model-based-pd"
+
+    def __post_init__(self):
+        _fixed_base(self.model, self.name)
+        self.kp, self.kd = _gains(self.kp, self.model.nv, "kp"), _gains(self.kd, self.model.nv, "kd")
+
+
+@dataclass
+class PDGravity(ModelBasedPD):
+    """tau = Kp e + Kd de + g(q), g from `model`."""
+
     name: str = "pd-gravity"
 
     code = _k.CTRL_PD_GRAVITY
-
-    def __post_init__(self):
-        _fixed_base(self.model, "PD with gravity compensation")
-        self.kp, self.kd = _gains(self.kp, self.model.nv, "kp"), _gains(self.kd, self.model.nv, "kd")
 
     def __call__(self, t, q, v, q_d, v_d, a_d) -> Array:
         return self.kp * (np.asarray(q_d) - q) + self.kd * (np.asarray(v_d) - v) + gravity_torques(self.model, q)
 
 
 @dataclass
-class ComputedTorque(Controller):
+class ComputedTorque(ModelBasedPD):
     """Inverse-dynamics control: tau = ID_model(q, qd, a_d + Kd de + Kp e) (M a + C qd + g + joint terms)."""
 
-    model: Model
-    kp: Array
-    kd: Array
     name: str = "computed-torque"
 
     code = _k.CTRL_COMPUTED_TORQUE
-
-    def __post_init__(self):
-        _fixed_base(self.model, "computed torque")
-        self.kp, self.kd = _gains(self.kp, self.model.nv, "kp"), _gains(self.kd, self.model.nv, "kd")
 
     @classmethod
     def from_bandwidth(cls, model: Model, omega, zeta=1.0, **kw) -> "ComputedTorque":
@@ -148,19 +148,12 @@ class ComputedTorque(Controller):
 
 
 @dataclass
-class FeedforwardPD(Controller):
+class FeedforwardPD(ModelBasedPD):
     """tau = ID_model(q_d, v_d, a_d) + Kp e + Kd de."""
 
-    model: Model
-    kp: Array
-    kd: Array
     name: str = "feedforward-pd"
 
     code = _k.CTRL_FEEDFORWARD_PD
-
-    def __post_init__(self):
-        _fixed_base(self.model, "feedforward plus PD")
-        self.kp, self.kd = _gains(self.kp, self.model.nv, "kp"), _gains(self.kd, self.model.nv, "kd")
 
     def __call__(self, t, q, v, q_d, v_d, a_d) -> Array:
         ff = inverse_dynamics(self.model, np.asarray(q_d, float), np.asarray(v_d, float), np.asarray(a_d, float))
