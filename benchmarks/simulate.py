@@ -15,8 +15,6 @@ import os
 import re
 import sys
 
-import numpy as np
-
 sys.path.insert(0, os.path.dirname(__file__))
 import mujoco  # noqa: E402
 from _common import machine, markdown_table, median_time  # noqa: E402

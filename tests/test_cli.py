@@ -17,6 +17,11 @@ def test_info_urdf_path_and_floating_base(capsys):
     assert "root_joint" in out and "free" in out and "nq = 13" in out
 
 
+def test_info_builtin_floating_base(capsys):
+    assert cli.main(["info", "panda", "--floating-base"]) == 0
+    assert "root_joint" in capsys.readouterr().out
+
+
 def test_unknown_robot_is_a_clean_error(capsys):
     assert cli.main(["info", "pumma560"]) == 2
     assert "did you mean 'puma560'" in capsys.readouterr().err

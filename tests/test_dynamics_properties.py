@@ -134,10 +134,12 @@ def test_batches_and_threads_equal_single_samples(name, seed):
     tau = robodyn.inverse_dynamics(model, Q, V, A)
     qdd = robodyn.forward_dynamics(model, Q, V, tau)
     M = robodyn.mass_matrix(model, Q)
+    # the single-sample kernels are compiled apart from the batch ones: equal up to rounding
+    close = lambda a, b: np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * max(1.0, np.abs(b).max()))  # noqa: E731
     for k in (0, 151, 299):
-        np.testing.assert_array_equal(tau[k], robodyn.inverse_dynamics(model, Q[k], V[k], A[k]))
-        np.testing.assert_array_equal(qdd[k], robodyn.forward_dynamics(model, Q[k], V[k], tau[k]))
-        np.testing.assert_array_equal(M[k], robodyn.mass_matrix(model, Q[k]))
+        close(tau[k], robodyn.inverse_dynamics(model, Q[k], V[k], A[k]))
+        close(qdd[k], robodyn.forward_dynamics(model, Q[k], V[k], tau[k]))
+        close(M[k], robodyn.mass_matrix(model, Q[k]))
 
 
 # ------------------------------------------------------------------ joint terms

@@ -178,7 +178,7 @@ def test_unknown_robot_and_frame_names_suggest_the_nearest():
     model = robodyn.load("panda")
     with pytest.raises(ModelError, match=r"unknown frame .*'panda_hnd'; did you mean 'panda_hand'"):
         robodyn.frame_pose(model, np.zeros(7), "panda_hnd")
-    with pytest.raises(ModelError, match=r"reference must be 'world', 'local' or 'aligned'"):
+    with pytest.raises(DataError, match=r"reference must be 'world', 'local' or 'aligned'"):
         robodyn.frame_jacobian(model, np.zeros(7), "panda_hand", reference="global")
 
 

@@ -9,10 +9,22 @@ import numpy as np
 import pytest
 
 import robodyn
-from robodyn.identification import (OLS, WLS, IdentificationWarning, MotionLog, PhysicallyConsistent, Regularized,
-                                    design_excitation, find_base_parameters, identify, is_physical, load_log, prepare)
-from robodyn.identification.excitation import ExcitationLimits, random_excitation, regressor_condition
+from robodyn.identification import (
+    OLS,
+    WLS,
+    IdentificationWarning,
+    MotionLog,
+    PhysicallyConsistent,
+    Regularized,
+    design_excitation,
+    find_base_parameters,
+    identify,
+    is_physical,
+    load_log,
+    prepare,
+)
 from robodyn.identification.estimators import accumulate
+from robodyn.identification.excitation import ExcitationLimits, random_excitation, regressor_condition
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "panda-sim-excitation"
 PANDA = robodyn.load("panda")

@@ -107,11 +107,30 @@ def test_python_controller_equals_the_compiled_one():
         np.testing.assert_allclose(c.q, d.q, atol=1e-10)
 
 
-def test_pid_anti_windup_bounds_the_integral():
+def test_pid_gains_broadcast_and_anti_windup_matches_a_reference_implementation():
     q0 = PANDA.named_configurations["home"]
-    pid = PID(kp=50.0, ki=500.0, kd=5.0, integral_limit=2.0)
-    traj = robodyn.simulate(PANDA, pid, q0, None, 1.0, 1e-3, reference=quintic(q0, q0 + 0.2, 0.3), torque_limits=5.0)
-    assert np.abs(traj.tau[:-1]).max() <= 5.0 + 1e-12  # saturation
+    ref = quintic(q0, q0 + 0.2, 0.3)
+    kp, ki, kd = np.linspace(40, 80, 7), np.linspace(300, 600, 7), np.linspace(2, 6, 7)
+    limit, tau_max, dt = 2.0, 5.0, 1e-3
+    traj = robodyn.simulate(PANDA, PID(kp, ki, kd, integral_limit=limit), q0, None, 0.5, dt, reference=ref,
+                            torque_limits=tau_max)
+    # the same law written out here: integral bounded by limit / Ki, frozen while saturated toward the error
+    integral, q, v = np.zeros(7), traj.q, traj.v
+    for k in range(len(traj) - 1):
+        qd, vd, _ = ref.evaluate(k * dt)
+        e = qd - q[k]
+        u = kp * e + ki * integral + kd * (vd - v[k])
+        saturated = ((u > tau_max) & (e > 0)) | ((u < -tau_max) & (e < 0))
+        integral = np.where(saturated, integral, np.clip(integral + e * dt, -limit / ki, limit / ki))
+        expected = np.clip(kp * e + ki * integral + kd * (vd - v[k]), -tau_max, tau_max)
+        np.testing.assert_allclose(traj.tau[k], expected, atol=1e-9)
+    assert np.abs(traj.tau[:-1]).max() == pytest.approx(tau_max)  # it does saturate
+    # scalar gains broadcast to every joint
+    a = robodyn.simulate(PANDA, PID(50.0, 0.0, 5.0), q0, None, 0.2, dt, reference=ref)
+    b = robodyn.simulate(PANDA, PID(np.full(7, 50.0), np.zeros(7), np.full(7, 5.0)), q0, None, 0.2, dt, reference=ref)
+    np.testing.assert_array_equal(a.q, b.q)
+    with pytest.raises(robodyn.DataError, match=r"kp has 3 values for a model with 7 joints"):
+        robodyn.simulate(PANDA, PID(np.ones(3), np.ones(3), np.ones(3)), q0, None, 0.1, dt)
 
 
 def test_control_rate_is_held_between_updates_and_limits_clamp():
@@ -166,6 +185,18 @@ def test_free_body_falls_and_spins():
                                atol=1e-6)
 
 
+def test_floating_models_simulate_passively_and_refuse_joint_controllers(tmp_path):
+    floating = robodyn.load("ur5", floating_base=True)
+    traj = robodyn.simulate(floating, None, floating.neutral_configuration(), None, 0.05, 1e-3)
+    assert np.all(np.isnan(traj.rms_error()))  # no joint-space reference
+    back = robodyn.Trajectory.load(traj.save(tmp_path / "free.csv"))
+    np.testing.assert_array_equal(back.q, traj.q)
+    assert back.configuration_names[3] == "root_joint_qx" and back.joint_names[3] == "root_joint_wx"
+    traj.plot(tmp_path / "plots")
+    with pytest.raises(robodyn.DataError, match="free joint"):
+        robodyn.simulate(floating, PID(1.0, 0.0, 0.1), floating.neutral_configuration(), None, 0.05, 1e-3)
+
+
 def test_trajectory_files_round_trip_and_plots(tmp_path):
     q0 = PANDA.named_configurations["home"]
     traj = robodyn.simulate(PANDA, ComputedTorque.from_bandwidth(PANDA, 20.0), q0, None, 0.1, 1e-3,
@@ -201,5 +232,7 @@ def test_bad_inputs():
     with pytest.raises(robodyn.SimulationError, match=r"diverged in 'panda_joint\d' at step \d+") as err:
         robodyn.simulate(PANDA, lambda *s: np.full(7, 1e300), q0, None, 0.1, 1e-3, torque_limits=False,
                          position_limits="ignore")
+    with pytest.raises(robodyn.DataError, match=r"torque_limits must be positive"):
+        robodyn.simulate(PANDA, None, q0, None, 0.1, torque_limits=-1.0)
     with pytest.raises(robodyn.DataError, match=r"q0 is not finite at 'panda_joint2'"):
         robodyn.simulate(PANDA, None, np.where(np.arange(7) == 1, np.nan, q0), None, 0.1)

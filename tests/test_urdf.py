@@ -143,3 +143,21 @@ def test_builtin_panda_has_the_hand_lumped_on_link7():
     assert model.masses[-1] == pytest.approx(0.735522 + 0.73 + 0.03)
     assert "panda_hand_tcp" in model.frame_names
     assert model.validate() == []
+
+
+def test_urdf_round_trip_keeps_joint_types_and_limits():
+    b = robodyn.ModelBuilder("limits")
+    b.add_link("a")
+    for k, (jtype, lo, hi) in enumerate((("prismatic", -np.inf, np.inf), ("revolute", -1.0, np.inf),
+                                         ("revolute", -np.inf, 2.0), ("continuous", -np.inf, np.inf),
+                                         ("prismatic", 0.0, 0.3), ("revolute", -2.0, 2.0))):
+        b.add_link(f"l{k}", mass=1.0, inertia=np.eye(3) * 0.01)
+        b.add_joint(f"j{k}", jtype, "a" if k == 0 else f"l{k - 1}", f"l{k}", lower=lo, upper=hi, effort=5.0,
+                    velocity=np.inf if k % 2 else 2.0)
+    model = b.build()
+    back = robodyn.Model.from_urdf(model.to_urdf())
+    assert back.joint_types == ("prismatic", "revolute", "revolute", "continuous", "prismatic", "revolute")
+    np.testing.assert_array_equal(back.lower, model.lower)
+    np.testing.assert_array_equal(back.upper, model.upper)
+    np.testing.assert_array_equal(back.velocity_limit, model.velocity_limit)
+    np.testing.assert_array_equal(back.effort_limit, model.effort_limit)

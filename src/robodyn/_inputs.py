@@ -27,6 +27,8 @@ def as_batch(x, width: int, name: str, names: tuple[str, ...] | None = None) -> 
         arr = np.ascontiguousarray(x, dtype=np.float64)
     except (TypeError, ValueError):
         raise DataError(f"{name} must be an array of numbers, got {type(x).__name__}") from None
+    if not arr.flags.writeable:  # the compiled kernels take writable arrays only
+        arr = arr.copy()
     if arr.ndim == 1 and arr.shape[0] == width:
         return arr.reshape(1, width), True
     if arr.ndim == 2 and arr.shape[1] == width:
@@ -64,6 +66,30 @@ def batches(*named) -> tuple[list[Array], bool]:
         desc = ", ".join(f"{n[0]}: {a.shape[0]}" for n, a, s in zip(named, arrays, singles) if not s)
         raise DataError(f"batch inputs have different lengths ({desc})")
     n = lengths.pop() if lengths else 1
-    arrays = [np.ascontiguousarray(np.broadcast_to(a, (n, a.shape[1]))) if s and n > 1 else a
-              for a, s in zip(arrays, singles)]
+    arrays = [np.repeat(a, n, axis=0) if s and n != 1 else a for a, s in zip(arrays, singles)]
     return arrays, all(singles)
+
+
+def positive(name: str, x) -> float:
+    """x as a float, or a DataError unless it is positive and finite."""
+    try:
+        x = float(x)
+    except (TypeError, ValueError):
+        raise DataError(f"{name} must be a number, got {x!r}") from None
+    if not (np.isfinite(x) and x > 0):
+        raise DataError(f"{name} must be positive and finite, got {x}")
+    return x
+
+
+def check_quaternions(model, Q: Array, single: bool, name: str = "q") -> None:
+    """DataError when a free joint's quaternion in Q (N, nq) is (nearly) zero or not finite."""
+    from .model.joints import FREE
+
+    for i in np.flatnonzero(model.joint_codes == FREE):
+        k = model.q_index[i] + 3
+        norm = np.linalg.norm(Q[:, k : k + 4], axis=1)
+        bad = np.flatnonzero(~(norm > 1e-9))
+        if bad.size:
+            where = "" if single else f" in sample {bad[0]}"
+            raise DataError(f"{name}: the quaternion of free joint {model.joint_names[i]!r} is zero{where} "
+                            f"(q[{k}:{k + 4}])")

@@ -21,7 +21,9 @@ def num_threads() -> int:
 def set_num_threads(n: int) -> None:
     """Use `n` threads for batched calls (1 disables threading)."""
     if int(n) < 1:
-        raise ValueError(f"number of threads must be at least 1, got {n}")
+        from .errors import DataError
+
+        raise DataError(f"number of threads must be at least 1, got {n}")
     _state["threads"] = int(n)
     if _state["pool"] is not None:
         _state["pool"].shutdown(wait=False)

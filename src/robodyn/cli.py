@@ -180,6 +180,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--decimate", type=int, default=5)
     p.add_argument("-o", "--out", default="out/identify")
     p.set_defaults(func=cmd_identify)
+    from .calibration.cli import register as register_calibration
+
+    register_calibration(sub)  # calibration-poses, calibrate
     p = sub.add_parser("demo", help="run the demonstration pipeline on the Panda")
     p.add_argument("-o", "--out", default="out/demo", help="directory for the demo's files")
     p.set_defaults(func=cmd_demo)

@@ -9,8 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._inputs import batches, report_nonfinite
-from .errors import DataError
+from ._inputs import batches, check_quaternions, report_nonfinite
 from .model.joints import FREE
 from .model.model import Model
 from .model.spatial import _se3_V, quaternion_multiply, quaternion_to_matrix, quaternion_to_rotvec
@@ -36,6 +35,7 @@ def integrate(model: Model, q, v, dt: float = 1.0) -> Array:
     (Q, V), single = batches(("q", q, model.nq, None), ("v", v, model.nv, None))
     report_nonfinite(Q, "q", single, model.configuration_names)
     report_nonfinite(V, "v", single, model.velocity_names)
+    check_quaternions(model, Q, single)
     step = V * float(dt)
     out = Q.copy()
     simple_q = np.ones(model.nq, bool)
@@ -57,6 +57,8 @@ def difference(model: Model, q0, q1) -> Array:
     (Q0, Q1), single = batches(("q0", q0, model.nq, None), ("q1", q1, model.nq, None))
     report_nonfinite(Q0, "q0", single, model.configuration_names)
     report_nonfinite(Q1, "q1", single, model.configuration_names)
+    check_quaternions(model, Q0, single, "q0")
+    check_quaternions(model, Q1, single, "q1")
     out = np.empty((Q0.shape[0], model.nv))
     simple_q = np.ones(model.nq, bool)
     simple_v = np.ones(model.nv, bool)
@@ -77,12 +79,10 @@ def difference(model: Model, q0, q1) -> Array:
 def normalize(model: Model, q) -> Array:
     """q with every free joint's quaternion scaled to unit length."""
     (Q,), single = batches(("q", q, model.nq, None))
+    check_quaternions(model, Q, single)
     Q = Q.copy()
     for iq, _ in _free_joints(model):
-        norm = np.linalg.norm(Q[:, iq + 3 : iq + 7], axis=1, keepdims=True)
-        if np.any(norm < 1e-12):
-            raise DataError(f"q: the quaternion of the free joint at q[{iq + 3}:{iq + 7}] is zero")
-        Q[:, iq + 3 : iq + 7] /= norm
+        Q[:, iq + 3 : iq + 7] /= np.linalg.norm(Q[:, iq + 3 : iq + 7], axis=1, keepdims=True)
     return Q[0] if single else Q
 
 

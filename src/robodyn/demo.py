@@ -6,9 +6,10 @@ from pathlib import Path
 
 import numpy as np
 
+from .calibration.demo import run_calibration_demo
 from .control.study import compare_controllers
-from .identification.demo import run_identification_demo
 from .dynamics import coriolis_matrix, forward_dynamics, gravity_torques, inverse_dynamics, mass_matrix
+from .identification.demo import run_identification_demo
 from .kinematics import frame_jacobian, frame_pose
 from .robots import load
 
@@ -46,4 +47,7 @@ def run_demo(out_dir: str = "out/demo") -> int:
 
     section("identification: excite, record, identify, control with the identified model")
     print(run_identification_demo(model, out_dir))
+
+    section("kinematic calibration of a simulated, perturbed Panda")
+    print(run_calibration_demo(str(Path(out_dir) / "calibration")))
     return 0

@@ -15,8 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _parallel
-from ._inputs import batches, report_nonfinite
-from .errors import DataError, ModelError
+from ._inputs import batches, check_quaternions, report_nonfinite
+from .errors import DataError
 from .kernels import kinematics as _k
 from .model.model import Model
 
@@ -29,12 +29,14 @@ def _reference(reference: str) -> int:
     try:
         return _REFERENCES[reference]
     except KeyError:
-        raise ModelError(f"reference must be 'world', 'local' or 'aligned', got {reference!r}") from None
+        raise DataError(f"reference must be 'world', 'local' or 'aligned', got {reference!r}") from None
 
 
 def _configurations(model: Model, q) -> tuple[Array, bool]:
     (Q,), single = batches(("q", q, model.nq, model.configuration_names))
     report_nonfinite(Q, "q", single, model.configuration_names)
+    if model.has_free_joint:
+        check_quaternions(model, Q, single)
     return Q, single
 
 
@@ -107,6 +109,8 @@ def _frame_motion(model, q, v, a, frame, reference, classical):
     for name, arr, names in (("q", Q, model.configuration_names), ("v", V, model.velocity_names),
                              ("a", A, model.velocity_names)):
         report_nonfinite(arr, name, single, names)
+    if model.has_free_joint:
+        check_quaternions(model, Q, single)
     body, fT = _frame(model, frame)
     ref = _reference(reference)
     n = Q.shape[0]

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..dynamics import gravity_torques, inverse_dynamics, mass_matrix
-from ..errors import ModelError
+from ..errors import DataError, ModelError
 from ..kernels import simulation as _k
 from ..model.model import Model
 
@@ -33,9 +33,9 @@ def _gains(value, n: int, name: str, allow_inf: bool = False) -> Array:
     try:
         g = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
     except ValueError:
-        raise ModelError(f"{name} needs {n} values (one per joint) or one, got {np.shape(value)}") from None
+        raise DataError(f"{name} needs {n} values (one per joint) or one, got {np.shape(value)}") from None
     if np.any(np.isnan(g)) or (not allow_inf and not np.all(np.isfinite(g))) or np.any(g < 0):
-        raise ModelError(f"{name} must be {'' if allow_inf else 'finite and '}non-negative, got {value!r}")
+        raise DataError(f"{name} must be {'' if allow_inf else 'finite and '}non-negative, got {value!r}")
     return g
 
 
@@ -51,8 +51,15 @@ class Controller:
     code = _k.CTRL_EXTERNAL
 
     def gain_matrix(self, nv: int) -> Array:
-        """(3, nv): Kp, Ki, Kd."""
-        return np.stack([self.kp, getattr(self, "ki", np.zeros(nv)), self.kd])
+        """(3, nv): Kp, Ki, Kd for a model with nv joints (gains of length 1 broadcast)."""
+        return np.stack([self.per_joint(g, nv, k) for k, g in (("kp", self.kp), ("ki", getattr(self, "ki", 0.0)),
+                                                              ("kd", self.kd))])
+
+    def per_joint(self, gains, nv: int, name: str) -> Array:
+        g = np.atleast_1d(np.asarray(gains, dtype=float))
+        if g.shape not in ((1,), (nv,)):
+            raise DataError(f"controller {self.name!r}: {name} has {g.size} values for a model with {nv} joints")
+        return np.broadcast_to(g, (nv,)).copy()
 
     def reset(self) -> None:
         """Clear internal state (the PID integral)."""

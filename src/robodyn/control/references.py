@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._inputs import positive
 from ..errors import DataError
 
 Array = np.ndarray
@@ -53,12 +54,17 @@ class Reference:
         t = np.linspace(0.0, self.duration, samples)
         q, v, a = self.evaluate(t)
         names = names or self.names or [f"joint {j}" for j in range(q.shape[1])]
-        for label, values, lo, hi in (("position", q, lower, upper), ("velocity", v, None, velocity),
-                                      ("acceleration", a, None, acceleration)):
-            if hi is None:
-                continue
-            hi = np.broadcast_to(np.asarray(hi, dtype=float), (q.shape[1],))
-            lo = -hi if lo is None else np.broadcast_to(np.asarray(lo, dtype=float), (q.shape[1],))
+        n = q.shape[1]
+        inf = np.full(n, np.inf)
+        checks = []
+        if lower is not None or upper is not None:  # a missing side is unbounded
+            checks.append(("position", q, -inf if lower is None else lower, inf if upper is None else upper))
+        for label, values, bound in (("velocity", v, velocity), ("acceleration", a, acceleration)):
+            if bound is not None:  # symmetric bounds
+                checks.append((label, values, -np.asarray(bound, dtype=float), bound))
+        for label, values, lo, hi in checks:
+            lo = np.broadcast_to(np.asarray(lo, dtype=float), (n,))
+            hi = np.broadcast_to(np.asarray(hi, dtype=float), (n,))
             bad = (values < lo - 1e-12) | (values > hi + 1e-12)
             if bad.any():
                 k, j = np.argwhere(bad)[0]
@@ -83,12 +89,6 @@ def _vectors(*xs):
     return out
 
 
-def _positive(name: str, x: float) -> float:
-    if not (np.isfinite(x) and x > 0):
-        raise DataError(f"{name} must be positive and finite, got {x!r}")
-    return float(x)
-
-
 @dataclass
 class QuinticReference(Reference):
     """Quintic polynomial from (q0, v0, a0) at t = 0 to (q1, v1, a1) at t = duration, held after."""
@@ -102,7 +102,7 @@ class QuinticReference(Reference):
     a1: Array = 0.0
 
     def __post_init__(self):
-        self.duration = _positive("duration", self.duration)
+        self.duration = positive("duration", self.duration)
         self.q0, self.q1, self.v0, self.v1, self.a0, self.a1 = _vectors(self.q0, self.q1, self.v0, self.v1, self.a0,
                                                                         self.a1)
         T = self.duration
@@ -136,7 +136,7 @@ class MinimumJerkReference(Reference):
     duration: float
 
     def __post_init__(self):
-        self.duration = _positive("duration", self.duration)
+        self.duration = positive("duration", self.duration)
         self.q0, self.q1 = _vectors(self.q0, self.q1)
 
     def _evaluate(self, t):
@@ -208,8 +208,8 @@ class FourierReference(Reference):
     duration: float | None = None
 
     def __post_init__(self):
-        self.period = _positive("period", self.period)
-        self.duration = self.period if self.duration is None else _positive("duration", self.duration)
+        self.period = positive("period", self.period)
+        self.duration = self.period if self.duration is None else positive("duration", self.duration)
         self.q0 = np.asarray(self.q0, dtype=float)
         self.a, self.b = np.asarray(self.a, dtype=float), np.asarray(self.b, dtype=float)
         if self.a.ndim != 2 or self.a.shape != self.b.shape or self.q0.shape != (self.a.shape[0],):
@@ -235,3 +235,47 @@ class FourierReference(Reference):
 
 def fourier_series(q0, a, b, period: float, duration: float | None = None) -> FourierReference:
     return FourierReference(q0, a, b, period, duration)
+
+
+def coefficients_from_shape(x: Array, n: int, L: int) -> tuple[Array, Array]:
+    """Fourier coefficients (a, b) (n, L) at rest at t = 0 from a free shape x (2 n (L - 1)):
+    a_i1 = -sum_{l>1} a_il (zero velocity), b_i1 = -sum_{l>1} l b_il (zero acceleration)."""
+    free = np.asarray(x, dtype=float).reshape(2, n, L - 1)
+    a, b = np.zeros((n, L)), np.zeros((n, L))
+    a[:, 1:], b[:, 1:] = free[0], free[1]
+    a[:, 0] = -a[:, 1:].sum(axis=1)
+    b[:, 0] = -(np.arange(2, L + 1) * b[:, 1:]).sum(axis=1)
+    return a, b
+
+
+def reference_from_coefficients(q_start: Array, a: Array, b: Array, period: float) -> FourierReference:
+    """The Fourier reference through q_start at t = 0 (offset c = q_start + sum b / (l w))."""
+    w = 2 * np.pi / period
+    lw = w * np.arange(1, a.shape[1] + 1)
+    c = np.asarray(q_start, dtype=float) + (b / lw).sum(axis=1)
+    return FourierReference(c, a, b, period)
+
+
+def scale_to_limits(ref: FourierReference, q_start: Array, lower, upper, velocity, acceleration,
+                    samples: int = 1000, safety: float = 0.99) -> float:
+    """The largest factor on (a, b) keeping the sampled motion about q_start within the limits,
+    times `safety` (room for the peaks between samples)."""
+    t = np.linspace(0.0, ref.period, samples, endpoint=False)
+    q, v, a = ref.evaluate(t)
+    dq = q - q_start  # the motion about the start pose scales with the coefficients
+    with np.errstate(divide="ignore", invalid="ignore"):
+        up = np.where(dq.max(0) > 0, (np.asarray(upper) - q_start) / dq.max(0), np.inf)
+        down = np.where(dq.min(0) < 0, (np.asarray(lower) - q_start) / dq.min(0), np.inf)
+        sv = np.asarray(velocity) / np.abs(v).max(0)
+        sa = np.asarray(acceleration) / np.abs(a).max(0)
+    return safety * float(np.nanmin(np.concatenate([up, down, sv, sa])))
+
+
+def fourier_at_rest(q_start: Array, shape: Array, period: float, lower, upper, velocity, acceleration,
+                    harmonics: int) -> FourierReference:
+    """A Fourier reference from q_start, at rest at t = 0 and every period, scaled to the limits."""
+    n = len(q_start)
+    a, b = coefficients_from_shape(shape, n, harmonics)
+    s = scale_to_limits(reference_from_coefficients(q_start, a, b, period), q_start, lower, upper, velocity,
+                        acceleration)
+    return reference_from_coefficients(q_start, s * a, s * b, period)

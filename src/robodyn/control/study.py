@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import DataError
 from ..info import table
 from ..model.model import Model
 from ..robots import load
@@ -138,7 +139,7 @@ def make_reference(model: Model, kind: str, q0: np.ndarray, amplitude: float = 0
     via-points: out and back through two poses; fourier: a random finite Fourier series with
     joint amplitude about `amplitude` and period `duration`.
     """
-    from .references import fourier_series, minimum_jerk, quintic
+    from .references import minimum_jerk, quintic
 
     span = np.minimum(model.upper - q0, q0 - model.lower)
     step = np.minimum(amplitude, 0.9 * span) * np.where(np.arange(model.nv) % 2 == 0, 1.0, -1.0)
@@ -148,19 +149,15 @@ def make_reference(model: Model, kind: str, q0: np.ndarray, amplitude: float = 0
         ref = minimum_jerk(q0, q0 + step, duration)
     elif kind == "via-points":
         ref = via_points([q0, q0 + step, q0 - 0.5 * step, q0], np.linspace(0.0, duration, 4))
-    elif kind == "fourier":
-        rng = np.random.default_rng(seed)
-        a = rng.normal(size=(model.nv, harmonics))
-        b = rng.normal(size=(model.nv, harmonics))
-        ref = fourier_series(q0, a, b, duration)
-        _, q, v, _ = ref.sample(duration / 500)
-        peak_q, peak_v = np.abs(q - q0).max(axis=0), np.abs(v).max(axis=0)
-        scale = np.minimum(np.minimum(amplitude, 0.9 * span) / np.maximum(peak_q, 1e-12),
-                           0.8 * model.velocity_limit / np.maximum(peak_v, 1e-12))
-        ref = fourier_series(q0, a * scale[:, None], b * scale[:, None], duration)
-    else:
-        from ..errors import DataError
+    elif kind == "fourier":  # from q0 at rest, within amplitude, 80 % of the velocity limits and 5 rad/s^2
+        from .references import fourier_at_rest
 
+        if harmonics < 2:
+            raise DataError("a Fourier reference at rest needs at least 2 harmonics")
+        shape = np.random.default_rng(seed).normal(size=2 * model.nv * (harmonics - 1))
+        reach = np.minimum(amplitude, 0.9 * span)
+        ref = fourier_at_rest(q0, shape, duration, q0 - reach, q0 + reach, 0.8 * model.velocity_limit, 5.0, harmonics)
+    else:
         raise DataError(f"reference kind must be one of {REFERENCE_KINDS}, got {kind!r}")
     return ref
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import _parallel
-from .._inputs import batches, nonfinite_error
+from .._inputs import batches, check_quaternions, nonfinite_error
 from ..errors import DataError
 from ..model.model import Model
 
@@ -17,12 +17,15 @@ NO_FORCES = np.zeros((1, 1, 6))
 def state_batches(model: Model, **inputs) -> tuple[list[Array], bool]:
     """2-D batches of q (nq) and velocity-sized inputs (nv), checked against each other."""
     fast = []
-    for name, value in inputs.items():  # one sample as 1-D float64 arrays: views, no checks needed
+    for name, value in inputs.items():  # one sample as writable contiguous 1-D float64 arrays: views
         width = model.nq if name[0] == "q" else model.nv
-        if type(value) is not NDARRAY or value.ndim != 1 or value.shape[0] != width or value.dtype != np.float64:
+        if (type(value) is not NDARRAY or value.ndim != 1 or value.shape[0] != width or value.dtype != np.float64
+                or not value.flags.c_contiguous or not value.flags.writeable):
             break
         fast.append(value.reshape(1, width))
     else:
+        if model.has_free_joint and "q" in inputs:
+            check_quaternions(model, fast[0], True)
         return fast, True
     named = []
     for name, value in inputs.items():
@@ -30,7 +33,10 @@ def state_batches(model: Model, **inputs) -> tuple[list[Array], bool]:
             named.append((name, value, model.nq, model.configuration_names))
         else:
             named.append((name, value, model.nv, model.velocity_names))
-    return batches(*named)
+    arrays, single = batches(*named)
+    if model.has_free_joint and "q" in inputs:
+        check_quaternions(model, arrays[list(inputs).index("q")], single)
+    return arrays, single
 
 
 def external_forces(model: Model, f_ext, n: int, single: bool) -> tuple[Array, bool]:

@@ -20,12 +20,15 @@ def forward_dynamics(model: Model, q, v, tau, f_ext=None, *, friction: bool = Tr
     """Joint accelerations (nv,) or (N, nv) under torques `tau` at state (q, v)."""
     terms = (JOINT_FRICTION if friction else 0) | (JOINT_ARMATURE if armature else 0)
     mf, mi = model._buffers
-    # fast path, one sample as 1-D arrays: the kernel checks sizes and finiteness
+    # fast path, one sample as contiguous 1-D float64 arrays: the kernel checks sizes and finiteness
     if f_ext is None and type(q) is NDARRAY and type(v) is NDARRAY and type(tau) is NDARRAY \
-            and q.ndim == 1 and v.ndim == 1 and tau.ndim == 1:
+            and not model.has_free_joint:
         qdd = np.empty(model.nv)
-        if aba_one(mf, mi, q, v, tau, terms, qdd) == -1:
-            return qdd
+        try:
+            if aba_one(mf, mi, q, v, tau, terms, qdd) == -1:
+                return qdd
+        except TypeError:  # not contiguous 1-D float64: the general path converts
+            pass
     (Q, V, T), single = state_batches(model, q=q, v=v, tau=tau)
     n = Q.shape[0]
     FE, use_fext = external_forces(model, f_ext, n, single)

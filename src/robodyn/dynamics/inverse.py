@@ -37,13 +37,16 @@ def inverse_dynamics(model: Model, q, v, a, f_ext=None, *, friction: bool = True
     about the body origin] in body coordinates.
     """
     terms = (JOINT_FRICTION if friction else 0) | (JOINT_ARMATURE if armature else 0)
-    # fast path, one sample as 1-D arrays: the kernel checks sizes and finiteness
+    # fast path, one sample as contiguous 1-D float64 arrays: the kernel checks sizes and finiteness
     if f_ext is None and type(q) is NDARRAY and type(v) is NDARRAY and type(a) is NDARRAY \
-            and q.ndim == 1 and v.ndim == 1 and a.ndim == 1:
+            and not model.has_free_joint:
         tau = np.empty(model.nv)
         mf, mi = model._buffers
-        if rnea_one(mf, mi, q, v, a, terms, tau) == -1:
-            return tau
+        try:
+            if rnea_one(mf, mi, q, v, a, terms, tau) == -1:
+                return tau
+        except TypeError:  # not contiguous 1-D float64: the general path converts
+            pass
     return _rnea(model, q, v, a, f_ext, 1.0, terms)
 
 

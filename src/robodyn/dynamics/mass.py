@@ -15,10 +15,13 @@ Array = np.ndarray
 def mass_matrix(model: Model, q, *, armature: bool = True) -> Array:
     """Joint-space inertia matrix M(q), symmetric positive definite, (nv, nv) or (N, nv, nv)."""
     mf, mi = model._buffers
-    if type(q) is NDARRAY and q.ndim == 1:  # fast path: the kernel checks size and finiteness
+    if type(q) is NDARRAY and not model.has_free_joint:  # fast path: the kernel checks size and finiteness
         M = np.empty((model.nv, model.nv))
-        if crba_one(mf, mi, q, armature, M) == -1:
-            return M
+        try:
+            if crba_one(mf, mi, q, bool(armature), M) == -1:
+                return M
+        except TypeError:  # not contiguous 1-D float64: the general path converts
+            pass
     (Q,), single = state_batches(model, q=q)
     n = Q.shape[0]
     M = np.empty((n, model.nv, model.nv))

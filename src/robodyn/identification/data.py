@@ -70,7 +70,7 @@ class MotionLog:
         import io
 
         buf = io.StringIO()
-        np.savetxt(buf, np.hstack(data), delimiter=",", fmt="%.10g", header=",".join(names), comments="")
+        np.savetxt(buf, np.hstack(data), delimiter=",", fmt="%.17g", header=",".join(names), comments="")
         return atomic_write_text(path, buf.getvalue())
 
 
@@ -159,6 +159,11 @@ def _rows(rows: Array, idx: Array) -> str:
 def check_log(log: MotionLog, model: Model, *, check_units: bool = True, min_samples: int | None = None) -> MotionLog:
     """Validate a log (see the module docstring); returns it with non-finite rows removed."""
     src = f"{log.source}: " if log.source else ""
+    n = len(model.joint_names)
+    for name, arr in (("q", log.q), ("tau", log.tau), ("dq", log.dq)):
+        if arr is not None and (arr.ndim != 2 or arr.shape != (len(log.t), n)):
+            raise DataError(f"{src}log {name} has shape {np.shape(arr)}; model {model.name!r} needs "
+                            f"({len(log.t)}, {n}) (one column per joint)")
     rows = log.rows if log.rows is not None else np.arange(1, len(log.t) + 1)
     parts = [log.t[:, None], log.q, log.tau] + ([log.dq] if log.dq is not None else [])
     finite = np.all(np.isfinite(np.hstack(parts)), axis=1)

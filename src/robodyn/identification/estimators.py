@@ -144,11 +144,6 @@ def base_regressor(model: Model, base: BaseParameters, q, v, a, coulomb=None) ->
     return base.base_regressor(regressor(model, base, q, v, a, coulomb))
 
 
-def used_mask(row_weights: Array, residual: Array) -> Array:
-    """Which joint equations took part in the fit (non-zero weight)."""
-    return (row_weights * np.ones_like(residual)) > 0
-
-
 def _coulomb(samples: Samples, s: int, e: int):
     return None if samples.coulomb is None else samples.coulomb[s:e]
 
@@ -357,17 +352,16 @@ class OLS(Estimator):
         return scipy.linalg.solve_triangular(acc.R, acc.z), None
 
 
-class WLS(Estimator):
+class WLS(OLS):
+    """Least squares with each joint's equations weighted by 1 / (its OLS residual standard deviation)."""
+
     method = "weighted least squares"
 
     def _weights(self, samples):
-        ols = OLS(self.model, base=self.base, chunk=self.chunk).fit(samples).result_
+        ols = OLS(self.model, base=self.base, chunk=self.chunk, robust=self.robust).fit(samples).result_
         sigma = np.maximum(ols.residual_rms, 1e-12)
         self.joint_sigma_ = sigma
         return 1.0 / sigma
-
-    def _solve(self, acc):
-        return scipy.linalg.solve_triangular(acc.R, acc.z), None
 
 
 def _prior_vector(model: Model, base: BaseParameters, prior: Array | None) -> Array:
@@ -453,8 +447,9 @@ class PhysicallyConsistent(Estimator):
         x0 = np.concatenate([np.concatenate([parameters_to_theta(prior[10 * i: 10 * i + 10]) for i in range(nb)]),
                              np.maximum(base.to_standard(ols, prior)[10 * nb:], lower + 1e-12)])
         bounds = (np.concatenate([np.full(10 * nb, -np.inf), lower]), np.full(10 * nb + extra, np.inf))
-        sol = least_squares(residual, x0, jac=jacobian, bounds=bounds, method="trf", x_scale="jac", max_nfev=1000,
-                            ftol=1e-10, xtol=1e-10, gtol=1e-10)
+        with np.errstate(over="ignore", invalid="ignore"):  # trial steps may overflow exp; they are rejected
+            sol = least_squares(residual, x0, jac=jacobian, bounds=bounds, method="trf", x_scale="jac", max_nfev=1000,
+                                ftol=1e-10, xtol=1e-10, gtol=1e-10)
         full = unpack(sol.x)
         self.solver_ = sol
         return base.from_standard(full), full

@@ -19,31 +19,13 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize
 
-from ..control.references import FourierReference
+from ..control.references import FourierReference, coefficients_from_shape, reference_from_coefficients, scale_to_limits
 from ..errors import DataError
 from ..model.model import Model
 from .base import BaseParameters, find_base_parameters
 from .estimators import base_regressor
 
 Array = np.ndarray
-
-
-def coefficients_from_shape(x: Array, n: int, L: int) -> tuple[Array, Array]:
-    """(a, b) (n, L) at rest at t = 0 from the free shape x (2 n (L - 1))."""
-    free = x.reshape(2, n, L - 1)
-    a, b = np.zeros((n, L)), np.zeros((n, L))
-    a[:, 1:], b[:, 1:] = free[0], free[1]
-    a[:, 0] = -a[:, 1:].sum(axis=1)
-    b[:, 0] = -(np.arange(2, L + 1) * b[:, 1:]).sum(axis=1)
-    return a, b
-
-
-def reference_from_coefficients(q_start: Array, a: Array, b: Array, period: float) -> FourierReference:
-    """The Fourier reference through q_start at t = 0 (q_start = c + sum -b / (l w))."""
-    w = 2 * np.pi / period
-    lw = w * np.arange(1, a.shape[1] + 1)
-    c = q_start + (b / lw).sum(axis=1)
-    return FourierReference(c, a, b, period)
 
 
 @dataclass
@@ -67,17 +49,9 @@ class ExcitationLimits:
 
 def feasible_scale(ref: FourierReference, q_start: Array, limits: ExcitationLimits, samples: int = 1000,
                    safety: float = 0.99) -> float:
-    """The largest factor on (a, b) that keeps the sampled motion within the limits, times `safety`
-    (room for the peaks between samples)."""
-    t = np.linspace(0.0, ref.period, samples, endpoint=False)
-    q, v, a = ref.evaluate(t)
-    dq = q - q_start  # the motion about the start pose scales with the coefficients
-    with np.errstate(divide="ignore", invalid="ignore"):
-        up = np.where(dq.max(0) > 0, (limits.upper - q_start) / dq.max(0), np.inf)
-        down = np.where(dq.min(0) < 0, (limits.lower - q_start) / dq.min(0), np.inf)
-        sv = limits.velocity / np.abs(v).max(0)
-        sa = limits.acceleration / np.abs(a).max(0)
-    return safety * float(np.nanmin(np.concatenate([up, down, sv, sa])))
+    """The largest factor on (a, b) keeping the motion within `limits` (see references.scale_to_limits)."""
+    return scale_to_limits(ref, q_start, limits.lower, limits.upper, limits.velocity, limits.acceleration, samples,
+                           safety)
 
 
 def regressor_condition(model: Model, base: BaseParameters, ref: FourierReference, samples: int = 100) -> float:

@@ -73,7 +73,8 @@ def _outliers(tau: Array, mads: float, window: int = 21) -> Array:
 
     med = median_filter(tau, size=(window, 1), mode="nearest")
     dev = np.abs(tau - med)
-    scale = 1.4826 * np.median(dev, axis=0) + 1e-12
+    # a robust scale, floored for slow, quantised torques whose local deviations are mostly zero
+    scale = np.maximum(1.4826 * np.median(dev, axis=0), 0.01 * np.std(tau, axis=0)) + 1e-12
     return np.any(dev > mads * scale, axis=1)
 
 
@@ -94,8 +95,13 @@ def prepare(log: MotionLog, *, rate: float | None = None, cutoff: float = 10.0, 
         info["outliers"] = int(bad.sum())
     t, q, tau = log.t[keep], log.q[keep], log.tau[keep]
     dq = None if log.dq is None else log.dq[keep]
+    if len(t) < 10:
+        raise DataError(f"{src}only {len(t)} samples remain after dropping {info['stale_rows']} stale rows and "
+                        f"outliers: the robot hardly moves in this log")
     dt_med = float(np.median(np.diff(t)))
-    rate = float(rate) if rate is not None else float(np.round(1.0 / dt_med))
+    if rate is None:
+        rate = 1.0 / dt_med
+        rate = float(np.round(rate)) if rate >= 10 else rate  # whole hertz for usual logging rates
     if cutoff >= 0.5 * rate:
         raise DataError(f"cut-off {cutoff} Hz must be below half the resampling rate {rate} Hz")
     info.update(rate=rate, cutoff=cutoff, order=order, trim=trim, decimate=decimate,

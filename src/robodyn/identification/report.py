@@ -12,7 +12,7 @@ from .._files import atomic_write_bytes, atomic_write_text
 from ..dynamics import inverse_dynamics
 from ..info import table
 from ..model.model import Model
-from .data import load_log
+from .data import check_log, load_log
 from .estimators import ESTIMATORS, Estimator, IdentificationResult
 from .physical import is_physical
 from .preprocess import Samples, prepare
@@ -171,11 +171,12 @@ def identify(model: Model, log, *, method: str = "physical", validation_log=None
 
         raise DataError(f"method must be one of {sorted(ESTIMATORS)}, got {method!r}")
     opts = dict(cutoff=10.0, trim=0.2, decimate=5, min_speed=0.05) | (prepare_options or {})
-    raw = log if isinstance(log, MotionLog) else load_log(log, model, columns=columns, torque_constants=torque_constants)
+    raw = check_log(log, model) if isinstance(log, MotionLog) else load_log(log, model, columns=columns,
+                                                                             torque_constants=torque_constants)
     samples = prepare(raw, **opts)
     if validation_log is not None:
-        vraw = validation_log if isinstance(validation_log, MotionLog) else load_log(validation_log, model, columns=columns,
-                                                                                      torque_constants=torque_constants)
+        vraw = (check_log(validation_log, model) if isinstance(validation_log, MotionLog)
+                else load_log(validation_log, model, columns=columns, torque_constants=torque_constants))
         fit, held = samples, prepare(vraw, **opts)
     elif validation_fraction > 0:
         fit, held = samples.split(1.0 - validation_fraction)

@@ -74,15 +74,6 @@ def _parse_row(k: int, row) -> dict:
     return out
 
 
-def dh_link_transform(row: dict, q: float, convention: str) -> np.ndarray:
-    """(i-1)_T_i of one parsed row at joint value q (reference implementation, numpy)."""
-    theta = row["theta"] + (q if row["joint"] == "revolute" else 0.0)
-    d = row["d"] + (q if row["joint"] == "prismatic" else 0.0)
-    if convention == "standard":
-        return _rz(theta) @ _tz(d) @ _tx(row["a"]) @ _rx(row["alpha"])
-    return _rx(row["alpha"]) @ _tx(row["a"]) @ _rz(theta) @ _tz(d)
-
-
 def model_from_dh(rows, convention: str = "standard", *, inertial_parameters=None, gravity=(0.0, 0.0, -9.81),
                   base=None, tool=None, name: str = "dh_robot", check_inertia: bool = True) -> Model:
     """A serial Model from a DH table (see the module docstring)."""

@@ -161,13 +161,16 @@ def load_urdf(source, *, floating_base: bool = False, mimic: str = "error", lock
         _geometries(ctx, builder, link, name)
     for j in root.findall("joint"):
         _add_joint(ctx, builder, j, mimic)
-    for name, value in (lock or {}).items():
-        builder.lock_joint(name, value)
-    if floating_base:
-        root_link = builder._tree()[0]
-        builder.add_link("universe")  # the world, named as in Pinocchio (URDFs often have a "world" link)
-        builder.add_joint("root_joint", "free", "universe", root_link)
     try:
+        for name, value in (lock or {}).items():
+            builder.lock_joint(name, value)
+        if floating_base:
+            root_link = builder._tree()[0]
+            world = "universe"  # the world, named as in Pinocchio (URDFs often have a "world" link)
+            while world in builder.links:
+                world = "_" + world
+            builder.add_link(world)
+            builder.add_joint("root_joint", "free", world, root_link)
         model = builder.build()
     except URDFError:
         raise
@@ -212,8 +215,11 @@ def _add_joint(ctx: _Context, builder: ModelBuilder, j: Element, mimic: str) -> 
     limits = {"lower": -np.inf, "upper": np.inf, "velocity": np.inf, "effort": np.inf}
     lim = j.find("limit")
     if lim is not None and jtype in ("revolute", "prismatic"):
-        limits["lower"] = ctx.scalar(lim, "lower", 0.0)
-        limits["upper"] = ctx.scalar(lim, "upper", 0.0)
+        for side in ("lower", "upper"):
+            value = ctx.scalar(lim, side, 0.0)
+            if np.isnan(value):
+                raise ctx.error(lim, f"attribute {side} is not a number")
+            limits[side] = value if abs(value) < 1e300 else np.copysign(np.inf, value)  # huge: unlimited
     if lim is not None:
         for k in ("velocity", "effort"):
             if lim.get(k) is not None:

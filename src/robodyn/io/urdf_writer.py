@@ -16,6 +16,8 @@ from ..model.joints import FREE
 from ..model.model import Model
 from ..model.spatial import matrix_to_rpy
 
+BIG = np.finfo(float).max  # stands for an infinite joint limit
+
 
 def _num(x: float) -> str:
     return repr(float(x))
@@ -78,14 +80,15 @@ def urdf_text(model: Model) -> str:
             lo, hi = model.lower[iq], model.upper[iq]
             kind = jtype
             if jtype in ("revolute", "continuous"):
-                kind = "revolute" if np.isfinite(lo) and np.isfinite(hi) else "continuous"
+                kind = "revolute" if np.isfinite(lo) or np.isfinite(hi) else "continuous"
             body = f'<joint name={quoteattr(model.joint_names[i])} type="{kind}">'
             body += f'<axis xyz="{_vec(model.joint_axes[i])}"/>'
-            # URDF requires effort and velocity in <limit>; 0 stands for "not given" (read back as unlimited)
+            # URDF requires effort and velocity in <limit>; 0 stands for "not given" (read back as unlimited).
+            # Bounds are always written (a missing one means 0); an infinite side as the largest float.
             limit = [f'{key}="{_num(val) if np.isfinite(val) else "0"}"'
                      for key, val in (("effort", model.effort_limit[iv]), ("velocity", model.velocity_limit[iv]))]
-            if kind != "continuous" and np.isfinite(lo) and np.isfinite(hi):
-                limit += [f'lower="{_num(lo)}"', f'upper="{_num(hi)}"']
+            if kind != "continuous":
+                limit += [f'lower="{_num(max(lo, -BIG))}"', f'upper="{_num(min(hi, BIG))}"']
             body += "<limit " + " ".join(limit) + "/>"
             if model.viscous[iv] or model.coulomb[iv]:
                 body += f'<dynamics damping="{_num(model.viscous[iv])}" friction="{_num(model.coulomb[iv])}"/>'

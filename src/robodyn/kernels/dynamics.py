@@ -54,6 +54,7 @@ from .spatial import (
     joint_motion,
     joint_transform,
     kernel,
+    kernel_signature,
     mat3,
     motion_to_child,
     mul_mm,
@@ -70,6 +71,18 @@ from .spatial import (
 from .trig import sincos_block
 
 JOINT_ARMATURE, JOINT_FRICTION = 1, 2
+
+
+# Numba compiles a function once per distinct *literal* argument. Callers that would pass the
+# constants False or 1.0 pass these run-time values instead, so that rnea and aba compile once.
+@jit
+def runtime_false(mi):
+    return mi[0] < 0
+
+
+@jit
+def runtime_one(mi):
+    return 1.0 + 0.0 * mi[0]
 
 
 @jit
@@ -197,7 +210,10 @@ def rnea_batch(mf, mi, Q, V, A, FE, use_fext, gravity_scale, joint_terms, TAU):
     return bad
 
 
-@kernel
+ONE_SAMPLE = types.int64(ARRAY, types.Array(types.int64, 1, "C"), ARRAY, ARRAY, ARRAY, types.int64, ARRAY)
+
+
+@kernel_signature(ONE_SAMPLE)
 def rnea_one(mf, mi, q, qd, qdd, joint_terms, tau):
     """One sample without external forces."""
     if q.shape[0] != mi[1] or qd.shape[0] != mi[2] or qdd.shape[0] != mi[2] or tau.shape[0] != mi[2]:
@@ -205,9 +221,7 @@ def rnea_one(mf, mi, q, qd, qdd, joint_terms, tau):
     if not (finite_row(q) and finite_row(qd) and finite_row(qdd)):
         return 0
     w, fe, cq, sq = sample_workspace(mi, W_BODY, q, 6)
-    # the same argument types as rnea_batch's call (non-literal flags), so rnea compiles once
-    no_fext, unit = joint_terms < 0, 1.0 if joint_terms >= 0 else 0.0
-    rnea(mf, mi, q, cq, sq, qd, qdd, fe.reshape(1, 1, 6)[0], no_fext, unit, joint_terms, tau, w)
+    rnea(mf, mi, q, cq, sq, qd, qdd, fe.reshape(1, 1, 6)[0], runtime_false(mi), runtime_one(mi), joint_terms, tau, w)
     return -1
 
 
@@ -292,7 +306,8 @@ def crba_batch(mf, mi, Q, use_armature, M):
     return bad
 
 
-@kernel
+@kernel_signature(types.int64(ARRAY, types.Array(types.int64, 1, "C"), ARRAY, types.boolean,
+                               types.Array(F8, 2, "C")))
 def crba_one(mf, mi, q, use_armature, M):
     if q.shape[0] != mi[1] or M.shape[0] != mi[2] or M.shape[1] != mi[2]:
         return -2
@@ -540,7 +555,7 @@ def aba_batch(mf, mi, Q, V, TAU, FE, use_fext, joint_terms, QDD):
     return bad
 
 
-@kernel
+@kernel_signature(ONE_SAMPLE)
 def aba_one(mf, mi, q, qd, tau, joint_terms, qdd):
     if q.shape[0] != mi[1] or qd.shape[0] != mi[2] or tau.shape[0] != mi[2] or qdd.shape[0] != mi[2]:
         return -2
@@ -548,6 +563,5 @@ def aba_one(mf, mi, q, qd, tau, joint_terms, qdd):
         return 0
     w, scratch, cq, sq = sample_workspace(mi, A_BODY, q, 54)
     m6, r6, fe = scratch[:36].reshape(6, 6), scratch[36:48], scratch[48:].reshape(1, 1, 6)[0]
-    no_fext = joint_terms < 0  # a non-literal flag: the same argument types as aba_batch's call
-    aba(mf, mi, q, cq, sq, qd, tau, fe, no_fext, joint_terms, qdd, w, m6, r6)
+    aba(mf, mi, q, cq, sq, qd, tau, fe, runtime_false(mi), joint_terms, qdd, w, m6, r6)
     return -1

@@ -13,8 +13,8 @@ import numpy as np
 
 from ..model.joints import FREE
 from ..model.layout import BI, HI, I_CODE, I_IQ, I_IV
-from .dynamics import aba, finite_row, rnea
-from .spatial import jit, kernel
+from .dynamics import aba, finite_row, rnea, runtime_false, runtime_one
+from .spatial import jit, kernel, mul_mv, quaternion_rotation
 from .trig import sincos_block
 
 # integrators
@@ -55,12 +55,8 @@ def integrate_configuration(mi, q, v, h, out):
         c2 = (wy * c1[2] - wz * c1[1], wz * c1[0] - wx * c1[2], wx * c1[1] - wy * c1[0])
         tx, ty, tz = ux + cb * c1[0] + cc * c2[0], uy + cb * c1[1] + cc * c2[1], uz + cb * c1[2] + cc * c2[2]
         # rotate by the current orientation into the parent frame
-        r00, r01, r02 = 1 - 2 * (y * y + z * z), 2 * (x * y - z * s), 2 * (x * z + y * s)
-        r10, r11, r12 = 2 * (x * y + z * s), 1 - 2 * (x * x + z * z), 2 * (y * z - x * s)
-        r20, r21, r22 = 2 * (x * z - y * s), 2 * (y * z + x * s), 1 - 2 * (x * x + y * y)
-        out[iq] = q[iq] + r00 * tx + r01 * ty + r02 * tz
-        out[iq + 1] = q[iq + 1] + r10 * tx + r11 * ty + r12 * tz
-        out[iq + 2] = q[iq + 2] + r20 * tx + r21 * ty + r22 * tz
+        dp = mul_mv(quaternion_rotation(x, y, z, s), (tx, ty, tz))
+        out[iq], out[iq + 1], out[iq + 2] = q[iq] + dp[0], q[iq + 1] + dp[1], q[iq + 2] + dp[2]
         # quaternion product q * (sin(th/2) w/th, cos(th/2))
         ex, ey, ez, es = wx * half_sin, wy * half_sin, wz * half_sin, math.cos(0.5 * th)
         out[iq + 3] = s * ex + x * es + y * ez - z * ey
@@ -73,7 +69,7 @@ def integrate_configuration(mi, q, v, h, out):
 def accelerations(mf, mi, q, v, tau, terms, qdd, w, m6, r6, fe, cq, sq):
     """qdd = forward dynamics of the plant at (q, v) under tau."""
     sincos_block(q, cq, sq)
-    aba(mf, mi, q, cq, sq, v, tau, fe, terms < 0, terms, qdd, w, m6, r6)
+    aba(mf, mi, q, cq, sq, v, tau, fe, runtime_false(mi), terms, qdd, w, m6, r6)
 
 
 @jit
@@ -86,8 +82,7 @@ def control_torque(code, gains, ilimit, cmf, cmi, cterms, q, v, ref, integ, hdt,
     """
     nv = v.shape[0]
     qd, vd, ad = ref[0], ref[1], ref[2]
-    # rnea's flags passed as values computed at run time, so that it compiles once for all callers
-    no_fext, unit, no_terms = cterms < 0, 1.0 + 0.0 * hdt, cterms & 0
+    no_fext, unit, no_terms = runtime_false(cmi), runtime_one(cmi), cterms & 0  # see runtime_false
     if code == CTRL_COMPUTED_TORQUE:  # tau = M(q) a_cmd + C(q, qd) qd + g(q), a_cmd = a_d + Kd de + Kp e
         for j in range(nv):
             aux[j] = ad[j] + gains[2, j] * (vd[j] - v[j]) + gains[0, j] * (qd[j] - q[j])

@@ -31,6 +31,12 @@ ARRAY = types.Array(F8, 1, "C")
 VEC3, MAT3 = types.UniTuple(F8, 3), types.UniTuple(F8, 9)
 
 
+def kernel_signature(signature):
+    """A kernel compiled for exactly `signature`: other argument types raise TypeError at once
+    (no new compilation), so a caller can fall back to converting its inputs."""
+    return njit(signature, **_OPTIONS)
+
+
 def jit_signature(signature):
     """A small helper compiled for exactly `signature` (eagerly; loaded from the cache after the first time)."""
     return njit(signature, inline="never", **_OPTIONS)

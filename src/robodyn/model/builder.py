@@ -87,6 +87,8 @@ class ModelBuilder:
 
     def add_geometry(self, link: str, kind: str, placement: Array, size=(), filename: str | None = None,
                      name: str | None = None) -> "ModelBuilder":
+        if link not in self.links:
+            raise ModelError(suggest(link, self.links, "link for a geometry:"))
         spec = self.links[link]
         spec.geometries.append((name or f"{link}_{len(spec.geometries)}", kind, np.asarray(placement, float),
                                 tuple(float(s) for s in size), filename))
@@ -116,6 +118,8 @@ class ModelBuilder:
             ax = ax / n
         if type == "continuous":
             lower, upper = -np.inf, np.inf
+        if np.isnan(lower) or np.isnan(upper):
+            raise ModelError(f"{w}joint {name!r}: position limits must be numbers, got {lower} and {upper}")
         if lower > upper:
             raise ModelError(f"{w}joint {name!r}: lower limit {lower} exceeds upper limit {upper}")
         for label, val in (("velocity limit", velocity), ("effort limit", effort)):

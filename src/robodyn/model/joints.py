@@ -12,16 +12,6 @@ JOINT_TYPES = {
     "free": (FREE, 7, 6),  # position (3) then unit quaternion (x, y, z, w); body-frame twist
 }
 
-MOVING_TYPES = tuple(JOINT_TYPES)
-
 
 def joint_code(type_name: str) -> int:
     return JOINT_TYPES[type_name][0]
-
-
-def joint_nq(type_name: str) -> int:
-    return JOINT_TYPES[type_name][1]
-
-
-def joint_nv(type_name: str) -> int:
-    return JOINT_TYPES[type_name][2]

@@ -38,46 +38,45 @@ F_ARMATURE, F_VISCOUS, F_COULOMB = 0, 1, 2
 def rotation_z_to(axis: np.ndarray) -> np.ndarray:
     """A rotation taking the z axis onto the unit vector `axis` (identity when axis is z)."""
     a = np.asarray(axis, dtype=float)
-    z = np.array([0.0, 0.0, 1.0])
-    c = float(a @ z)
-    if c > 1.0 - 1e-15:
-        return np.eye(3)
-    if c < -1.0 + 1e-15:
-        return np.diag([1.0, -1.0, -1.0])  # half turn about x
-    k = np.cross(z, a)
+    if a[2] < 0.0:  # near -z the formula below cancels: turn half about x first (D z = -z)
+        D = np.diag([1.0, -1.0, -1.0])
+        return D @ rotation_z_to(D @ a)
+    c = float(a[2])
+    k = np.array([-a[1], a[0], 0.0])  # z x a (zero for a = z: the identity)
     K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
     return np.eye(3) + K + K @ K / (1.0 + c)
 
 
-def user_transforms(model) -> np.ndarray:
-    """U (nb, 4, 4): each body's user frame in its kernel frame."""
-    U = np.empty((model.nbodies, 4, 4))
+def axis_rotations(model) -> np.ndarray:
+    """Ra (nb, 4, 4): each joint frame turned so that its z axis is the joint axis."""
+    Ra = np.tile(np.eye(4), (model.nbodies, 1, 1))
     for i in range(model.nbodies):
-        Ra = np.eye(4)
         if model.joint_codes[i] != FREE:
-            Ra[:3, :3] = rotation_z_to(model.joint_axes[i])
-        U[i] = Ra.T @ model.body_offsets[i]
-    return U
+            Ra[i, :3, :3] = rotation_z_to(model.joint_axes[i])
+    return Ra
 
 
-def kernel_placements(model, U: np.ndarray) -> np.ndarray:
+def user_transforms(model, Ra: np.ndarray) -> np.ndarray:
+    """U (nb, 4, 4): each body's user frame in its kernel frame."""
+    return np.swapaxes(Ra, -1, -2) @ model.body_offsets
+
+
+def kernel_placements(model, U: np.ndarray, Ra: np.ndarray) -> np.ndarray:
     """Placement (nb, 4, 4) of each kernel frame in its parent's kernel frame (or the world)."""
     P = np.empty((model.nbodies, 4, 4))
     for i in range(model.nbodies):
-        Ra = np.eye(4)
-        if model.joint_codes[i] != FREE:
-            Ra[:3, :3] = rotation_z_to(model.joint_axes[i])
         parent = model.parents[i]
         Up = U[parent] if parent >= 0 else np.eye(4)
-        P[i] = Up @ model.joint_placements[i] @ Ra
+        P[i] = Up @ model.joint_placements[i] @ Ra[i]
     return P
 
 
 def pack(model) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(mf, mi, U) of a Model."""
     nb, nv = model.nbodies, model.nv
-    U = user_transforms(model)
-    P = kernel_placements(model, U)
+    Ra = axis_rotations(model)
+    U = user_transforms(model, Ra)
+    P = kernel_placements(model, U, Ra)
     mi = np.zeros(HI + BI * nb, dtype=np.int64)
     mf = np.zeros(HF + BF * nb + DF * nv)
     branched = any(model.parents[i] != i - 1 for i in range(nb))

@@ -14,6 +14,7 @@ follows the joint, so that the body frame is the link frame of the table.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -50,6 +51,25 @@ def _frozen(a, dtype=float) -> Array:
     return a
 
 
+class FrozenMapping(Mapping):
+    """A read-only name -> read-only array mapping (named configurations)."""
+
+    def __init__(self, items=()):
+        self._items = {str(k): _frozen(v) for k, v in dict(items).items()}
+
+    def __getitem__(self, key):
+        return self._items[key]
+
+    def __iter__(self):
+        return iter(self._items)
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def __repr__(self) -> str:
+        return f"FrozenMapping({list(self._items)})"
+
+
 @dataclass(frozen=True, eq=False)
 class Model:
     """Immutable kinematic tree with inertias, limits, friction and frames.
@@ -81,7 +101,7 @@ class Model:
     frame_placements: Array = field(default_factory=lambda: _frozen(np.zeros((0, 4, 4))))
     geometries: tuple[Geometry, ...] = ()
     root_name: str = "world"
-    named_configurations: dict = field(default_factory=dict)
+    named_configurations: Mapping = field(default_factory=dict)  # name -> q (read-only)
     source: str = ""
 
     # ------------------------------------------------------------------ construction
@@ -93,6 +113,7 @@ class Model:
                   "frame_placements"):
             set_(k, _frozen(getattr(self, k)))
         set_("parents", _frozen(self.parents, np.int64))
+        set_("named_configurations", FrozenMapping(self.named_configurations))
         set_("frame_bodies", _frozen(self.frame_bodies, np.int64))
         for t in self.joint_types:
             if t not in JOINT_TYPES:
@@ -238,6 +259,9 @@ class Model:
         if not (np.isfinite(mass) and mass > 0):
             raise ModelError(f"payload mass must be positive, got {mass!r}")
         I_c = np.zeros((3, 3)) if inertia is None else np.asarray(inertia, dtype=float)
+        if I_c.shape != (3, 3) or np.shape(com) != (3,):
+            raise ModelError(f"payload needs a centre of mass of 3 numbers and a 3x3 inertia, got {np.shape(com)} "
+                             f"and {I_c.shape}")
         T = self.frame_placements[k]
         phi = transform_parameters(parameters_from_inertia(float(mass), com, I_c), T[:3, :3], T[:3, 3])
         inertial = self.inertial.copy()

@@ -196,18 +196,3 @@ def se3_log(T: Array) -> Array:
     w = so3_log(T[..., :3, :3])
     v = np.linalg.solve(_se3_V(w), T[..., :3, 3][..., None])[..., 0]
     return np.concatenate([v, w], axis=-1)
-
-
-def adjoint(T: Array) -> Array:
-    """6x6 adjoint of T mapping twists [v; w] in the child frame to the parent frame."""
-    R, p = T[:3, :3], T[:3, 3]
-    Ad = np.zeros((6, 6))
-    Ad[:3, :3] = R
-    Ad[:3, 3:] = skew(p) @ R
-    Ad[3:, 3:] = R
-    return Ad
-
-
-def is_rotation(R: Array, tol: float = 1e-6) -> bool:
-    R = np.asarray(R, dtype=float)
-    return R.shape == (3, 3) and np.allclose(R @ R.T, np.eye(3), atol=tol) and np.linalg.det(R) > 0

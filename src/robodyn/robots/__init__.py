@@ -197,11 +197,25 @@ def random_inertial_parameters(rng: np.random.Generator) -> np.ndarray:
 BUILTIN = {"panda": panda, "ur5": ur5, "puma560": puma560, "planar2": planar2}
 
 
+URDF_ROBOTS = {"panda": "panda.urdf", "ur5": "ur5.urdf"}
+
+
 def load(name_or_path: str | Path, **options) -> Model:
-    """A built-in robot by name (panda, ur5, puma560, planar2, chainN, e.g. chain30) or a URDF path."""
+    """A built-in robot by name (panda, ur5, puma560, planar2, chainN, e.g. chain30) or a URDF path.
+
+    Options go to the loader: URDF options (floating_base, lock, ...) for the URDF robots and
+    paths, the generator's arguments for the others.
+    """
     key = str(name_or_path)
+    if key in URDF_ROBOTS and options:
+        from ..io.urdf import load_urdf
+
+        return load_urdf(str(_DATA / URDF_ROBOTS[key]), **options)
     if key in BUILTIN:
-        return BUILTIN[key](**options)
+        try:
+            return BUILTIN[key](**options)
+        except TypeError as e:
+            raise ModelError(f"robot {key!r} does not take options {sorted(options)}: {e}") from None
     if key.startswith("chain") and key[5:].isdigit():
         return chain(int(key[5:]), **options)
     path = Path(key)

@@ -31,7 +31,11 @@ def _grid(n: int):
 def plot_trajectory(traj, out_dir: Path, prefix: str = "") -> list[Path]:
     """positions.png (q and q_des), error.png (q_des - q), torques.png, one panel per joint."""
     files = []
-    n = traj.q.shape[1]
+    n = traj.q_des.shape[1]
+    if traj.q.shape[1] != n:  # a free-floating model: plot velocities instead of positions
+        from dataclasses import replace
+
+        traj = replace(traj, q=traj.v, q_des=traj.v_des)
     label = f" ({traj.controller})" if traj.controller else ""
     for name, series, ylabel in (
         ("positions", [(traj.q, "q"), (traj.q_des, "desired")], "rad"),

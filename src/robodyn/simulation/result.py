@@ -28,9 +28,14 @@ class Trajectory:
     q_des: Array
     v_des: Array
     a_des: Array
-    joint_names: tuple[str, ...]
+    joint_names: tuple[str, ...]  # one per velocity coordinate
     controller: str = ""
     meta: dict = field(default_factory=dict)
+    configuration_names: tuple[str, ...] = ()  # one per q coordinate (default: joint_names)
+
+    def __post_init__(self):
+        if not self.configuration_names:
+            self.configuration_names = tuple(self.joint_names)
 
     def __len__(self) -> int:
         return len(self.t)
@@ -38,19 +43,23 @@ class Trajectory:
     # ------------------------------------------------------------------ metrics
     @property
     def error(self) -> Array:
-        """Tracking error q_des - q (N, nq)."""
+        """Tracking error q_des - q (N, nv); NaN when the configuration is not joint-sized (free joints)."""
+        if self.q.shape[1] != self.q_des.shape[1]:
+            return np.full(self.q_des.shape, np.nan)
         return self.q_des - self.q
 
-    def rms_error(self) -> Array:
-        """RMS tracking error per joint over the samples with a reference."""
+    def _tracked(self) -> Array:
         e = self.error
-        ok = np.all(np.isfinite(e), axis=1)
-        return np.sqrt(np.mean(e[ok] ** 2, axis=0))
+        return e[np.all(np.isfinite(e), axis=1)]
+
+    def rms_error(self) -> Array:
+        """RMS tracking error per joint over the samples with a reference (NaN without one)."""
+        e = self._tracked()
+        return np.sqrt(np.mean(e**2, axis=0)) if len(e) else np.full(self.q_des.shape[1], np.nan)
 
     def max_error(self) -> Array:
-        e = self.error
-        ok = np.all(np.isfinite(e), axis=1)
-        return np.abs(e[ok]).max(axis=0)
+        e = self._tracked()
+        return np.abs(e).max(axis=0) if len(e) else np.full(self.q_des.shape[1], np.nan)
 
     def peak_torque(self) -> Array:
         tau = self.tau[np.all(np.isfinite(self.tau), axis=1)]
@@ -61,7 +70,7 @@ class Trajectory:
         names, data = ["t"], [self.t[:, None]]
         for prefix, arr in (("q", self.q), ("dq", self.v), ("ddq", self.a), ("tau", self.tau),
                             ("q_des", self.q_des), ("dq_des", self.v_des), ("ddq_des", self.a_des)):
-            cols = self.joint_names if arr.shape[1] == len(self.joint_names) else [str(j) for j in range(arr.shape[1])]
+            cols = self.configuration_names if prefix == "q" else self.joint_names
             names += [f"{prefix}_{c}" for c in cols]
             data.append(arr)
         return names, np.hstack(data)
@@ -72,7 +81,8 @@ class Trajectory:
         if path.suffix == ".npz":
             buf = io.BytesIO()
             np.savez(buf, t=self.t, q=self.q, v=self.v, a=self.a, tau=self.tau, q_des=self.q_des, v_des=self.v_des,
-                     a_des=self.a_des, joint_names=np.array(self.joint_names), controller=np.array(self.controller))
+                     a_des=self.a_des, joint_names=np.array(self.joint_names), controller=np.array(self.controller),
+                     configuration_names=np.array(self.configuration_names))
             return atomic_write_bytes(path, buf.getvalue())
         if path.suffix == ".csv":
             names, data = self._columns()
@@ -92,8 +102,9 @@ class Trajectory:
             raise DataError(f"trajectory file not found: {str(path)!r}")
         if path.suffix == ".npz":
             with np.load(path, allow_pickle=False) as z:
+                conf = tuple(str(n) for n in z["configuration_names"]) if "configuration_names" in z.files else ()
                 return cls(z["t"], z["q"], z["v"], z["a"], z["tau"], z["q_des"], z["v_des"], z["a_des"],
-                           tuple(str(n) for n in z["joint_names"]), str(z["controller"]))
+                           tuple(str(n) for n in z["joint_names"]), str(z["controller"]), {}, conf)
         lines = path.read_text().splitlines()
         controller = ""
         while lines and lines[0].startswith("#"):
@@ -102,10 +113,11 @@ class Trajectory:
             lines = lines[1:]
         header = lines[0].split(",")
         data = np.loadtxt(lines[1:], delimiter=",", ndmin=2)
-        joints = tuple(h[2:] for h in header if h.startswith("q_") and not h.startswith("q_des_"))
-        get = lambda prefix: data[:, [header.index(f"{prefix}_{j}") for j in joints]]  # noqa: E731
-        return cls(data[:, 0], get("q"), get("dq"), get("ddq"), get("tau"), get("q_des"), get("dq_des"),
-                   get("ddq_des"), joints, controller)
+        conf = tuple(h[2:] for h in header if h.startswith("q_") and not h.startswith("q_des_"))
+        joints = tuple(h[3:] for h in header if h.startswith("dq_") and not h.startswith("dq_des_"))
+        get = lambda prefix, names: data[:, [header.index(f"{prefix}_{j}") for j in names]]  # noqa: E731
+        return cls(data[:, 0], get("q", conf), get("dq", joints), get("ddq", joints), get("tau", joints),
+                   get("q_des", joints), get("dq_des", joints), get("ddq_des", joints), joints, controller, {}, conf)
 
     # ------------------------------------------------------------------ plots
     def plot(self, out_dir, prefix: str = "") -> list[Path]:

@@ -18,12 +18,12 @@ the time step and joint, and carries what was simulated so far as `.result`.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
 
+from .._inputs import positive
 from ..control.controllers import Controller
 from ..control.references import Reference
 from ..errors import DataError, SimulationError
@@ -58,16 +58,6 @@ class SensorNoise:
         return out
 
 
-def _positive(name: str, x) -> float:
-    try:
-        x = float(x)
-    except (TypeError, ValueError):
-        raise DataError(f"{name} must be a number, got {x!r}") from None
-    if not (math.isfinite(x) and x > 0):
-        raise DataError(f"{name} must be positive and finite, got {x}")
-    return x
-
-
 def _state(model: Model, q0, v0) -> tuple[Array, Array]:
     q = model.neutral_configuration() if q0 is None else np.array(q0, dtype=float)
     v = np.zeros(model.nv) if v0 is None else np.array(v0, dtype=float)
@@ -94,10 +84,11 @@ def _plant_buffers(model: Model, dt: float, implicit: bool, friction: bool, arma
 
 
 def _references(reference: Reference | None, q0: Array, nv: int, times: Array) -> Array:
-    """(n, 3, nv) = (q_d, v_d, a_d) at the control instants."""
+    """(n, 3, nv) = (q_d, v_d, a_d) at the control instants (q_d = q0 held without a reference;
+    NaN for models whose configuration is not joint-sized, which have no joint-space reference)."""
     ref = np.zeros((len(times), 3, nv))
     if reference is None:
-        ref[:, 0, :] = q0[:nv]
+        ref[:, 0, :] = q0 if len(q0) == nv else np.nan
         return ref
     q, v, a = reference.evaluate(times)
     if q.shape[1] != nv:
@@ -121,14 +112,14 @@ def simulate(model: Model, controller: Controller | Callable | None = None, q0=N
              position_limits: str = "clamp", torque_limits=True, friction: bool = True, armature: bool = True,
              progress: Callable[[float], None] | None = None) -> Trajectory:
     """Simulate `model` from (q0, v0) for `duration` s with physics step `dt` s (see module doc)."""
-    duration, dt = _positive("duration", duration), _positive("dt", dt)
+    duration, dt = positive("duration", duration), positive("dt", dt)
     if integrator not in INTEGRATORS:
         raise DataError(f"integrator must be one of {sorted(INTEGRATORS)}, got {integrator!r}")
     if position_limits not in LIMITS:
         raise DataError(f"position_limits must be one of {sorted(LIMITS)}, got {position_limits!r}")
     control_every = 1
     if control_dt is not None:
-        ratio = _positive("control_dt", control_dt) / dt
+        ratio = positive("control_dt", control_dt) / dt
         control_every = int(round(ratio))
         if control_every < 1 or abs(ratio - control_every) > 1e-9 * ratio:
             raise DataError(f"control_dt = {control_dt} must be a whole multiple of dt = {dt}")
@@ -148,10 +139,16 @@ def simulate(model: Model, controller: Controller | Callable | None = None, q0=N
     elif torque_limits is False or torque_limits is None:
         tau_limit = np.full(model.nv, np.inf)
     else:
-        tau_limit = np.broadcast_to(np.asarray(torque_limits, dtype=float), (model.nv,)).copy()
+        tau_limit = np.atleast_1d(np.asarray(torque_limits, dtype=float))
+        if tau_limit.shape not in ((1,), (model.nv,)) or np.any(np.isnan(tau_limit)) or np.any(tau_limit <= 0):
+            raise DataError(f"torque_limits must be positive, one value or {model.nv}, got {torque_limits!r}")
+        tau_limit = np.broadcast_to(tau_limit, (model.nv,)).copy()
     pmf, pmi, pterms = _plant_buffers(model, dt, integrator == "implicit-damping", friction, armature)
 
     builtin = isinstance(controller, Controller) and controller.code != _k.CTRL_EXTERNAL
+    if builtin and model.has_free_joint:
+        raise DataError(f"the built-in controllers work in joint space; the plant {model.name!r} has a free joint "
+                        "(pass a Python controller)")
     if builtin:
         cmodel = getattr(controller, "model", None) or model
         if cmodel.nv != model.nv:
@@ -159,7 +156,7 @@ def simulate(model: Model, controller: Controller | Callable | None = None, q0=N
         cmf, cmi = cmodel._buffers
         cterms = JOINT_FRICTION | JOINT_ARMATURE
         code, gains = controller.code, controller.gain_matrix(model.nv)
-        ilimit = getattr(controller, "integral_limit", np.full(model.nv, np.inf))
+        ilimit = controller.per_joint(getattr(controller, "integral_limit", np.inf), model.nv, "integral_limit")
         controller.reset()
         name = controller.name
     else:
@@ -217,6 +214,7 @@ def simulate(model: Model, controller: Controller | Callable | None = None, q0=N
         q_des=DES[: last + 1, 0], v_des=DES[: last + 1, 1], a_des=DES[: last + 1, 2],
         joint_names=model.velocity_names, controller=name,
         meta={"model": model.name, "dt": dt, "integrator": integrator, "control_dt": control_every * dt},
+        configuration_names=model.configuration_names,
     )
     if failure is not None:
         raise SimulationError(failure + f"; the {last + 1} samples simulated so far are in .result", traj)

@@ -1,0 +1,52 @@
+"""The calibration part of `robodyn demo`: calibrate a simulated, perturbed Panda from 50 poses."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..robots import load
+from .poses import candidate_poses, select_poses
+from .report import compare_to_truth
+from .simulation import perturbed_robot
+from .solver import calibrate
+from .workflow import write_outputs
+
+
+def run_calibration_demo(out_dir: str = "out/demo/calibration", seed: int = 2024) -> str:
+    """Simulate a Panda with hidden errors (lengths +-1 mm, angles +-0.1 deg, offsets +-0.2 deg,
+    base and tool off by mm), measure a target at 50 selected poses with a 0.05 mm laser tracker,
+    calibrate, and compare with the true robot on 500 held-out poses. Writes model.urdf,
+    calibration.json and plots to out_dir; returns the printable text."""
+    model = load("panda")
+    tool = np.array([0.05, 0.03, 0.1])  # nominal target (a tracker ball) on panda_link7, off the last axis
+    sim = perturbed_robot(model, seed, tool=tool)
+    out = []
+    plan = select_poses(model, 50, measure="position", tool_reference=tool, n_candidates=1000, rng=seed)
+    out.append(plan.summary())
+    data = sim.measure(plan.q, "position", position_noise=5e-5, rng=seed + 1)
+    result = calibrate(model, data)
+    out.append(result.summary())
+    held_out = candidate_poses(model, 500, seed + 2, singularity_margin=None)
+    report = compare_to_truth(result, sim.truth, held_out)
+    out.append(report.summary())
+    files = write_outputs(result, Path(out_dir), report)
+    reread = load(str(Path(out_dir) / "model.urdf"))
+    urdf_err = _urdf_error(reread, result, sim, held_out)
+    out.append(f"model.urdf read back: RMS position error against the true robot {1e3 * urdf_err:.4f} mm "
+               "(the calibrated kinematics survive the URDF)")
+    out.append("wrote " + ", ".join(str(f) for f in files))
+    return "\n\n".join(out)
+
+
+def _frame_pose(model, Q, frame):
+    from ..kinematics import frame_pose
+
+    return frame_pose(model, Q, frame)
+
+
+def _urdf_error(reread, result, sim, Q) -> float:
+    k = result.kinematics()
+    P = (k.base @ _frame_pose(reread, Q, k.frame) @ k.tool)[:, :3, 3]
+    return float(np.sqrt(np.mean(np.sum((P - sim.truth.positions(Q)) ** 2, axis=1))))

@@ -1,0 +1,368 @@
+"""Measurements of a target on the robot: joint readings and the target's position (and orientation).
+
+CSV format (a header row, one measurement per row; lines starting with '#' are comments):
+
+    q_<joint> ...   one column per joint of the model, rad (or m for prismatic joints)
+    x, y, z         target position in metres in the measuring device's frame
+    qx, qy, qz, qw  target orientation as a unit quaternion (scalar last)   } full pose only,
+    rx, ry, rz      or as a rotation vector in rad                         } one of the two
+    weight          optional relative weight (inverse variance, default 1)
+
+Columns named id, index, pose, name, label, time, timestamp, comment or note are carried along
+and ignored. Any other column is an error (it usually means the file belongs to another robot).
+
+Residual of measurement k (what the solver minimises), weighted by sqrt(weight_k):
+
+    position      x_pred - x_meas                                   (m)
+    orientation   lambda * log(R_pred R_meas^T)                     (rad scaled by lambda m/rad)
+
+lambda, the orientation weight, is the ratio of position noise to orientation noise (default 1 m:
+an orientation residual of 1 mrad counts like a position residual of 1 mm).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from .._files import atomic_write_text
+from ..errors import DataError, suggest
+from ..model.model import Model
+from ..model.spatial import matrix_to_quaternion, quaternion_to_matrix, skew, so3_exp, so3_log
+
+Array = np.ndarray
+
+METADATA_COLUMNS = ("id", "index", "pose", "name", "label", "time", "timestamp", "comment", "note")
+QUATERNION = ("qx", "qy", "qz", "qw")
+ROTVEC = ("rx", "ry", "rz")
+
+
+@dataclass(frozen=True)
+class Measurements:
+    """N measurements: joint values q (N, nq) in the model's joint order, target positions (N, 3) in
+    metres in the device frame, orientations (N, 3, 3) rotation matrices (None for position-only),
+    relative weights (N,) (inverse variances), and labels for messages ("line 7 of file.csv")."""
+
+    q: Array
+    position: Array
+    orientation: Array | None = None
+    weight: Array | None = None
+    joint_names: tuple[str, ...] = ()
+    frame: str | None = None
+    source: str = ""
+    labels: tuple[str, ...] = ()
+
+    def __post_init__(self):
+        n = np.shape(self.q)[0] if np.ndim(self.q) == 2 else -1
+        if n < 0:
+            raise DataError(f"measurement joint values must be a 2-D array (N, nq), got shape {np.shape(self.q)}")
+        if np.shape(self.position) != (n, 3):
+            raise DataError(f"measured positions must have shape ({n}, 3), got {np.shape(self.position)}")
+        if self.orientation is not None and np.shape(self.orientation) != (n, 3, 3):
+            raise DataError(f"measured orientations must have shape ({n}, 3, 3), got {np.shape(self.orientation)}")
+        w = np.ones(n) if self.weight is None else np.asarray(self.weight, dtype=float)
+        if w.shape != (n,):
+            raise DataError(f"measurement weights must have shape ({n},), got {w.shape}")
+        object.__setattr__(self, "weight", w)
+        if not self.labels:
+            object.__setattr__(self, "labels", tuple(f"measurement {k}" for k in range(n)))
+
+    @property
+    def kind(self) -> str:
+        """"pose" when orientations are present, else "position"."""
+        return "position" if self.orientation is None else "pose"
+
+    def __len__(self) -> int:
+        return int(np.shape(self.q)[0])
+
+    def subset(self, index) -> "Measurements":
+        """The measurements at integer indices or a boolean mask."""
+        idx = np.arange(len(self))[index]
+        return replace(self, q=self.q[idx], position=self.position[idx],
+                       orientation=None if self.orientation is None else self.orientation[idx],
+                       weight=self.weight[idx], labels=tuple(self.labels[k] for k in idx))
+
+    def positions_only(self) -> "Measurements":
+        return replace(self, orientation=None)
+
+    def split(self, holdout: float, seed: int = 0) -> tuple["Measurements", "Measurements"]:
+        """(calibration set, held-out set): a random fraction `holdout` is held out."""
+        if not 0.0 < holdout < 1.0:
+            raise DataError(f"holdout fraction must be between 0 and 1, got {holdout}")
+        n = len(self)
+        k = int(round(holdout * n))
+        if k < 1 or n - k < 1:
+            raise DataError(f"cannot hold out {holdout:.0%} of {n} measurements")
+        perm = np.random.default_rng(seed).permutation(n)
+        return self.subset(np.sort(perm[k:])), self.subset(np.sort(perm[:k]))
+
+    def csv_text(self, rotation: str = "quaternion") -> str:
+        """The measurements as CSV text (see the module docstring); rotation "quaternion" or "rotvec"."""
+        names = self.joint_names or tuple(f"joint{k}" for k in range(self.q.shape[1]))
+        header = [f"q_{j}" for j in names] + ["x", "y", "z"]
+        if self.orientation is not None:
+            header += list(QUATERNION if rotation == "quaternion" else ROTVEC)
+        weighted = not np.all(self.weight == 1.0)
+        if weighted:
+            header.append("weight")
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(header)
+        rot = None
+        if self.orientation is not None:
+            rot = matrix_to_quaternion(self.orientation) if rotation == "quaternion" else so3_log(self.orientation)
+        for k in range(len(self)):
+            row = [repr(float(v)) for v in self.q[k]] + [repr(float(v)) for v in self.position[k]]
+            if rot is not None:
+                row += [repr(float(v)) for v in rot[k]]
+            if weighted:
+                row.append(repr(float(self.weight[k])))
+            w.writerow(row)
+        return buf.getvalue()
+
+    def to_csv(self, path, rotation: str = "quaternion") -> Path:
+        """Write the measurements as CSV (atomically)."""
+        return atomic_write_text(path, self.csv_text(rotation))
+
+
+# ---------------------------------------------------------------------- construction and checks
+def measurements(model: Model, q, position, orientation=None, weight=None, frame: str | None = None,
+                 check: bool = True) -> Measurements:
+    """Measurements from arrays: q (N, nq), position (N, 3) m, orientation (N, 3, 3) rotation
+    matrices or (N, 4) quaternions (x, y, z, w), weight (N,). Checked against `model` by default."""
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    position = np.atleast_2d(np.asarray(position, dtype=float))
+    if orientation is not None:
+        orientation = np.asarray(orientation, dtype=float)
+        if orientation.ndim == 2 and orientation.shape[1] == 4:
+            orientation = quaternion_to_matrix(orientation / np.linalg.norm(orientation, axis=1, keepdims=True))
+    m = Measurements(q, position, orientation, weight, tuple(model.joint_names), frame)
+    if check:
+        check_measurements(model, m)
+    return m
+
+
+def check_measurements(model: Model, m: Measurements, limit_tolerance: float = 1e-4) -> None:
+    """Raise DataError for a joint count mismatch, NaN values, non-positive weights or joint
+    values outside the model's limits (naming the measurement, the column and the value)."""
+    if m.q.shape[1] != model.nq:
+        raise DataError(f"measurements have {m.q.shape[1]} joint values per row but model {model.name!r} has "
+                        f"nq = {model.nq} ({', '.join(model.joint_names)})")
+    if len(m) == 0:
+        raise DataError(f"no measurements{' in ' + m.source if m.source else ''}")
+    names = [f"q_{j}" for j in model.joint_names]
+    for arr, cols in ((m.q, names), (m.position, ["x", "y", "z"])):
+        bad = np.argwhere(~np.isfinite(arr))
+        if len(bad):
+            k, j = bad[0]
+            raise DataError(f"{m.labels[k]}: {cols[j]} is {arr[k, j]} (not a finite number); remove or fix the row")
+    if m.orientation is not None:
+        bad = np.argwhere(~np.all(np.isfinite(m.orientation), axis=(1, 2)))
+        if len(bad):
+            raise DataError(f"{m.labels[bad[0][0]]}: the orientation is not finite")
+        Rerr = np.abs(m.orientation @ np.swapaxes(m.orientation, 1, 2) - np.eye(3)).max(axis=(1, 2))
+        if np.any(Rerr > 1e-6) or np.any(np.linalg.det(m.orientation) < 0):
+            k = int(np.argmax(Rerr))
+            raise DataError(f"{m.labels[k]}: the orientation is not a rotation matrix")
+    bad = np.flatnonzero(~(np.isfinite(m.weight) & (m.weight > 0)))
+    if len(bad):
+        raise DataError(f"{m.labels[bad[0]]}: weight {m.weight[bad[0]]} must be a positive number")
+    lo, hi = model.lower - limit_tolerance, model.upper + limit_tolerance
+    outside = (m.q < lo) | (m.q > hi)
+    if np.any(outside):
+        k, j = np.argwhere(outside)[0]
+        hint = ""
+        revolute = model.joint_types[j] in ("revolute", "continuous")
+        col = m.q[:, j]
+        scaled = np.radians(col)
+        if revolute and np.max(np.abs(col)) > 2 * np.pi + 0.1 and np.all((scaled >= lo[j]) & (scaled <= hi[j])):
+            hint = " (the values look like degrees; give joint values in radians)"
+        n_out = int(outside[:, j].sum())
+        raise DataError(f"{m.labels[k]}: {names[j]} = {m.q[k, j]:.6g} is outside the joint limits "
+                        f"[{model.lower[j]:.6g}, {model.upper[j]:.6g}] of {model.joint_names[j]!r}"
+                        f"{hint}; {n_out} row(s) out of limits in this column")
+
+
+def check_units(m: Measurements, predicted_positions: Array) -> None:
+    """Raise DataError when the measured positions spread over a very different size than the
+    nominal robot predicts (millimetres given as metres, or centimetres)."""
+    if len(m) < 3:
+        return
+    spread = lambda P: float(np.sqrt(np.mean(np.sum((P - P.mean(axis=0)) ** 2, axis=1))))  # noqa: E731
+    s_meas, s_nom = spread(m.position), spread(predicted_positions)
+    big = float(np.max(np.abs(m.position)))
+    where = f" in {m.source}" if m.source else ""
+    if s_nom < 1e-3:
+        if big > 100.0:
+            raise DataError(f"measured positions{where} reach {big:.4g}; positions must be in metres "
+                            "(they look like millimetres)")
+        return
+    ratio = s_meas / s_nom
+    if ratio > 5.0 or ratio < 0.2:
+        unit = ""
+        for name, factor in (("millimetres", 1000.0), ("centimetres", 100.0), ("inches", 39.37)):
+            if 0.5 < ratio / factor < 2.0:
+                unit = f"; they look like {name} (divide by {factor:g})"
+                break
+        raise DataError(f"measured positions{where} spread over {s_meas:.4g} but the robot's motion at these "
+                        f"joint values spans {s_nom:.4g} m: columns x, y, z must be in metres{unit}")
+
+
+# ---------------------------------------------------------------------- CSV
+def _num(text: str, label: str, column: str) -> float:
+    t = text.strip()
+    if t == "" or t.lower() in ("nan", "na", "null", "none"):
+        return float("nan")
+    try:
+        return float(t)
+    except ValueError:
+        raise DataError(f"{label}: column {column!r} holds {text!r}, not a number") from None
+
+
+def read_measurements(path, model: Model, measure: str | None = None, frame: str | None = None,
+                      check: bool = True) -> Measurements:
+    """Measurements from a CSV file with the columns of the module docstring.
+
+    measure: "position" (orientation columns, if any, are ignored), "pose" (orientation columns
+    required) or None (pose when the file has orientation columns). Checked against `model`.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise DataError(f"measurement file not found: {str(path)!r}")
+    text = path.read_text(encoding="utf-8-sig")
+    return parse_measurements(text, model, measure, frame, source=str(path), check=check)
+
+
+def parse_measurements(text: str, model: Model, measure: str | None = None, frame: str | None = None,
+                       source: str = "<text>", check: bool = True) -> Measurements:
+    """Measurements from CSV text (see :func:`read_measurements`)."""
+    if measure not in (None, "position", "pose"):
+        raise DataError(f"measure must be 'position' or 'pose', got {measure!r}")
+    lines = [(k + 1, line) for k, line in enumerate(text.splitlines()) if line.strip() and not line.lstrip().startswith("#")]
+    if not lines:
+        raise DataError(f"{source}: empty measurement file (expected a header row)")
+    reader = csv.reader([line for _, line in lines])
+    rows = list(reader)
+    header = [h.strip() for h in rows[0]]
+    head_line = lines[0][0]
+    dup = sorted({h for h in header if header.count(h) > 1})
+    if dup:
+        raise DataError(f"{source}:{head_line}: duplicate columns {dup}")
+    joint_cols = [f"q_{j}" for j in model.joint_names]
+    for h in header:
+        if h.startswith("q_") and h not in joint_cols:
+            raise DataError(f"{source}:{head_line}: column {h!r} names no joint of model {model.name!r}; "
+                            + suggest(h, joint_cols, "joint column").split("; ", 1)[1]
+                            + " (is this file for another robot?)")
+    known = set(joint_cols) | set("xyz") | set(QUATERNION) | set(ROTVEC) | {"weight"} | set(METADATA_COLUMNS)
+    unknown = [h for h in header if h not in known]
+    found = f"; the file has unknown columns {unknown}" if unknown else ""
+    missing = [c for c in joint_cols if c not in header]
+    if missing:
+        raise DataError(f"{source}:{head_line}: missing joint columns {missing} for model {model.name!r} "
+                        f"(expected q_<joint> for each of {', '.join(model.joint_names)}){found}")
+    miss_xyz = [c for c in "xyz" if c not in header]
+    if miss_xyz:
+        raise DataError(f"{source}:{head_line}: missing position columns {miss_xyz} (x, y, z in metres){found}")
+    has_quat = [c for c in QUATERNION if c in header]
+    has_rv = [c for c in ROTVEC if c in header]
+    if has_quat and len(has_quat) < 4:
+        raise DataError(f"{source}:{head_line}: orientation quaternion needs columns qx, qy, qz, qw; missing "
+                        f"{[c for c in QUATERNION if c not in header]}")
+    if has_rv and len(has_rv) < 3:
+        raise DataError(f"{source}:{head_line}: rotation vector needs columns rx, ry, rz; missing "
+                        f"{[c for c in ROTVEC if c not in header]}")
+    if has_quat and has_rv:
+        raise DataError(f"{source}:{head_line}: give the orientation either as qx, qy, qz, qw or as rx, ry, rz, not both")
+    if unknown:
+        raise DataError(f"{source}:{head_line}: unknown columns {unknown}; expected q_<joint> for joints "
+                        f"{', '.join(model.joint_names)}, then x, y, z[, qx, qy, qz, qw | rx, ry, rz][, weight]")
+    orient = "quaternion" if has_quat else "rotvec" if has_rv else None
+    if measure == "pose" and orient is None:
+        raise DataError(f"{source}:{head_line}: pose measurements need orientation columns qx, qy, qz, qw "
+                        "(or rx, ry, rz); the file has positions only (use --measure position)")
+    if measure == "position":
+        orient = None
+    col = {h: k for k, h in enumerate(header)}
+    body = rows[1:]
+    if not body:
+        raise DataError(f"{source}: no measurement rows after the header")
+    n = len(body)
+    Q = np.empty((n, model.nq))
+    P = np.empty((n, 3))
+    rot = np.empty((n, 4 if orient == "quaternion" else 3)) if orient else None
+    W = np.ones(n)
+    labels = []
+    for r, row in enumerate(body):
+        line = lines[r + 1][0]
+        label = f"row {r + 1} (line {line} of {source})"
+        labels.append(label)
+        if len(row) != len(header):
+            raise DataError(f"{label}: {len(row)} fields but the header has {len(header)} columns")
+        for j, c in enumerate(joint_cols):
+            Q[r, j] = _num(row[col[c]], label, c)
+        for j, c in enumerate("xyz"):
+            P[r, j] = _num(row[col[c]], label, c)
+        if orient:
+            for j, c in enumerate(QUATERNION if orient == "quaternion" else ROTVEC):
+                rot[r, j] = _num(row[col[c]], label, c)
+        if "weight" in col:
+            W[r] = _num(row[col["weight"]], label, "weight")
+    R = None
+    if orient:
+        bad = np.argwhere(~np.isfinite(rot))
+        if len(bad):
+            k, j = bad[0]
+            c = (QUATERNION if orient == "quaternion" else ROTVEC)[j]
+            raise DataError(f"{labels[k]}: {c} is {rot[k, j]} (not a finite number); remove or fix the row")
+        if orient == "quaternion":
+            norms = np.linalg.norm(rot, axis=1)
+            bad = np.flatnonzero(np.abs(norms - 1.0) > 1e-3)
+            if len(bad):
+                k = int(bad[0])
+                raise DataError(f"{labels[k]}: quaternion (qx, qy, qz, qw) has norm {norms[k]:.6g}, not 1 "
+                                "(scalar-last unit quaternion expected)")
+            R = quaternion_to_matrix(rot / norms[:, None])
+        else:
+            if np.max(np.linalg.norm(rot, axis=1)) > np.pi + 1e-6:
+                k = int(np.argmax(np.linalg.norm(rot, axis=1)))
+                raise DataError(f"{labels[k]}: rotation vector (rx, ry, rz) is longer than pi rad; give it in "
+                                "radians")
+            R = so3_exp(rot)
+    m = Measurements(Q, P, R, W, tuple(model.joint_names), frame, source, tuple(labels))
+    if check:
+        check_measurements(model, m)
+    return m
+
+
+# ---------------------------------------------------------------------- residuals
+def _inverse_left_jacobian(phi: Array) -> Array:
+    """J_l^{-1}(phi) of SO(3), (N, 3) -> (N, 3, 3): d log(Exp(d) R) = J_l^{-1}(log R) d."""
+    theta = np.linalg.norm(phi, axis=1)[:, None, None]
+    K = skew(phi)
+    small = theta < 1e-6
+    t = np.where(small, 1.0, theta)
+    c = np.where(small, 1.0 / 12.0, (1.0 / t**2) - (1.0 + np.cos(t)) / (2.0 * t * np.sin(t)))
+    return np.eye(3) - 0.5 * K + c * (K @ K)
+
+
+def residuals(m: Measurements, poses: Array, orientation_weight: float = 1.0, dx: Array | None = None,
+              dphi: Array | None = None):
+    """Weighted residuals (N, d) (d = 3 or 6) of predicted target poses (N, 4, 4), and with the
+    pose derivatives dx, dphi (N, 3, n) their Jacobian (N, d, n)."""
+    sw = np.sqrt(m.weight)[:, None]
+    r = [poses[:, :3, 3] - m.position]
+    J = [dx] if dx is not None else None
+    if m.orientation is not None:
+        phi = so3_log(poses[:, :3, :3] @ np.swapaxes(m.orientation, 1, 2))
+        r.append(orientation_weight * phi)
+        if dx is not None:
+            J.append(orientation_weight * (_inverse_left_jacobian(phi) @ dphi))
+    res = np.concatenate(r, axis=1) * sw
+    if dx is None:
+        return res
+    return res, np.concatenate(J, axis=1) * sw[:, :, None]

@@ -1,0 +1,555 @@
+"""Kinematic calibration by nonlinear least squares: measurements -> error parameters -> robot.
+
+Pipeline of :func:`calibrate`:
+
+1. check the measurements against the model (columns, NaN, joint limits, units);
+2. register the nominal robot to the data: a rigid fit of base and tool (Kabsch alternated with a
+   linear solve for the tool point), then a least-squares fit of the base and tool parameters
+   alone; its residuals are the "before" errors;
+3. remove the parameters the data cannot identify (:mod:`.identifiability`);
+4. solve for the identifiable parameters with scipy.optimize.least_squares (trust region
+   reflective, analytic Jacobian, optional bounds). A robust loss (default cauchy; huber,
+   soft_l1, arctan) is applied after a plain fit, with the loss scale f_scale = 2 sigma, sigma
+   the residual scale from the median absolute residual, re-estimated until it settles.
+   Measurements whose leave-one-out residual is beyond the 99.999 % level of sigma^2 chi2(d) are
+   outliers; they are left out of a final plain least-squares fit, repeated until the set of
+   outliers settles (on clean data nothing is flagged and the result equals the plain fit);
+5. standard deviations from the Jacobian at the solution and the residual variance (with a
+   robust loss kept to the end: the loss's weights), and parameter correlations.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import least_squares
+from scipy.stats import chi2
+
+from .._files import atomic_write_text
+from ..errors import DataError, ModelError
+from ..model.model import Model
+from .error_models import ErrorModel, Kinematics
+from .error_models import error_model as _make_error_model
+from .identifiability import Identifiability, analyse
+from .measurements import Measurements, check_measurements, check_units, residuals
+from .report import PoseErrors, pose_errors
+
+Array = np.ndarray
+
+LOSSES = ("linear", "huber", "soft_l1", "cauchy", "arctan")
+
+
+# ---------------------------------------------------------------------- registration
+def kabsch(P: Array, Y: Array, weights: Array | None = None) -> tuple[Array, Array]:
+    """Rotation R and translation b minimising sum w |R P_k + b - Y_k|^2 (P, Y: (N, 3))."""
+    w = np.ones(len(P)) if weights is None else np.asarray(weights, dtype=float)
+    w = w / w.sum()
+    cp, cy = w @ P, w @ Y
+    H = ((P - cp) * w[:, None]).T @ (Y - cy)
+    U, _, Vt = np.linalg.svd(H)
+    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(Vt.T @ U.T))])
+    R = Vt.T @ D @ U.T
+    return R, cy - R @ cp
+
+
+def _project_rotation(M: Array) -> Array:
+    U, _, Vt = np.linalg.svd(M)
+    return U @ np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))]) @ Vt
+
+
+def initial_registration(em: ErrorModel, m: Measurements, base_guess: Array | None = None,
+                         tool_guess: Array | None = None, iterations: int = 50) -> tuple[Array, Array]:
+    """First estimates (base 4x4, tool 4x4) of the nominal robot's registration to the data.
+
+    Unknown base and tool point are found by alternating a rigid (Kabsch) fit of the base with a
+    linear least-squares solve for the tool point (and, given the base rotation, the base
+    translation); for pose data the tool rotation is the projected mean of the link-to-target
+    rotations.
+    """
+    L = em.with_reference(np.eye(4), np.eye(4)).predict(np.zeros(em.n), m.q)  # world -> link frame
+    LR, Lp = L[:, :3, :3], L[:, :3, 3]
+    Y = m.position
+    B = np.eye(4) if base_guess is None else np.array(base_guess, dtype=float)
+    T = np.eye(4) if tool_guess is None else np.array(tool_guess, dtype=float)
+    if T.shape == (3,):
+        T = np.eye(4)
+        T[:3, 3] = tool_guess
+    n = len(m)
+    w = m.weight
+    for _ in range(iterations if (base_guess is None or tool_guess is None) else 0):
+        t_old, B_old = T[:3, 3].copy(), B.copy()
+        if base_guess is None:
+            R, b = kabsch(LR @ T[:3, 3] + Lp, Y, w)
+            B = np.eye(4)
+            B[:3, :3], B[:3, 3] = R, b
+        if tool_guess is None:
+            RB = B[:3, :3]
+            A = RB @ LR  # (N, 3, 3)
+            rhs = Y - Lp @ RB.T
+            if base_guess is None:  # unknowns: tool point t and base translation b
+                M = np.concatenate([A, np.broadcast_to(np.eye(3), (n, 3, 3))], axis=2).reshape(-1, 6)
+                sol = np.linalg.lstsq(M * np.repeat(np.sqrt(w), 3)[:, None], rhs.reshape(-1) * np.repeat(np.sqrt(w), 3),
+                                      rcond=None)[0]
+                T[:3, 3], B[:3, 3] = sol[:3], sol[3:]
+            else:
+                rhs = rhs - B[:3, 3]
+                sol = np.linalg.lstsq(A.reshape(-1, 3) * np.repeat(np.sqrt(w), 3)[:, None],
+                                      rhs.reshape(-1) * np.repeat(np.sqrt(w), 3), rcond=None)[0]
+                T[:3, 3] = sol
+        if np.abs(T[:3, 3] - t_old).max() < 1e-12 and np.abs(B - B_old).max() < 1e-12:
+            break
+    if m.orientation is not None and (tool_guess is None or np.asarray(tool_guess).shape == (3,)):
+        Rk = np.swapaxes(B[:3, :3] @ LR, 1, 2) @ m.orientation  # link -> target rotation per measurement
+        T[:3, :3] = _project_rotation(np.einsum("k,kij->ij", w, Rk))
+    return B, T
+
+
+# ---------------------------------------------------------------------- least squares
+def _robust_weights(loss: str, r: Array, f_scale: float) -> Array:
+    z = (r / f_scale) ** 2
+    if loss == "linear":
+        return np.ones_like(z)
+    if loss == "huber":
+        return np.where(z <= 1.0, 1.0, 1.0 / np.sqrt(np.maximum(z, 1e-300)))
+    if loss == "soft_l1":
+        return 1.0 / np.sqrt(1.0 + z)
+    if loss == "cauchy":
+        return 1.0 / (1.0 + z)
+    if loss == "arctan":
+        return 1.0 / (1.0 + z**2)
+    raise ModelError(f"loss must be one of {', '.join(LOSSES)}, got {loss!r}")
+
+
+SIGMA_FLOOR = 1e-9  # m: residual scale below which data count as noiseless
+
+
+def _mad_sigma(r: Array) -> float:
+    """Residual scale from the median absolute residual (robust to outliers)."""
+    return float(1.4826 * np.median(np.abs(r)))
+
+
+def _outliers(res: Array, J: Array, used: Array | None = None, level: float = 1e-5) -> tuple[Array, float]:
+    """(outlier measurements, noise sigma) from residuals res (N, d) of a fit to the measurements
+    `used` (mask, default all) and the Jacobian J (N d, k) of all of them.
+
+    With M = J_used^T J_used, a residual block r_k has covariance sigma^2 (I - J_k M^-1 J_k^T) when
+    measurement k was in the fit and sigma^2 (I + J_k M^-1 J_k^T) when it was not (a prediction),
+    so the test is r_k^T A_k^-1 r_k / sigma^2 > the 1 - level quantile of chi2(d), the same
+    statistic either way (leave-one-out). sigma comes in two stages: from the median absolute
+    leverage-corrected residual of the fitted measurements (robust), then, leaving out the gross
+    outliers that estimate reveals (level 1e-8), from the mean statistic of the others.
+    """
+    n, d = res.shape
+    used = np.ones(n, dtype=bool) if used is None else np.asarray(used, dtype=bool)
+    Jb = J.reshape(n, d, -1)
+    Ju = Jb[used].reshape(-1, Jb.shape[2])
+    U, s, Vt = np.linalg.svd(Ju, full_matrices=False)
+    L = Jb @ (Vt.T / s)  # J_k M^-1/2
+    H = L @ np.swapaxes(L, 1, 2)
+    sign = np.where(used, -1.0, 1.0)[:, None, None]
+    A = np.eye(d) + sign * H + 1e-9 * np.eye(d)
+    diag = np.clip(np.diagonal(A, axis1=1, axis2=2), 1e-6, None)
+    sigma = max(_mad_sigma((res / np.sqrt(diag))[used]), SIGMA_FLOOR)
+    q = np.einsum("ki,ki->k", res, np.linalg.solve(A, res[..., None])[..., 0])  # ~ sigma^2 chi2(d)
+    rest = used & (q <= chi2.ppf(1.0 - 1e-8, d) * sigma**2)
+    if rest.any():
+        sigma = max(float(np.sqrt(np.mean(q[rest]) / d)), SIGMA_FLOOR)
+    return np.flatnonzero(q > chi2.ppf(1.0 - level, d) * sigma**2), sigma
+
+
+class _Problem:
+    """Residual and Jacobian of the measurements over the parameters `sel` (others held at p0)."""
+
+    def __init__(self, em: ErrorModel, m: Measurements, p0: Array, sel: Array, orientation_weight: float):
+        self.em, self.m, self.p0, self.sel, self.ow = em, m, np.asarray(p0, float), np.asarray(sel), orientation_weight
+        self._cache = (None, None, None)
+
+    def full(self, x: Array) -> Array:
+        p = self.p0.copy()
+        p[self.sel] = x
+        return p
+
+    def _eval(self, x):
+        key = x.tobytes()
+        if self._cache[0] != key:
+            E, dx, dphi = self.em.jacobian(self.full(x), self.m.q)
+            r, J = residuals(self.m, E, self.ow, dx[:, :, self.sel], dphi[:, :, self.sel])
+            self._cache = (key, r.reshape(-1), J.reshape(r.size, len(self.sel)))
+        return self._cache[1], self._cache[2]
+
+    def fun(self, x):
+        return self._eval(x)[0]
+
+    def jac(self, x):
+        return self._eval(x)[1]
+
+    def solve(self, x0, loss="linear", f_scale=1.0, bounds=(-np.inf, np.inf), x_scale=1.0, max_nfev=200, tol=1e-12):
+        return least_squares(self.fun, x0, jac=self.jac, bounds=bounds, method="trf", loss=loss, f_scale=f_scale,
+                             x_scale=x_scale, ftol=tol, xtol=tol, gtol=tol, max_nfev=max_nfev)
+
+
+def _bounds(em: ErrorModel, sel: Array, bounds) -> tuple[Array, Array]:
+    lo, hi = np.full(len(sel), -np.inf), np.full(len(sel), np.inf)
+    pos = {j: k for k, j in enumerate(sel)}
+    for pattern, (a, b) in (bounds or {}).items():
+        if not a < b:
+            raise ModelError(f"bounds of {pattern!r}: lower {a} must be below upper {b}")
+        for j in em.select(pattern):
+            if j in pos:
+                lo[pos[j]], hi[pos[j]] = float(a), float(b)
+    return lo, hi
+
+
+# ---------------------------------------------------------------------- result
+@dataclass(frozen=True)
+class CalibrationResult:
+    """The estimated errors, their uncertainty, the residuals before and after, and the robot.
+
+    parameters: full vector over error_model.names (m, rad); estimated: mask of the parameters
+    solved for; std: standard deviations (NaN where not estimated); covariance over the estimated
+    ones (in error_model order); registration: the parameters of the base/tool-only fit.
+    """
+
+    error_model: ErrorModel
+    measurements: Measurements
+    parameters: Array
+    std: Array
+    estimated: Array
+    covariance: Array
+    identifiability: Identifiability
+    fixed: tuple[str, ...]
+    registration: Array
+    residuals_before: Array  # (N, d) weighted residuals of the registered nominal robot
+    residuals_after: Array  # (N, d) at the solution
+    convergence: dict
+    loss: str = "linear"
+    f_scale: float | None = None
+    sigma: float = float("nan")  # residual scale (m) of the final fit
+    outliers: tuple[int, ...] = ()
+    orientation_weight: float = 1.0
+    correlations: tuple = field(default=())
+    outliers_removed: bool = False  # the outliers were left out of the final fit
+
+    # ------------------------------------------------------------------ robots
+    @property
+    def measure(self) -> str:
+        return self.error_model.measure
+
+    @property
+    def frame(self) -> str:
+        return self.error_model.frame
+
+    def kinematics(self) -> Kinematics:
+        """The calibrated robot, base (device -> robot base) and tool (link -> target)."""
+        return self.error_model.apply(self.parameters)
+
+    def nominal_kinematics(self) -> Kinematics:
+        """The nominal robot with the base and tool of the registration-only fit ("before")."""
+        return self.error_model.apply(self.registration)
+
+    def calibrated_model(self) -> Model:
+        """The corrected robot: errors and joint offsets folded into the joint placements."""
+        return self.kinematics().model
+
+    @property
+    def base(self) -> Array:
+        return self.kinematics().base
+
+    @property
+    def tool(self) -> Array:
+        return self.kinematics().tool
+
+    def value(self, name: str) -> float:
+        return float(self.parameters[self.error_model.index(name)])
+
+    def stdev(self, name: str) -> float:
+        return float(self.std[self.error_model.index(name)])
+
+    # ------------------------------------------------------------------ errors
+    def _errors(self, p: Array) -> PoseErrors:
+        return pose_errors(self.error_model.predict(p, self.measurements.q), self.measurements)
+
+    @property
+    def errors_before(self) -> PoseErrors:
+        """Per-measurement errors of the registered nominal robot (unweighted)."""
+        return self._errors(self.registration)
+
+    @property
+    def errors_after(self) -> PoseErrors:
+        return self._errors(self.parameters)
+
+    @property
+    def inliers(self) -> Array:
+        """Mask of the measurements used in the final fit."""
+        mask = np.ones(len(self.measurements), dtype=bool)
+        if self.outliers_removed:
+            mask[list(self.outliers)] = False
+        return mask
+
+    def residual_stats(self) -> dict:
+        """Residual statistics before/after over the measurements of the final fit (m, rad)."""
+        keep = self.inliers
+        sub = lambda e: PoseErrors(e.position[keep], None if e.orientation is None else e.orientation[keep])  # noqa: E731
+        return {"before": sub(self.errors_before).stats(), "after": sub(self.errors_after).stats()}
+
+    # ------------------------------------------------------------------ output
+    def parameter_table(self) -> list[dict]:
+        em = self.error_model
+        return [{"name": em.names[j], "value": float(self.parameters[j]), "std": float(self.std[j]),
+                 "unit": em.units[j]} for j in np.flatnonzero(self.estimated)]
+
+    def summary(self) -> str:
+        from ..info import table
+
+        em = self.error_model
+        st = self.residual_stats()
+        b, a = st["before"], st["after"]
+        c = self.convergence
+        out = [f"kinematic calibration of {em.model.name!r} ({em.kind} error model) from {len(self.measurements)} "
+               f"{self.measure} measurements of frame {self.frame!r}",
+               f"{int(self.estimated.sum())} parameters estimated, {len(self.identifiability.removed)} removed as "
+               f"unidentifiable, {len(self.fixed)} fixed; loss {self.loss}"
+               + (f" (f_scale {1e3 * self.f_scale:.4g} mm)" if self.f_scale else ""),
+               f"solver: {c['message']} ({c['nfev']} evaluations, cost {c['cost']:.4g}); "
+               f"condition number of the scaled Jacobian {self.identifiability.condition_number:.4g}",
+               f"residual RMS position {1e3 * b['rms_position_m']:.4f} mm before -> {1e3 * a['rms_position_m']:.4f} mm "
+               f"after (max {1e3 * b['max_position_m']:.4f} -> {1e3 * a['max_position_m']:.4f} mm)"]
+        if "rms_orientation_rad" in a:
+            out.append(f"residual RMS orientation {1e3 * b['rms_orientation_rad']:.4f} mrad before -> "
+                       f"{1e3 * a['rms_orientation_rad']:.4f} mrad after")
+        if self.outliers:
+            err = self.errors_after.position
+            out.append(f"{len(self.outliers)} outlier measurement(s)"
+                       + (" left out of the final fit: " if self.outliers_removed else " (kept in the fit): ")
+                       + ", ".join(f"{self.measurements.labels[k]} ({1e3 * err[k]:.3f} mm)" for k in self.outliers[:10])
+                       + (" ..." if len(self.outliers) > 10 else ""))
+        rows = []
+        for d in self.parameter_table():
+            k = 1e3
+            unit = "mm" if d["unit"] == "m" else "mrad"
+            rows.append([d["name"], f"{k * d['value']:+.4f}", f"{k * d['std']:.4f}", unit])
+        out.append(table(["parameter", "estimate", "std", "unit"], rows, align="lrrl"))
+        ident = self.identifiability
+        if ident.removed:
+            out.append(table(["removed", "why"], [[r.name, r.reason] for r in ident.removed], align="ll"))
+        if ident.correlations:
+            out.append("correlations above 0.9: " + "; ".join(f"{x} ~ {y} {r:+.3f}" for x, y, r in ident.correlations))
+        return "\n".join(out)
+
+    def to_dict(self) -> dict:
+        em = self.error_model
+        k = self.kinematics()
+        tool = k.tool.copy()
+        if self.measure == "position":
+            tool[:3, :3] = np.eye(3)
+        d = {
+            "robot": em.model.name,
+            "frame": self.frame,
+            "measure": self.measure,
+            "error_model": em.kind,
+            "length_scale_m": em.length_scale,
+            "orientation_weight_m_per_rad": self.orientation_weight,
+            "conventions": {
+                "base": "pose of the robot base (the model's world frame) in the measuring device's frame: "
+                        "x_device = base @ x_base",
+                "tool": "pose of the measured target in the frame 'frame' (translation only for position data)",
+                "target": "x_device = base @ frame_pose(model.urdf, q, frame) @ tool",
+                "parameters": "corrections in m and rad to the nominal robot and to base_reference / "
+                              "tool_reference; joint offsets are added to the joint readings",
+            },
+            "base": k.base.tolist(),
+            "tool": tool.tolist(),
+            "base_reference": em.base_reference.tolist(),
+            "tool_reference": em.tool_reference.tolist(),
+            "parameters": self.parameter_table(),
+            "unidentifiable": [r.to_dict() for r in self.identifiability.removed],
+            "fixed": list(self.fixed),
+            "condition_number": self.identifiability.condition_number,
+            "correlations": [{"a": a, "b": b, "r": r} for a, b, r in self.identifiability.correlations],
+            "residuals": self.residual_stats(),
+            "convergence": self.convergence,
+            "loss": self.loss,
+            "f_scale_m": self.f_scale,
+            "sigma_m": self.sigma,
+            "outliers": [{"index": int(i), "label": self.measurements.labels[i],
+                          "position_error_m": float(self.errors_after.position[i])} for i in self.outliers],
+            "outliers_removed": self.outliers_removed,
+            "measurements": {"n": len(self.measurements), "source": self.measurements.source},
+        }
+        table = em.dh_table(self.parameters)
+        if table is not None:
+            d["dh_convention"] = em.dh[0]
+            d["dh_table"] = table
+        return d
+
+    def write_json(self, path) -> Path:
+        """calibration.json (atomic)."""
+        return atomic_write_text(path, json.dumps(_jsonable(self.to_dict()), indent=2) + "\n")
+
+    def write(self, out_dir) -> list[Path]:
+        """out_dir/model.urdf (the calibrated robot), calibration.json and residuals.png."""
+        from .report import write_residual_plot
+
+        out = Path(out_dir)
+        files = [out / "model.urdf", out / "calibration.json"]
+        self.calibrated_model().to_urdf(files[0])
+        self.write_json(files[1])
+        files.append(write_residual_plot(out / "residuals.png", self))
+        return files
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, (np.floating, float)):
+        return None if not np.isfinite(x) else float(x)
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, np.bool_):
+        return bool(x)
+    return x
+
+
+# ---------------------------------------------------------------------- calibrate
+def calibrate(model: Model, measurements: Measurements, error_model: str | ErrorModel = "auto", *,
+              frame: str | None = None, fixed=(), free=(), bounds: dict | None = None, initial: dict | None = None,
+              base_guess: Array | None = None, tool_guess: Array | None = None, loss: str = "cauchy",
+              f_scale: float | None = None, orientation_weight: float = 1.0, length_scale: float | None = None,
+              rank_tolerance: float = 1e-7, max_evaluations: int = 200, unit_check: bool = True,
+              reject_outliers: bool = True) -> CalibrationResult:
+    """Calibrate `model` from `measurements` (position or pose, see :mod:`.measurements`).
+
+    error_model: "joint", "dh", "auto" (see :func:`robodyn.calibration.error_model`) or an ErrorModel.
+    frame: the link carrying the target (default: measurements.frame, else the chain's last link).
+    fixed / free: parameter names or glob patterns to fix at their initial value / to free.
+    bounds: {name or pattern: (lower, upper)} in m or rad. initial: {name: value} starting values.
+    base_guess (4x4, device -> robot base) and tool_guess (4x4 or a point in the link frame): known
+    approximate set-up; by default both are found from the data. loss: "linear" or a robust loss
+    (huber, soft_l1, cauchy, arctan) with scale f_scale (m; default 2 sigma, estimated); with
+    reject_outliers the measurements the robust fit flags as outliers are left out of a final
+    least-squares fit (on clean data nothing is flagged and the result is the plain fit).
+    orientation_weight (m/rad): weight of orientation residuals (position noise / orientation noise).
+    Raises DataError for bad measurements (naming the row and column) or too few of them.
+    """
+    if loss not in LOSSES:
+        raise ModelError(f"loss must be one of {', '.join(LOSSES)}, got {loss!r}")
+    if not (np.isfinite(orientation_weight) and orientation_weight > 0):
+        raise ModelError(f"orientation_weight must be positive (m/rad), got {orientation_weight!r}")
+    check_measurements(model, measurements)
+    m = measurements
+    if isinstance(error_model, ErrorModel):
+        em = error_model
+        if em.measure != m.kind:
+            if em.measure == "position":
+                m = m.positions_only()
+            else:
+                raise DataError("the error model is for pose data but the measurements have no orientations")
+    else:
+        em = _make_error_model(model, frame or m.frame, m.kind, error_model, length_scale=length_scale)
+    if frame is not None and frame != em.frame:
+        raise ModelError(f"frame {frame!r} differs from the error model's frame {em.frame!r}")
+    if unit_check:
+        check_units(m, em.with_reference(np.eye(4), tool_guess if tool_guess is not None else np.eye(4))
+                    .predict(np.zeros(em.n), m.q)[:, :3, 3])
+    B0, T0 = initial_registration(em, m, base_guess, tool_guess)
+    em = em.with_reference(B0, T0)
+    mask = em.free_mask(fixed, free)
+    p0 = em.vector(initial)
+    owners = np.array([p.owner in ("base", "tool") for p in em.parameters])
+    d = 3 if em.measure == "position" else 6
+
+    # registration only: the nominal robot's best fit ("before")
+    sel_reg = np.flatnonzero(mask & owners)
+    p_reg = p0.copy()
+    if len(sel_reg):
+        if len(m) * d <= len(sel_reg):
+            raise DataError(f"{len(m)} {m.kind} measurements give {len(m) * d} equations, too few even for the "
+                            f"{len(sel_reg)} base and tool parameters")
+        reg = _Problem(em, m, p0, sel_reg, orientation_weight)
+        p_reg = reg.full(reg.solve(p0[sel_reg], x_scale=em.column_scale()[sel_reg], max_nfev=100).x)
+
+    # identifiability
+    ident = analyse(em, m.q, mask, p_reg, orientation_weight, m.weight, rank_tolerance)
+    structural = [r for r in ident.removed if r.structural]
+    n_struct = int(mask.sum()) - len(structural)
+    if len(m) * d <= n_struct:
+        need = n_struct // d + 1
+        raise DataError(f"too few measurements: {len(m)} {m.kind} measurements give {len(m) * d} equations for "
+                        f"{n_struct} identifiable parameters; measure at least {need} poses (better {3 * need}), "
+                        "or fix parameters")
+    sel = np.array([em.index(n) for n in ident.kept], dtype=int)
+    sel.sort()
+
+    # the fit
+    prob = _Problem(em, m, p_reg, sel, orientation_weight)
+    lo, hi = _bounds(em, sel, bounds)
+    x0 = np.clip(p_reg[sel], lo, hi)
+    xs = em.column_scale()[sel]
+    sol = prob.solve(x0, bounds=(lo, hi), x_scale=xs, max_nfev=max_evaluations)
+    nfev = int(sol.nfev)
+    fs = None
+    sigma = max(_mad_sigma(sol.fun), SIGMA_FLOOR)
+    final_loss = "linear"
+    if loss != "linear":
+        final_loss = loss
+        for _ in range(5):
+            fs = float(f_scale) if f_scale is not None else 2.0 * sigma
+            sol = prob.solve(sol.x, loss=loss, f_scale=fs, bounds=(lo, hi), x_scale=xs, max_nfev=max_evaluations)
+            nfev += int(sol.nfev)
+            new = max(_mad_sigma(sol.fun), SIGMA_FLOOR)
+            settled = abs(new - sigma) <= 0.02 * sigma or f_scale is not None
+            sigma = new
+            if settled:
+                break
+    outliers, _ = _outliers(sol.fun.reshape(len(m), d), prob.jac(sol.x))
+    fit = prob
+    if loss != "linear" and reject_outliers:
+        # the robust fit found the outliers; least squares on the rest is the efficient estimate.
+        # The test is repeated at that fit until the set settles (a good pose is re-admitted).
+        x_robust = sol.x
+        for _ in range(4):
+            inliers = np.setdiff1d(np.arange(len(m)), outliers)
+            if len(inliers) * d <= len(sel):
+                raise DataError(f"{len(outliers)} of {len(m)} measurements are outliers; too few remain for "
+                                f"{len(sel)} parameters")
+            fit = _Problem(em, m.subset(inliers), p_reg, sel, orientation_weight)
+            sol = fit.solve(x_robust, bounds=(lo, hi), x_scale=xs, max_nfev=max_evaluations)
+            nfev += int(sol.nfev)
+            used = np.ones(len(m), dtype=bool)
+            used[outliers] = False
+            again, _ = _outliers(prob.fun(sol.x).reshape(len(m), d), prob.jac(sol.x), used)
+            if np.array_equal(again, outliers):
+                break
+            outliers = again
+        final_loss = "linear"
+    p = fit.full(sol.x)
+    r, J = fit._eval(sol.x)
+    w = _robust_weights(final_loss, r, fs) if final_loss != "linear" else np.ones_like(r)
+    Jw = J * np.sqrt(w)[:, None]
+    dof = max(float(w.sum()) - len(sel), 1.0)
+    s2 = float(np.sum(w * r**2) / dof)
+    if final_loss == "linear":
+        sigma = float(np.sqrt(s2))
+    U, s, Vt = np.linalg.svd(Jw, full_matrices=False)
+    cov = s2 * (Vt.T / s**2) @ Vt
+    std = np.full(em.n, np.nan)
+    std[sel] = np.sqrt(np.diag(cov))
+    estimated = np.zeros(em.n, dtype=bool)
+    estimated[sel] = True
+    res_after = prob.fun(sol.x).reshape(len(m), d)
+    res_before = _Problem(em, m, p_reg, np.array([], dtype=int), orientation_weight).fun(np.zeros(0)).reshape(len(m), d)
+    if loss == "linear":
+        outliers, _ = _outliers(res_after, prob.jac(sol.x))  # reported, not removed
+    conv = {"success": bool(sol.success), "status": int(sol.status), "message": str(sol.message),
+            "nfev": nfev, "njev": int(sol.njev or 0), "cost": float(sol.cost),
+            "optimality": float(sol.optimality),
+            "active_bounds": [em.names[sel[k]] for k in np.flatnonzero(sol.active_mask)]}
+    fixed_names = tuple(n for n, f in zip(em.names, mask) if not f)
+    return CalibrationResult(em, m, p, std, estimated, cov, ident, fixed_names, p_reg, res_before, res_after, conv,
+                             loss, fs, sigma, tuple(int(k) for k in outliers), float(orientation_weight),
+                             ident.correlations, bool(loss != "linear" and reject_outliers))

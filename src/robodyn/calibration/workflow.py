@@ -1,0 +1,91 @@
+"""File-to-file calibration workflows (what the `robodyn calibration-poses` and `robodyn calibrate`
+commands run): plan poses into a CSV; calibrate from a measurement CSV into an output folder."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .._files import atomic_write_text
+from ..model.model import Model
+from .measurements import Measurements, read_measurements
+from .poses import PoseSelection, select_poses
+from .report import CalibrationReport, validate
+from .solver import CalibrationResult, _jsonable, calibrate
+
+Array = np.ndarray
+
+
+def load_robot(robot: str | Model) -> Model:
+    """A built-in robot by name or a URDF path (inertias unchecked: calibration needs kinematics only)."""
+    from ..robots import BUILTIN, load
+
+    if isinstance(robot, Model):
+        return robot
+    key = str(robot)
+    if key in BUILTIN or (key.startswith("chain") and key[5:].isdigit()):
+        return load(key)
+    return load(key, check_inertia=False)
+
+
+def plan_poses(robot: str | Model, n: int, out_csv=None, **options) -> PoseSelection:
+    """Select n calibration poses (options as :func:`select_poses`) and write them to out_csv."""
+    selection = select_poses(load_robot(robot), n, **options)
+    if out_csv is not None:
+        selection.to_csv(out_csv)
+    return selection
+
+
+@dataclass(frozen=True)
+class CalibrationRun:
+    """What :func:`calibrate_files` produced: the result, the held-out report and the files written."""
+
+    result: CalibrationResult
+    validation: CalibrationReport | None
+    files: tuple[Path, ...]
+
+    def summary(self) -> str:
+        out = [self.result.summary()]
+        if self.validation is not None:
+            out.append(self.validation.summary())
+        out.append("wrote " + ", ".join(str(f) for f in self.files))
+        return "\n".join(out)
+
+
+def write_outputs(result: CalibrationResult, out_dir, validation: CalibrationReport | None = None) -> list[Path]:
+    """out_dir/model.urdf, calibration.json (with the validation report), residuals.png[, validation.png]."""
+    out = Path(out_dir)
+    files = result.write(out)
+    if validation is not None:
+        d = result.to_dict()
+        d["validation"] = validation.to_dict()
+        atomic_write_text(out / "calibration.json", json.dumps(_jsonable(d), indent=2) + "\n")
+        files.append(validation.plot(out / "validation.png"))
+    return files
+
+
+def calibrate_files(robot: str | Model, measurements_csv, out_dir, *, measure: str | None = None,
+                    frame: str | None = None, holdout: float = 0.0, validation_csv=None, seed: int = 0,
+                    **options) -> CalibrationRun:
+    """Calibrate `robot` from a measurement CSV and write the outputs to out_dir.
+
+    measure: "position", "pose" or None (pose when the file has orientation columns). holdout:
+    fraction of the measurements held out (random, seeded) to report errors before/after;
+    validation_csv: a separate file of held-out measurements. Other options go to :func:`calibrate`.
+    """
+    model = load_robot(robot)
+    data: Measurements = read_measurements(measurements_csv, model, measure, frame)
+    held = None
+    if validation_csv is not None:
+        held = read_measurements(validation_csv, model, data.kind, frame)
+    elif holdout:
+        data, held = data.split(holdout, seed)
+    result = calibrate(model, data, frame=frame, **options)
+    report = None
+    if held is not None:
+        report = validate(result, held if held.kind == result.measure else held.positions_only())
+    files = write_outputs(result, out_dir, report)
+    return CalibrationRun(result, report, tuple(files))

@@ -1,0 +1,84 @@
+"""Inputs of every kind at the public boundary: dtypes, layouts, read-only arrays, empty batches,
+near-degenerate joint axes."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import robodyn
+
+PANDA = robodyn.load("panda")
+Q = PANDA.random_configuration(rng=0)
+V = np.linspace(-1, 1, 7)
+
+
+@pytest.mark.parametrize("convert", [
+    lambda x: x.astype(np.float32), lambda x: np.round(x).astype(int), lambda x: np.repeat(x, 2)[::2],
+    lambda x: x.tolist(), lambda x: (lambda y: (y.setflags(write=False), y)[1])(x.copy()),
+], ids=["float32", "int", "strided", "list", "read-only"])
+def test_any_array_like_gives_the_float64_result(convert):
+    q, v = convert(Q), convert(V)
+    qf, vf = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
+    for fn in (lambda q, v: robodyn.inverse_dynamics(PANDA, q, v, v), lambda q, v: robodyn.forward_dynamics(PANDA, q, v, v),
+               lambda q, v: robodyn.mass_matrix(PANDA, q), lambda q, v: robodyn.coriolis_matrix(PANDA, q, v),
+               lambda q, v: robodyn.joint_torque_regressor(PANDA, q, v, v),
+               lambda q, v: robodyn.frame_jacobian(PANDA, q, "panda_hand_tcp")):
+        np.testing.assert_array_equal(fn(q, v), fn(qf, vf))
+
+
+def test_empty_batches():
+    empty = np.zeros((0, 7))
+    assert robodyn.inverse_dynamics(PANDA, Q, empty, V).shape == (0, 7)
+    assert robodyn.forward_dynamics(PANDA, empty, V, V).shape == (0, 7)
+    assert robodyn.mass_matrix(PANDA, empty).shape == (0, 7, 7)
+    assert robodyn.coriolis_matrix(PANDA, Q, empty).shape == (0, 7, 7)
+    assert robodyn.frame_velocity(PANDA, Q, empty, "panda_hand").shape == (0, 6)
+    assert robodyn.forward_kinematics(PANDA, empty).frames.shape == (0, PANDA.nframes, 4, 4)
+
+
+def test_joint_axes_near_minus_z_are_exact():
+    """CAD exports write axes like '-2e-6 0 -1': kinematics and dynamics must stay exact there."""
+    axes = ["0 0 -1", "1e-7 0 -1", "-2e-6 1e-6 -1", "0 1e-9 1", "0 -1 1e-12"]
+    links = "".join(f'<link name="l{k}"><inertial><origin xyz="0.1 0.02 0.1"/><mass value="1.5"/>'
+                    f'<inertia ixx="0.02" ixy="0.001" ixz="0" iyy="0.03" iyz="0" izz="0.025"/></inertial></link>'
+                    for k in range(len(axes) + 1))
+    joints = "".join(f'<joint name="j{k}" type="revolute"><parent link="l{k}"/><child link="l{k + 1}"/>'
+                     f'<origin xyz="0 0.1 0.2" rpy="0.3 0 0.1"/><axis xyz="{a}"/>'
+                     f'<limit lower="-3" upper="3" effort="10" velocity="2"/></joint>' for k, a in enumerate(axes))
+    urdf = f'<?xml version="1.0"?><robot name="axes">{links}{joints}</robot>'
+    model, pm = robodyn.Model.from_urdf(urdf), pin.buildModelFromXML(urdf)
+    pd = pm.createData()
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        q, v, a = rng.uniform(-2, 2, 5), rng.normal(size=5), rng.normal(size=5)
+        np.testing.assert_allclose(robodyn.inverse_dynamics(model, q, v, a, friction=False, armature=False),
+                                   pin.rnea(pm, pd, q, v, a), atol=1e-12)
+        pin.framesForwardKinematics(pm, pd, q)
+        np.testing.assert_allclose(robodyn.frame_pose(model, q, "l5"), pd.oMf[pm.getFrameId("l5")].homogeneous,
+                                   atol=1e-14)
+
+
+def test_zero_quaternion_is_an_error():
+    floating = robodyn.Model.from_urdf(PANDA.source, floating_base=True)
+    q = floating.neutral_configuration()
+    q[3:7] = 0.0
+    for fn in (lambda: robodyn.inverse_dynamics(floating, q, np.zeros(13), np.zeros(13)),
+               lambda: robodyn.frame_pose(floating, q, "panda_hand"), lambda: robodyn.integrate(floating, q, np.zeros(13))):
+        with pytest.raises(robodyn.DataError, match=r"quaternion of free joint 'root_joint' is zero"):
+            fn()
+
+
+def test_models_are_immutable_including_named_configurations():
+    p = robodyn.load("panda")
+    with pytest.raises(ValueError):
+        p.named_configurations["home"][0] = 1.0
+    with pytest.raises(TypeError):
+        p.named_configurations["new"] = np.zeros(7)
+    assert robodyn.load("panda").named_configurations["home"][1] == pytest.approx(-np.pi / 4)
+
+
+def test_builtin_urdf_robots_take_loader_options():
+    floating = robodyn.load("panda", floating_base=True)
+    assert floating.nq == 14 and floating.joint_types[0] == "free"
+    with pytest.raises(robodyn.ModelError, match="does not take options"):
+        robodyn.load("puma560", floating_base=True)
