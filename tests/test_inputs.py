@@ -82,3 +82,20 @@ def test_builtin_urdf_robots_take_loader_options():
     assert floating.nq == 14 and floating.joint_types[0] == "free"
     with pytest.raises(robodyn.ModelError, match="does not take options"):
         robodyn.load("puma560", floating_base=True)
+
+
+def test_single_sample_kernels_are_compiled_for_one_signature_only():
+    """Importing compiles none of them; once compiled, other input types raise TypeError (so the
+    public functions fall back to converting) instead of compiling again."""
+    import subprocess
+    import sys
+    check = "import robodyn.kernels.dynamics as k; assert not {'rnea_one', 'crba_one', 'aba_one'} & set(vars(k))"
+    subprocess.run([sys.executable, "-c", "import robodyn; " + check], check=True)
+    from robodyn.kernels import dynamics as kernels
+    with pytest.raises(AttributeError, match="no attribute 'rnea_two'"):
+        kernels.rnea_two
+    robodyn.inverse_dynamics(PANDA, Q, V, V)
+    mf, mi = PANDA._buffers
+    with pytest.raises(TypeError):
+        kernels.rnea_one(mf, mi, Q.astype(np.float32), V, V, 0, np.empty(7))
+    assert len(kernels.rnea_one.signatures) == 1

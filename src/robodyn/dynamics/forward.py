@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..kernels.dynamics import JOINT_ARMATURE, JOINT_FRICTION, aba_batch, aba_one
+from ..kernels import dynamics as kernels
+from ..kernels.dynamics import JOINT_ARMATURE, JOINT_FRICTION, aba_batch
 from ..model.model import Model
 from ._common import NDARRAY, external_forces, raise_nonfinite, run, state_batches
 
@@ -25,7 +26,7 @@ def forward_dynamics(model: Model, q, v, tau, f_ext=None, *, friction: bool = Tr
             and not model.has_free_joint:
         qdd = np.empty(model.nv)
         try:
-            if aba_one(mf, mi, q, v, tau, terms, qdd) == -1:
+            if kernels.aba_one(mf, mi, q, v, tau, terms, qdd) == -1:
                 return qdd
         except TypeError:  # not contiguous 1-D float64: the general path converts
             pass

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..kernels.dynamics import JOINT_ARMATURE, JOINT_FRICTION, rnea_batch, rnea_one
+from ..kernels import dynamics as kernels
+from ..kernels.dynamics import JOINT_ARMATURE, JOINT_FRICTION, rnea_batch
 from ..model.model import Model
 from ._common import NDARRAY, external_forces, raise_nonfinite, run, state_batches
 
@@ -43,7 +44,7 @@ def inverse_dynamics(model: Model, q, v, a, f_ext=None, *, friction: bool = True
         tau = np.empty(model.nv)
         mf, mi = model._buffers
         try:
-            if rnea_one(mf, mi, q, v, a, terms, tau) == -1:
+            if kernels.rnea_one(mf, mi, q, v, a, terms, tau) == -1:
                 return tau
         except TypeError:  # not contiguous 1-D float64: the general path converts
             pass

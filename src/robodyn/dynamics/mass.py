@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..kernels import dynamics as kernels
 from ..kernels.coriolis import coriolis_batch
-from ..kernels.dynamics import crba_batch, crba_one
+from ..kernels.dynamics import crba_batch
 from ..model.model import Model
 from ._common import NDARRAY, raise_nonfinite, run, state_batches
 
@@ -18,7 +19,7 @@ def mass_matrix(model: Model, q, *, armature: bool = True) -> Array:
     if type(q) is NDARRAY and not model.has_free_joint:  # fast path: the kernel checks size and finiteness
         M = np.empty((model.nv, model.nv))
         try:
-            if crba_one(mf, mi, q, bool(armature), M) == -1:
+            if kernels.crba_one(mf, mi, q, bool(armature), M) == -1:
                 return M
         except TypeError:  # not contiguous 1-D float64: the general path converts
             pass

@@ -33,12 +33,13 @@ from .spatial import (
     motion_to_child,
     mul_mm,
     mul_mv,
+    refresh_trig,
     scale,
     store3,
     store_mat3,
     sub,
     transform_inertia_to_parent,
-    trig_block,
+    trig_buffers,
     vec3,
 )
 
@@ -145,14 +146,12 @@ def coriolis_batch(mf, mi, Q, V, C):
     w = np.empty((max(mi[0], 1), K_BODY))
     wd = np.empty((max(mi[2], 1), 12))
     s6 = np.empty(6)
-    cq, sq = np.empty((BLOCK, Q.shape[1])), np.empty((BLOCK, Q.shape[1]))
+    cq, sq = trig_buffers(Q)
     bad = -1
     for k in range(Q.shape[0]):
-        if k % BLOCK == 0:  # cos and sin of the next block of samples
-            trig_block(Q, k, min(Q.shape[0], k + BLOCK), cq, sq)
+        refresh_trig(Q, k, cq, sq)
         if not (finite_row(Q[k]) and finite_row(V[k])):
-            if bad < 0:
-                bad = k
+            bad = k if bad < 0 else bad
             continue
         C[k] = 0.0
         coriolis(mf, mi, Q[k], cq[k % BLOCK], sq[k % BLOCK], V[k], C[k], w, wd, s6)

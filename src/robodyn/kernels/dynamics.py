@@ -41,6 +41,7 @@ from .spatial import (
     F8,
     I8,
     add,
+    compile_on_first_use,
     cross,
     cross_force,
     cross_motion,
@@ -60,12 +61,13 @@ from .spatial import (
     mul_mm,
     mul_mtv,
     mul_mv,
+    refresh_trig,
     scale,
     store3,
     store_mat3,
     sub,
     transform_inertia_to_parent,
-    trig_block,
+    trig_buffers,
     vec3,
 )
 from .trig import sincos_block
@@ -196,14 +198,12 @@ def add_joint_terms(mf, mi, qd, qdd, joint_terms, tau):
 @kernel
 def rnea_batch(mf, mi, Q, V, A, FE, use_fext, gravity_scale, joint_terms, TAU):
     w = np.empty((max(mi[0], 1), W_BODY))
-    cq, sq = np.empty((BLOCK, Q.shape[1])), np.empty((BLOCK, Q.shape[1]))
+    cq, sq = trig_buffers(Q)
     bad = -1
     for k in range(Q.shape[0]):
-        if k % BLOCK == 0:  # cos and sin of the next block of samples
-            trig_block(Q, k, min(Q.shape[0], k + BLOCK), cq, sq)
+        refresh_trig(Q, k, cq, sq)
         if not (finite_row(Q[k]) and finite_row(V[k]) and finite_row(A[k])):
-            if bad < 0:
-                bad = k
+            bad = k if bad < 0 else bad
             continue
         rnea(mf, mi, Q[k], cq[k % BLOCK], sq[k % BLOCK], V[k], A[k], FE[k if use_fext else 0], use_fext,
              gravity_scale, joint_terms, TAU[k], w)
@@ -214,7 +214,7 @@ ONE_SAMPLE = types.int64(ARRAY, types.Array(types.int64, 1, "C"), ARRAY, ARRAY, 
 
 
 @kernel_signature(ONE_SAMPLE)
-def rnea_one(mf, mi, q, qd, qdd, joint_terms, tau):
+def _rnea_one(mf, mi, q, qd, qdd, joint_terms, tau):
     """One sample without external forces."""
     if q.shape[0] != mi[1] or qd.shape[0] != mi[2] or qdd.shape[0] != mi[2] or tau.shape[0] != mi[2]:
         return -2
@@ -293,14 +293,12 @@ def crba(mf, mi, q, cq, sq, use_armature, M, w, wd):
 def crba_batch(mf, mi, Q, use_armature, M):
     w = np.empty((max(mi[0], 1), C_BODY))
     wd = np.empty((max(mi[2], 1), 6))
-    cq, sq = np.empty((BLOCK, Q.shape[1])), np.empty((BLOCK, Q.shape[1]))
+    cq, sq = trig_buffers(Q)
     bad = -1
     for k in range(Q.shape[0]):
-        if k % BLOCK == 0:  # cos and sin of the next block of samples
-            trig_block(Q, k, min(Q.shape[0], k + BLOCK), cq, sq)
+        refresh_trig(Q, k, cq, sq)
         if not finite_row(Q[k]):
-            if bad < 0:
-                bad = k
+            bad = k if bad < 0 else bad
             continue
         crba(mf, mi, Q[k], cq[k % BLOCK], sq[k % BLOCK], use_armature, M[k], w, wd)
     return bad
@@ -308,7 +306,7 @@ def crba_batch(mf, mi, Q, use_armature, M):
 
 @kernel_signature(types.int64(ARRAY, types.Array(types.int64, 1, "C"), ARRAY, types.boolean,
                                types.Array(F8, 2, "C")))
-def crba_one(mf, mi, q, use_armature, M):
+def _crba_one(mf, mi, q, use_armature, M):
     if q.shape[0] != mi[1] or M.shape[0] != mi[2] or M.shape[1] != mi[2]:
         return -2
     if not finite_row(q):
@@ -541,14 +539,12 @@ def aba(mf, mi, q, cq, sq, qd, tau, fext, use_fext, joint_terms, qdd, w, m6, r6)
 def aba_batch(mf, mi, Q, V, TAU, FE, use_fext, joint_terms, QDD):
     w = np.empty((max(mi[0], 1), A_BODY))
     m6, r6 = np.empty((6, 6)), np.empty(12)
-    cq, sq = np.empty((BLOCK, Q.shape[1])), np.empty((BLOCK, Q.shape[1]))
+    cq, sq = trig_buffers(Q)
     bad = -1
     for k in range(Q.shape[0]):
-        if k % BLOCK == 0:  # cos and sin of the next block of samples
-            trig_block(Q, k, min(Q.shape[0], k + BLOCK), cq, sq)
+        refresh_trig(Q, k, cq, sq)
         if not (finite_row(Q[k]) and finite_row(V[k]) and finite_row(TAU[k])):
-            if bad < 0:
-                bad = k
+            bad = k if bad < 0 else bad
             continue
         aba(mf, mi, Q[k], cq[k % BLOCK], sq[k % BLOCK], V[k], TAU[k], FE[k if use_fext else 0], use_fext, joint_terms,
             QDD[k], w, m6, r6)
@@ -556,7 +552,7 @@ def aba_batch(mf, mi, Q, V, TAU, FE, use_fext, joint_terms, QDD):
 
 
 @kernel_signature(ONE_SAMPLE)
-def aba_one(mf, mi, q, qd, tau, joint_terms, qdd):
+def _aba_one(mf, mi, q, qd, tau, joint_terms, qdd):
     if q.shape[0] != mi[1] or qd.shape[0] != mi[2] or tau.shape[0] != mi[2] or qdd.shape[0] != mi[2]:
         return -2
     if not (finite_row(q) and finite_row(qd) and finite_row(tau)):
@@ -565,3 +561,7 @@ def aba_one(mf, mi, q, qd, tau, joint_terms, qdd):
     m6, r6, fe = scratch[:36].reshape(6, 6), scratch[36:48], scratch[48:].reshape(1, 1, 6)[0]
     aba(mf, mi, q, cq, sq, qd, tau, fe, runtime_false(mi), joint_terms, qdd, w, m6, r6)
     return -1
+
+
+# single-sample kernels, compiled when first used
+__getattr__ = compile_on_first_use(globals(), rnea_one=_rnea_one, crba_one=_crba_one, aba_one=_aba_one)

@@ -25,10 +25,11 @@ from .spatial import (
     mul_mm,
     mul_mtv,
     mul_mv,
+    refresh_trig,
     store3,
     store_mat3,
     sub,
-    trig_block,
+    trig_buffers,
     vec3,
 )
 
@@ -73,10 +74,9 @@ def store_homogeneous(out, R, p):
 def frame_poses(mf, mi, frame_bodies, frame_T, Q, out):
     """World poses (N, nf, 4, 4) of frames at placements frame_T (nf, 12) on frame_bodies."""
     pose = np.empty((max(mi[0], 1), 12))
-    cq, sq = np.empty((BLOCK, Q.shape[1])), np.empty((BLOCK, Q.shape[1]))
+    cq, sq = trig_buffers(Q)
     for k in range(Q.shape[0]):
-        if k % BLOCK == 0:  # cos and sin of the next block of samples
-            trig_block(Q, k, min(Q.shape[0], k + BLOCK), cq, sq)
+        refresh_trig(Q, k, cq, sq)
         world_poses(mf, mi, Q[k], cq[k % BLOCK], sq[k % BLOCK], pose)
         for j in range(frame_bodies.shape[0]):
             R, p = frame_world_pose(pose, frame_bodies[j], frame_T[j])
@@ -98,10 +98,9 @@ def express_twist(v, w, Rf, pf, reference):
 def frame_jacobian(mf, mi, Q, body, fT, reference, J):
     """Jacobians J (N, 6, nv) of the frame at placement fT on `body`, rows [linear; angular]."""
     pose = np.empty((max(mi[0], 1), 12))
-    cq, sq = np.empty((BLOCK, Q.shape[1])), np.empty((BLOCK, Q.shape[1]))
+    cq, sq = trig_buffers(Q)
     for k in range(Q.shape[0]):
-        if k % BLOCK == 0:  # cos and sin of the next block of samples
-            trig_block(Q, k, min(Q.shape[0], k + BLOCK), cq, sq)
+        refresh_trig(Q, k, cq, sq)
         world_poses(mf, mi, Q[k], cq[k % BLOCK], sq[k % BLOCK], pose)
         J[k] = 0.0
         Rf, pf = frame_world_pose(pose, body, fT)
@@ -156,11 +155,10 @@ def frame_motion(mf, mi, Q, V, A, body, fT, reference, classical, vel_out, acc_o
     """
     n = max(mi[0], 1)
     pose, vel, acc = np.empty((n, 12)), np.empty((n, 6)), np.empty((n, 6))
-    cq, sq = np.empty((BLOCK, Q.shape[1])), np.empty((BLOCK, Q.shape[1]))
+    cq, sq = trig_buffers(Q)
     Rf_b, pf_b = mat3(fT, 0), vec3(fT, 9)
     for k in range(Q.shape[0]):
-        if k % BLOCK == 0:  # cos and sin of the next block of samples
-            trig_block(Q, k, min(Q.shape[0], k + BLOCK), cq, sq)
+        refresh_trig(Q, k, cq, sq)
         body_motions(mf, mi, Q[k], cq[k % BLOCK], sq[k % BLOCK], V[k], A[k], pose, vel, acc)
         if body < 0:
             vel_out[k] = 0.0

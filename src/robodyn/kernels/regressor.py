@@ -23,8 +23,9 @@ from .spatial import (
     jit,
     kernel,
     mat3,
+    refresh_trig,
     store3,
-    trig_block,
+    trig_buffers,
     vec3,
 )
 
@@ -81,14 +82,12 @@ def regressor_batch(mf, mi, Q, V, A, maps, convert, Y):
     blk = np.empty((10, 6))
     E = np.eye(10)
     tmp = np.empty(10)
-    cq, sq = np.empty((BLOCK, Q.shape[1])), np.empty((BLOCK, Q.shape[1]))
+    cq, sq = trig_buffers(Q)
     bad = -1
     for k in range(Q.shape[0]):
-        if k % BLOCK == 0:  # cos and sin of the next block of samples
-            trig_block(Q, k, min(Q.shape[0], k + BLOCK), cq, sq)
+        refresh_trig(Q, k, cq, sq)
         if not (finite_row(Q[k]) and finite_row(V[k]) and finite_row(A[k])):
-            if bad < 0:
-                bad = k
+            bad = k if bad < 0 else bad
             continue
         Y[k] = 0.0
         regressor(mf, mi, Q[k], cq[k % BLOCK], sq[k % BLOCK], V[k], A[k], Y[k], w, blk, E, maps, convert, tmp)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit, types
 
 from ..model.joints import FREE
@@ -32,9 +33,27 @@ VEC3, MAT3 = types.UniTuple(F8, 3), types.UniTuple(F8, 9)
 
 
 def kernel_signature(signature):
-    """A kernel compiled for exactly `signature`: other argument types raise TypeError at once
-    (no new compilation), so a caller can fall back to converting its inputs."""
-    return njit(signature, **_OPTIONS)
+    """Mark a kernel called from Python to be compiled for exactly `signature`, at its first use
+    (see `compile_on_first_use`). Other argument types then raise TypeError at once (no new
+    compilation), so a caller can fall back to converting its inputs."""
+    def mark(fn):
+        fn.signature = signature
+        return fn
+    return mark
+
+
+def compile_on_first_use(namespace: dict, **kernels):
+    """A module ``__getattr__`` that compiles each of `kernels` (public name -> function marked by
+    `kernel_signature`) when the name is first looked up, so that importing robodyn compiles none
+    of them and a program pays only for the kernels it calls. Callers look the name up on the
+    module (``module.name``), not by ``from module import name`` at import time."""
+    def __getattr__(name: str):
+        if name not in kernels:
+            raise AttributeError(f"module {namespace['__name__']!r} has no attribute {name!r}")
+        fn = kernels[name]
+        compiled = namespace[name] = njit(fn.signature, **_OPTIONS)(fn)
+        return compiled
+    return __getattr__
 
 
 def jit_signature(signature):
@@ -198,15 +217,26 @@ def joint_motion(mf, mi, i, qd, qdd):
     return vec3(qd, iv), vec3(qd, iv + 3), vec3(qdd, iv), vec3(qdd, iv + 3)
 
 
-@jit
-def trig_block(Q, k0, k1, cq, sq):
-    """cq[:k1-k0], sq[:k1-k0] = cos, sin of Q[k0:k1] (Q C-contiguous (N, nq))."""
-    n = (k1 - k0) * Q.shape[1]
-    sincos_block(Q[k0:k1].reshape(-1), cq.reshape(-1)[:n], sq.reshape(-1)[:n])
-
-
 #: samples per block of the batch kernels (trigonometry is computed a block at a time)
 BLOCK = 32
+
+
+@jit
+def trig_buffers(Q):
+    """Empty (BLOCK, nq) buffers for the cos and sin of a block of samples of Q (N, nq)."""
+    return np.empty((BLOCK, Q.shape[1])), np.empty((BLOCK, Q.shape[1]))
+
+
+@jit
+def refresh_trig(Q, k, cq, sq):
+    """At the start of each block (k % BLOCK == 0), fill cq, sq with cos, sin of Q[k:k + BLOCK].
+
+    Row k's values are then cq[k % BLOCK], sq[k % BLOCK]. Q is C-contiguous (N, nq).
+    """
+    if k % BLOCK == 0:
+        k1 = min(Q.shape[0], k + BLOCK)
+        n = (k1 - k) * Q.shape[1]
+        sincos_block(Q[k:k1].reshape(-1), cq.reshape(-1)[:n], sq.reshape(-1)[:n])
 
 
 # ---------------------------------------------------------------- spatial algebra
