@@ -85,11 +85,7 @@ def test_identify_writes_parameters_report_and_urdf(capsys, tmp_path):
     import json
     from pathlib import Path
 
-    log = Path(__file__).resolve().parents[2] / "shared" / "data" / "panda-sim-excitation" / "log.csv"
-    if not log.exists():
-        import pytest
-
-        pytest.skip("the shared Panda log is not beside the project")
+    log = Path(__file__).resolve().parent / "data" / "panda-sim-excitation" / "log.csv.gz"
     assert cli.main(["identify", "panda", str(log), "--method", "wls", "-o", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "weighted least squares" in out and "validation on" in out

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import robodyn
+from robodyn.errors import DataError
 from robodyn.identification import (
     OLS,
     WLS,
@@ -26,7 +27,8 @@ from robodyn.identification import (
 from robodyn.identification.estimators import accumulate
 from robodyn.identification.excitation import ExcitationLimits, random_excitation, regressor_condition
 
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "panda-sim-excitation"
+#: the shared simulated Panda log with a real log's artefacts (a copy of ../shared/data; see its README)
+DATA = Path(__file__).resolve().parent / "data" / "panda-sim-excitation"
 PANDA = robodyn.load("panda")
 
 
@@ -167,12 +169,11 @@ def test_optimised_excitation_beats_random_fivefold(simulated):
     assert np.median(rand) > 5 * regressor_condition(model, ex.base, ex.reference)
 
 
-@pytest.mark.skipif(not DATA.exists(), reason="the shared Panda log is not beside the project")
 def test_shared_panda_log_end_to_end(tmp_path):
     truth = json.loads((DATA / "truth.json").read_text())
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", IdentificationWarning)
-        run = identify(PANDA, DATA / "log.csv", method="physical", out_dir=tmp_path)
+        run = identify(PANDA, DATA / "log.csv.gz", method="physical", out_dir=tmp_path)
     assert run.fit_samples.info["stale_rows"] > 1000  # the log's repeated rows were found and dropped
     true_model = PANDA.with_inertial_parameters(truth["standard_parameters"])
     fr = truth["friction"]
@@ -259,3 +260,20 @@ def test_currents_with_torque_constants(tmp_path):
     header_i = header[:8] + [f"current_{j}" for j in PANDA.joint_names]
     log = load_log(write_log(tmp_path / "i.csv", header_i, currents), PANDA, torque_constants=kt)
     np.testing.assert_allclose(log.tau, rows[:, 8:], atol=1e-9)
+
+
+def test_compressed_logs_read_like_plain_ones_and_bad_gzip_is_named(tmp_path):
+    import gzip
+
+    plain = tmp_path / "log.csv"
+    plain.write_bytes(gzip.decompress((DATA / "log.csv.gz").read_bytes()))
+    a, b = load_log(plain, PANDA), load_log(DATA / "log.csv.gz", PANDA)
+    np.testing.assert_array_equal(a.q, b.q)
+    np.testing.assert_array_equal(a.tau, b.tau)
+    again = load_log(a.save(tmp_path / "again.csv.gz"), PANDA)  # written compressed, read back exactly
+    np.testing.assert_array_equal(again.t, a.t)
+    np.testing.assert_array_equal(again.dq, a.dq)
+    broken = tmp_path / "broken.csv.gz"
+    broken.write_bytes((DATA / "log.csv.gz").read_bytes()[:1000])
+    with pytest.raises(DataError, match="broken.csv.gz: not a readable gzip"):
+        load_log(broken, PANDA)

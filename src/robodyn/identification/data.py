@@ -1,9 +1,10 @@
 """Motion logs: time, joint positions, optional velocities, joint torques (or motor currents).
 
-Files: CSV with a header row ``t, q_<joint>..., [dq_<joint>...], tau_<joint>...`` named after
-the model's joints (`columns` maps other names), or .npz with arrays t, q, [dq], tau. Motor
-currents (`current_<joint>` columns, or any names mapped) become torques with per-joint torque
-constants. Reading checks what real logs get wrong, naming the rows and columns:
+Files: CSV (or gzip-compressed CSV, ``.csv.gz``) with a header row
+``t, q_<joint>..., [dq_<joint>...], tau_<joint>...`` named after the model's joints (`columns`
+maps other names), or .npz with arrays t, q, [dq], tau. Motor currents (`current_<joint>`
+columns, or any names mapped) become torques with per-joint torque constants. Reading checks
+what real logs get wrong, naming the rows and columns:
 
 - a missing column, or rows with the wrong number of fields: error;
 - non-increasing time stamps: error (the rows are named);
@@ -15,6 +16,7 @@ Stale rows, jitter, outliers and gaps are handled by robodyn.identification.prep
 
 from __future__ import annotations
 
+import gzip
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -47,13 +49,13 @@ class MotionLog:
         return len(self.t)
 
     def save(self, path) -> Path:
-        """Write the log as CSV (default schema) or .npz, atomically."""
+        """Write the log as CSV (default schema; gzip-compressed for a .gz name) or .npz, atomically."""
+        import io
+
         from .._files import atomic_write_bytes, atomic_write_text
 
         path = Path(path)
         if path.suffix == ".npz":
-            import io
-
             buf = io.BytesIO()
             arrays = dict(t=self.t, q=self.q, tau=self.tau, joint_names=np.array(self.joint_names))
             if self.dq is not None:
@@ -67,15 +69,21 @@ class MotionLog:
             data.append(self.dq)
         names += [f"tau_{j}" for j in self.joint_names]
         data.append(self.tau)
-        import io
-
         buf = io.StringIO()
         np.savetxt(buf, np.hstack(data), delimiter=",", fmt="%.17g", header=",".join(names), comments="")
+        if path.suffix == ".gz":
+            return atomic_write_bytes(path, gzip.compress(buf.getvalue().encode(), mtime=0))
         return atomic_write_text(path, buf.getvalue())
 
 
 def _read_csv(path: Path) -> tuple[list[str], Array]:
-    text = path.read_text()
+    if path.suffix == ".gz":
+        try:
+            text = gzip.decompress(path.read_bytes()).decode()
+        except (OSError, EOFError, UnicodeDecodeError) as e:
+            raise DataError(f"{path}: not a readable gzip-compressed CSV file ({e})") from None
+    else:
+        text = path.read_text()
     lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
     if not lines:
         raise DataError(f"{path}: the file is empty")
