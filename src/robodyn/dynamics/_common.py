@@ -11,6 +11,7 @@ from ..model.model import Model
 
 Array = np.ndarray
 NDARRAY = np.ndarray
+empty = np.empty  # one lookup fewer on the single-sample fast paths
 NO_FORCES = np.zeros((1, 1, 6))
 
 

@@ -12,7 +12,7 @@ import numpy as np
 from ..kernels import dynamics as kernels
 from ..kernels.dynamics import JOINT_ARMATURE, JOINT_FRICTION, aba_batch
 from ..model.model import Model
-from ._common import NDARRAY, external_forces, raise_nonfinite, run, state_batches
+from ._common import NDARRAY, empty, external_forces, raise_nonfinite, run, state_batches
 
 Array = np.ndarray
 
@@ -20,16 +20,17 @@ Array = np.ndarray
 def forward_dynamics(model: Model, q, v, tau, f_ext=None, *, friction: bool = True, armature: bool = True) -> Array:
     """Joint accelerations (nv,) or (N, nv) under torques `tau` at state (q, v)."""
     terms = (JOINT_FRICTION if friction else 0) | (JOINT_ARMATURE if armature else 0)
-    mf, mi = model._buffers
+    fast = model._single_sample
     # fast path, one sample as contiguous 1-D float64 arrays: the kernel checks sizes and finiteness
-    if f_ext is None and type(q) is NDARRAY and type(v) is NDARRAY and type(tau) is NDARRAY \
-            and not model.has_free_joint:
-        qdd = np.empty(model.nv)
+    if fast is not None and f_ext is None and type(q) is NDARRAY and type(v) is NDARRAY and type(tau) is NDARRAY:
+        mf, mi, nv, _ = fast
+        qdd = empty(nv)
         try:
             if kernels.aba_one(mf, mi, q, v, tau, terms, qdd) == -1:
                 return qdd
         except TypeError:  # not contiguous 1-D float64: the general path converts
             pass
+    mf, mi = model._buffers
     (Q, V, T), single = state_batches(model, q=q, v=v, tau=tau)
     n = Q.shape[0]
     FE, use_fext = external_forces(model, f_ext, n, single)

@@ -13,7 +13,7 @@ import numpy as np
 from ..kernels import dynamics as kernels
 from ..kernels.dynamics import JOINT_ARMATURE, JOINT_FRICTION, rnea_batch
 from ..model.model import Model
-from ._common import NDARRAY, external_forces, raise_nonfinite, run, state_batches
+from ._common import NDARRAY, empty, external_forces, raise_nonfinite, run, state_batches
 
 Array = np.ndarray
 
@@ -38,11 +38,11 @@ def inverse_dynamics(model: Model, q, v, a, f_ext=None, *, friction: bool = True
     about the body origin] in body coordinates.
     """
     terms = (JOINT_FRICTION if friction else 0) | (JOINT_ARMATURE if armature else 0)
+    fast = model._single_sample
     # fast path, one sample as contiguous 1-D float64 arrays: the kernel checks sizes and finiteness
-    if f_ext is None and type(q) is NDARRAY and type(v) is NDARRAY and type(a) is NDARRAY \
-            and not model.has_free_joint:
-        tau = np.empty(model.nv)
-        mf, mi = model._buffers
+    if fast is not None and f_ext is None and type(q) is NDARRAY and type(v) is NDARRAY and type(a) is NDARRAY:
+        mf, mi, nv, _ = fast
+        tau = empty(nv)
         try:
             if kernels.rnea_one(mf, mi, q, v, a, terms, tau) == -1:
                 return tau

@@ -8,21 +8,23 @@ from ..kernels import dynamics as kernels
 from ..kernels.coriolis import coriolis_batch
 from ..kernels.dynamics import crba_batch
 from ..model.model import Model
-from ._common import NDARRAY, raise_nonfinite, run, state_batches
+from ._common import NDARRAY, empty, raise_nonfinite, run, state_batches
 
 Array = np.ndarray
 
 
 def mass_matrix(model: Model, q, *, armature: bool = True) -> Array:
     """Joint-space inertia matrix M(q), symmetric positive definite, (nv, nv) or (N, nv, nv)."""
-    mf, mi = model._buffers
-    if type(q) is NDARRAY and not model.has_free_joint:  # fast path: the kernel checks size and finiteness
-        M = np.empty((model.nv, model.nv))
+    fast = model._single_sample
+    if fast is not None and type(q) is NDARRAY:  # fast path: the kernel checks size and finiteness
+        mf, mi, _, shape = fast
+        M = empty(shape)
         try:
-            if kernels.crba_one(mf, mi, q, bool(armature), M) == -1:
+            if kernels.crba_one(mf, mi, q, True if armature else False, M) == -1:
                 return M
         except TypeError:  # not contiguous 1-D float64: the general path converts
             pass
+    mf, mi = model._buffers
     (Q,), single = state_batches(model, q=q)
     n = Q.shape[0]
     M = np.empty((n, model.nv, model.nv))
