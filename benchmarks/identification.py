@@ -16,6 +16,7 @@ import resource
 import sys
 import time
 import tracemalloc
+import warnings
 
 import numpy as np
 
@@ -24,7 +25,7 @@ from _common import machine, markdown_table  # noqa: E402
 
 import robodyn  # noqa: E402
 from robodyn.control import fourier_series  # noqa: E402
-from robodyn.identification import OLS, find_base_parameters  # noqa: E402
+from robodyn.identification import OLS, IdentificationWarning, find_base_parameters  # noqa: E402
 from robodyn.identification.demo import perturbed_robot  # noqa: E402
 from robodyn.identification.preprocess import Samples  # noqa: E402
 
@@ -40,6 +41,8 @@ def samples(model, plant, n: int, rng) -> Samples:
 
 
 def main() -> None:
+    # random samples excite some parameters poorly; the %sigma warnings are expected and not the subject here
+    warnings.simplefilter("ignore", IdentificationWarning)
     model = robodyn.load("panda")
     plant = perturbed_robot(model)
     base = find_base_parameters(model, friction=True, offset=True)
