@@ -99,3 +99,26 @@ def test_single_sample_kernels_are_compiled_for_one_signature_only():
     with pytest.raises(TypeError):
         kernels.rnea_one(mf, mi, Q.astype(np.float32), V, V, 0, np.empty(7))
     assert len(kernels.rnea_one.signatures) == 1
+
+
+def test_read_only_external_forces_give_the_writable_result():
+    F = np.linspace(-1, 1, PANDA.nbodies * 6).reshape(PANDA.nbodies, 6)
+    frozen = F.copy()
+    frozen.setflags(write=False)
+    for fn in (robodyn.inverse_dynamics, robodyn.forward_dynamics):
+        np.testing.assert_array_equal(fn(PANDA, Q, V, V, f_ext=frozen), fn(PANDA, Q, V, V, f_ext=F))
+        batch = fn(PANDA, np.stack([Q, Q]), V, V, f_ext=frozen)  # one force set for a batch
+        np.testing.assert_array_equal(batch[1], fn(PANDA, Q, V, V, f_ext=F))
+
+
+@pytest.mark.parametrize("fn", [
+    lambda q: robodyn.gravity_torques(PANDA, q), lambda q: robodyn.bias_torques(PANDA, q, V),
+    lambda q: robodyn.coriolis_torques(PANDA, q, V), lambda q: robodyn.kinetic_energy(PANDA, q, V),
+    lambda q: robodyn.potential_energy(PANDA, q)], ids=["gravity", "bias", "coriolis", "kinetic", "potential"])
+def test_one_bad_sample_is_not_called_a_batch(fn):
+    q = Q.copy()
+    q[2] = np.nan
+    with pytest.raises(robodyn.DataError, match=r"^q is not finite: coordinate 'panda_joint3'"):
+        fn(q)
+    with pytest.raises(robodyn.DataError, match=r"^q is not finite in sample 1: coordinate 'panda_joint3'"):
+        fn(np.stack([Q, q]))

@@ -21,14 +21,18 @@ def first_nonfinite(X):
     return -1
 
 
-def as_batch(x, width: int, name: str, names: tuple[str, ...] | None = None) -> tuple[Array, bool]:
-    """(C-contiguous float64 array (N, width), True when the input was one sample)."""
+def kernel_array(x, name: str) -> Array:
+    """`x` as a writable C-contiguous float64 array, the only kind the compiled kernels take."""
     try:
         arr = np.ascontiguousarray(x, dtype=np.float64)
     except (TypeError, ValueError):
         raise DataError(f"{name} must be an array of numbers, got {type(x).__name__}") from None
-    if not arr.flags.writeable:  # the compiled kernels take writable arrays only
-        arr = arr.copy()
+    return arr if arr.flags.writeable else arr.copy()
+
+
+def as_batch(x, width: int, name: str, names: tuple[str, ...] | None = None) -> tuple[Array, bool]:
+    """(C-contiguous float64 array (N, width), True when the input was one sample)."""
+    arr = kernel_array(x, name)
     if arr.ndim == 1 and arr.shape[0] == width:
         return arr.reshape(1, width), True
     if arr.ndim == 2 and arr.shape[1] == width:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import _parallel
-from .._inputs import batches, check_quaternions, nonfinite_error
+from .._inputs import batches, check_quaternions, kernel_array, nonfinite_error
 from ..errors import DataError
 from ..model.model import Model
 
@@ -44,10 +44,10 @@ def external_forces(model: Model, f_ext, n: int, single: bool) -> tuple[Array, b
     """External spatial forces as (n, nb, 6) [force; moment about the body origin], body coordinates."""
     if f_ext is None:
         return NO_FORCES, False
-    F = np.ascontiguousarray(f_ext, dtype=np.float64)
+    F = kernel_array(f_ext, "f_ext")
     nb = model.nbodies
     if F.shape == (nb, 6):
-        F = np.broadcast_to(F, (n, nb, 6)).copy() if n > 1 else F[None]
+        F = F[None]  # one set for every sample: re-expressed once, broadcast below
     elif F.shape != (n, nb, 6):
         raise DataError(f"f_ext has shape {F.shape}; expected ({nb}, 6) or (N, {nb}, 6) with N = {n} "
                         "(one [force; moment] per body, in body coordinates)")
@@ -55,7 +55,8 @@ def external_forces(model: Model, f_ext, n: int, single: bool) -> tuple[Array, b
         k, i, j = np.argwhere(~np.isfinite(F))[0]
         where = "" if single else f" in sample {k}"
         raise DataError(f"f_ext is not finite{where}: body {model.body_names[i]!r}, component {j}")
-    return forces_in_kernel_frames(model, F), True
+    F = forces_in_kernel_frames(model, F)
+    return (np.broadcast_to(F, (n, nb, 6)).copy() if F.shape[0] != n else F), True
 
 
 def forces_in_kernel_frames(model: Model, F: Array) -> Array:
@@ -66,7 +67,22 @@ def forces_in_kernel_frames(model: Model, F: Array) -> Array:
     R, p = U[:, :3, :3], U[:, :3, 3]
     f = np.einsum("bij,nbj->nbi", R, F[..., :3])
     n = np.einsum("bij,nbj->nbi", R, F[..., 3:]) + np.cross(p[None], f)
-    return np.ascontiguousarray(np.concatenate([f, n], axis=-1))
+    return np.concatenate([f, n], axis=-1)
+
+
+def run_state_kernel(model: Model, kernel, Q: Array, V: Array, X: Array, x_name: str, single: bool, f_ext,
+                     *options) -> Array:
+    """Run a batch kernel ``kernel(mf, mi, Q, V, X, FE, use_fext, *options, OUT) -> first bad sample``
+    (RNEA with X = accelerations, ABA with X = torques) over threads; OUT is (N, nv), or (nv,) when `single`."""
+    mf, mi = model._buffers
+    n = Q.shape[0]
+    FE, use_fext = external_forces(model, f_ext, n, single)
+    out = np.empty((n, model.nv))
+    bad = run(n, lambda s, e: kernel(mf, mi, Q[s:e], V[s:e], X[s:e], FE[s:e] if use_fext else FE, use_fext, *options,
+                                     out[s:e]))
+    if bad >= 0:
+        raise_nonfinite(model, bad, single, **{"q": Q, "v": V, x_name: X})
+    return out[0] if single else out
 
 
 def run(n: int, call) -> int:

@@ -12,7 +12,7 @@ import numpy as np
 from ..kernels import dynamics as kernels
 from ..kernels.dynamics import JOINT_ARMATURE, JOINT_FRICTION, aba_batch
 from ..model.model import Model
-from ._common import NDARRAY, empty, external_forces, raise_nonfinite, run, state_batches
+from ._common import NDARRAY, empty, run_state_kernel, state_batches
 
 Array = np.ndarray
 
@@ -30,13 +30,5 @@ def forward_dynamics(model: Model, q, v, tau, f_ext=None, *, friction: bool = Tr
                 return qdd
         except TypeError:  # not contiguous 1-D float64: the general path converts
             pass
-    mf, mi = model._buffers
     (Q, V, T), single = state_batches(model, q=q, v=v, tau=tau)
-    n = Q.shape[0]
-    FE, use_fext = external_forces(model, f_ext, n, single)
-    QDD = np.empty((n, model.nv))
-    bad = run(n, lambda s, e: aba_batch(mf, mi, Q[s:e], V[s:e], T[s:e], FE[s:e] if use_fext else FE, use_fext,
-                                        terms, QDD[s:e]))
-    if bad >= 0:
-        raise_nonfinite(model, bad, single, q=Q, v=V, tau=T)
-    return QDD[0] if single else QDD
+    return run_state_kernel(model, aba_batch, Q, V, T, "tau", single, f_ext, terms)

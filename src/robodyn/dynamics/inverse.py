@@ -13,22 +13,15 @@ import numpy as np
 from ..kernels import dynamics as kernels
 from ..kernels.dynamics import JOINT_ARMATURE, JOINT_FRICTION, rnea_batch
 from ..model.model import Model
-from ._common import NDARRAY, empty, external_forces, raise_nonfinite, run, state_batches
+from ._common import NDARRAY, empty, run_state_kernel, state_batches
 
 Array = np.ndarray
 
 
-def _rnea(model: Model, q, v, a, f_ext, gravity_scale: float, terms: int) -> Array:
-    mf, mi = model._buffers
-    (Q, V, A), single = state_batches(model, q=q, v=v, a=a)
-    n = Q.shape[0]
-    FE, use_fext = external_forces(model, f_ext, n, single)
-    TAU = np.empty((n, model.nv))
-    bad = run(n, lambda s, e: rnea_batch(mf, mi, Q[s:e], V[s:e], A[s:e], FE[s:e] if use_fext else FE, use_fext,
-                                         gravity_scale, terms, TAU[s:e]))
-    if bad >= 0:
-        raise_nonfinite(model, bad, single, q=Q, v=V, a=A)
-    return TAU[0] if single else TAU
+def _rnea(model: Model, Q: Array, V: Array, A: Array, single: bool, f_ext, gravity_scale: float,
+          terms: int) -> Array:
+    """RNEA over batches from `state_batches` (one sample when `single`)."""
+    return run_state_kernel(model, rnea_batch, Q, V, A, "a", single, f_ext, gravity_scale, terms)
 
 
 def inverse_dynamics(model: Model, q, v, a, f_ext=None, *, friction: bool = True, armature: bool = True) -> Array:
@@ -48,29 +41,27 @@ def inverse_dynamics(model: Model, q, v, a, f_ext=None, *, friction: bool = True
                 return tau
         except TypeError:  # not contiguous 1-D float64: the general path converts
             pass
-    return _rnea(model, q, v, a, f_ext, 1.0, terms)
+    (Q, V, A), single = state_batches(model, q=q, v=v, a=a)
+    return _rnea(model, Q, V, A, single, f_ext, 1.0, terms)
 
 
 def gravity_torques(model: Model, q) -> Array:
     """g(q): the torques that hold the robot still against gravity, (nv,) or (N, nv)."""
     (Q,), single = state_batches(model, q=q)
     zeros = np.zeros((Q.shape[0], model.nv))
-    tau = _rnea(model, Q, zeros, zeros, None, 1.0, 0)
-    return tau[0] if single else tau
+    return _rnea(model, Q, zeros, zeros, single, None, 1.0, 0)
 
 
 def bias_torques(model: Model, q, v) -> Array:
     """C(q, qd) qd + g(q), (nv,) or (N, nv) (no friction)."""
     (Q, V), single = state_batches(model, q=q, v=v)
-    tau = _rnea(model, Q, V, np.zeros_like(V), None, 1.0, 0)
-    return tau[0] if single else tau
+    return _rnea(model, Q, V, np.zeros_like(V), single, None, 1.0, 0)
 
 
 def coriolis_torques(model: Model, q, v) -> Array:
     """C(q, qd) qd, the Coriolis and centripetal torques, (nv,) or (N, nv)."""
     (Q, V), single = state_batches(model, q=q, v=v)
-    tau = _rnea(model, Q, V, np.zeros_like(V), None, 0.0, 0)
-    return tau[0] if single else tau
+    return _rnea(model, Q, V, np.zeros_like(V), single, None, 0.0, 0)
 
 
 def friction_torques(model: Model, v) -> Array:

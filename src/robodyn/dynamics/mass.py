@@ -24,8 +24,13 @@ def mass_matrix(model: Model, q, *, armature: bool = True) -> Array:
                 return M
         except TypeError:  # not contiguous 1-D float64: the general path converts
             pass
-    mf, mi = model._buffers
     (Q,), single = state_batches(model, q=q)
+    return _crba(model, Q, single, armature)
+
+
+def _crba(model: Model, Q: Array, single: bool, armature: bool) -> Array:
+    """CRBA over a batch from `state_batches` (one sample when `single`)."""
+    mf, mi = model._buffers
     n = Q.shape[0]
     M = np.empty((n, model.nv, model.nv))
     bad = run(n, lambda s, e: crba_batch(mf, mi, Q[s:e], armature, M[s:e]))

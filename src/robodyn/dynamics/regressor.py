@@ -15,7 +15,7 @@ from ..kinematics import forward_kinematics
 from ..model.inertia import PARAMETER_NAMES, transform_parameters
 from ..model.model import Model
 from ._common import raise_nonfinite, run, state_batches
-from .mass import mass_matrix
+from .mass import _crba
 
 Array = np.ndarray
 
@@ -87,15 +87,16 @@ def regressor_parameters(model: Model, *, friction: bool = False, offset: bool =
 def kinetic_energy(model: Model, q, v, *, armature: bool = True) -> Array | float:
     """1/2 qd^T M(q) qd (J), a float or (N,); with the rotor inertia unless armature=False."""
     (Q, V), single = state_batches(model, q=q, v=v)
-    M = mass_matrix(model, Q, armature=armature)
+    M = _crba(model, Q, single, armature).reshape(-1, model.nv, model.nv)
     T = 0.5 * np.einsum("ni,nij,nj->n", V, M, V)
     return float(T[0]) if single else T
 
 
 def potential_energy(model: Model, q) -> Array | float:
     """Gravitational potential energy -g . sum_i m_i c_i (J), zero at the world origin; a float or (N,)."""
-    (Q,), single = state_batches(model, q=q)
-    poses = forward_kinematics(model, Q).bodies  # (N, nb, 4, 4) user body frames
+    poses = forward_kinematics(model, q).bodies  # user body frames, (nb, 4, 4) or (N, nb, 4, 4)
+    single = poses.ndim == 3
+    poses = poses.reshape(-1, model.nbodies, 4, 4)
     m, h = model.inertial[:, 0], model.inertial[:, 1:4]
     weighted_com = m[None, :, None] * poses[..., :3, 3] + np.einsum("nbij,bj->nbi", poses[..., :3, :3], h)
     U = -weighted_com.sum(axis=1) @ model.gravity
