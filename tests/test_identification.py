@@ -277,3 +277,22 @@ def test_compressed_logs_read_like_plain_ones_and_bad_gzip_is_named(tmp_path):
     broken.write_bytes((DATA / "log.csv.gz").read_bytes()[:1000])
     with pytest.raises(DataError, match="broken.csv.gz: not a readable gzip"):
         load_log(broken, PANDA)
+
+
+def test_predictions_are_made_chunk_by_chunk_in_bounded_memory():
+    import tracemalloc
+
+    from robodyn.identification.estimators import base_regressor, predict_torques
+
+    base = find_base_parameters(PANDA, friction=True, offset=True)
+    rng = np.random.default_rng(4)
+    q, v, a = (rng.uniform(-1, 1, (20_000, 7)) for _ in range(3))
+    phi_b = rng.normal(size=len(base.independent))
+    tracemalloc.start()
+    chunked = predict_torques(PANDA, base, phi_b, q, v, a, chunk=1000)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    whole = base_regressor(PANDA, base, q, v, a)
+    assert peak < whole.nbytes / 4  # the whole base regressor is never held
+    np.testing.assert_allclose(chunked, whole @ phi_b, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(predict_torques(PANDA, base, phi_b, q[3], v[3], a[3]), chunked[3], rtol=1e-12, atol=1e-12)

@@ -25,7 +25,7 @@ import numpy as np
 import scipy.linalg
 from scipy.optimize import least_squares
 
-from ..dynamics import joint_torque_regressor
+from ..dynamics import joint_torque_regressor, regressor_parameters
 from ..errors import DataError
 from ..info import table
 from ..model.model import Model
@@ -148,6 +148,20 @@ def _coulomb(samples: Samples, s: int, e: int):
     return None if samples.coulomb is None else samples.coulomb[s:e]
 
 
+def predict_torques(model: Model, base: BaseParameters, phi_b: Array, q, v, a, coulomb=None,
+                    chunk: int = CHUNK) -> Array:
+    """W phi_b: torques (N, n), or (n,) for one sample, of base parameters `phi_b` at the states;
+    a chunk of samples at a time, so memory does not grow with N beyond the result."""
+    if np.ndim(q) == 1:
+        return base_regressor(model, base, q, v, a) @ phi_b
+    out = np.empty((len(q), model.nv))
+    for s in range(0, len(q), chunk):
+        e = min(len(q), s + chunk)
+        out[s:e] = base_regressor(model, base, q[s:e], v[s:e], a[s:e],
+                                  None if coulomb is None else coulomb[s:e]) @ phi_b
+    return out
+
+
 def accumulate(model: Model, base: BaseParameters, samples: Samples, weights: Array | None = None,
                chunk: int = CHUNK, progress=None, robust: bool = False) -> Problem:
     """The weighted regression of `samples` (weights per joint) on the base parameters."""
@@ -193,7 +207,7 @@ class IdentificationResult:
 
     def predict(self, q, v, a, coulomb=None) -> Array:
         """Torques (N, n) of the identified model at the states (coulomb: see base_regressor)."""
-        return base_regressor(self.model, self.base, q, v, a, coulomb) @ self.phi_b
+        return predict_torques(self.model, self.base, self.phi_b, q, v, a, coulomb)
 
     @property
     def friction(self) -> dict:
@@ -325,11 +339,8 @@ class Estimator:
         return correlation_inflation(res, part.t)
 
     def _residuals(self, samples: Samples, phi_b: Array) -> Array:
-        out = np.empty_like(samples.tau)
-        for s, e in _chunks(samples, self.chunk):
-            out[s:e] = samples.tau[s:e] - base_regressor(self.model, self.base, samples.q[s:e], samples.v[s:e],
-                                                         samples.a[s:e], _coulomb(samples, s, e)) @ phi_b
-        return out
+        return samples.tau - predict_torques(self.model, self.base, phi_b, samples.q, samples.v, samples.a,
+                                             samples.coulomb, self.chunk)
 
     def predict(self, samples_or_q, v=None, a=None) -> Array:
         if self.result_ is None:
@@ -366,19 +377,11 @@ class WLS(OLS):
 
 def _prior_vector(model: Model, base: BaseParameters, prior: Array | None) -> Array:
     """A full parameter vector (base.names order) for a prior standard parameter set and the
-    model's friction; offsets zero."""
-    phi = model.inertial_parameters() if prior is None else np.asarray(prior, dtype=float)
-    out = np.zeros(len(base.names))
-    out[: len(phi)] = phi
-    for k, name in enumerate(base.names[len(phi):], start=len(phi)):
-        joint, kind = name.rsplit(".", 1)
-        j = model.joint_names.index(joint) if joint in model.joint_names else None
-        if j is not None and kind == "viscous":
-            out[k] = model.viscous[model.v_index[j]]
-        elif j is not None and kind == "coulomb":
-            out[k] = model.coulomb[model.v_index[j]]
-        elif j is not None and kind == "armature":
-            out[k] = model.armature[model.v_index[j]]
+    model's friction and armature; offsets zero."""
+    out = regressor_parameters(model, **base.options)
+    if prior is not None:
+        phi = np.asarray(prior, dtype=float)
+        out[: len(phi)] = phi
     return out
 
 

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize
 
-from ..control.references import FourierReference, coefficients_from_shape, reference_from_coefficients, scale_to_limits
+from ..control.references import FourierReference, fourier_at_rest
 from ..errors import DataError
 from ..model.model import Model
 from .base import BaseParameters, find_base_parameters
@@ -46,12 +46,10 @@ class ExcitationLimits:
         acc = np.broadcast_to(np.asarray(acceleration, dtype=float), (model.nv,)).copy()
         return cls(lower, upper, vel, acc)
 
-
-def feasible_scale(ref: FourierReference, q_start: Array, limits: ExcitationLimits, samples: int = 1000,
-                   safety: float = 0.99) -> float:
-    """The largest factor on (a, b) keeping the motion within `limits` (see references.scale_to_limits)."""
-    return scale_to_limits(ref, q_start, limits.lower, limits.upper, limits.velocity, limits.acceleration, samples,
-                           safety)
+    def fourier_at_rest(self, q_start: Array, shape: Array, period: float, harmonics: int) -> FourierReference:
+        """The Fourier trajectory of coefficient shape `shape` from q_start, at rest at t = 0, scaled to these limits."""
+        return fourier_at_rest(q_start, shape, period, self.lower, self.upper, self.velocity, self.acceleration,
+                               harmonics)
 
 
 def regressor_condition(model: Model, base: BaseParameters, ref: FourierReference, samples: int = 100) -> float:
@@ -81,11 +79,7 @@ class Excitation:
 def random_excitation(model: Model, q_start: Array, period: float, harmonics: int, limits: ExcitationLimits,
                       rng) -> FourierReference:
     """A random Fourier trajectory at rest at t = 0, scaled to the limits."""
-    n = model.nv
-    a, b = coefficients_from_shape(rng.normal(size=2 * n * (harmonics - 1)), n, harmonics)
-    ref = reference_from_coefficients(q_start, a, b, period)
-    s = feasible_scale(ref, q_start, limits)
-    return reference_from_coefficients(q_start, s * a, s * b, period)
+    return limits.fourier_at_rest(q_start, rng.normal(size=2 * model.nv * (harmonics - 1)), period, harmonics)
 
 
 def design_excitation(model: Model, period: float = 10.0, harmonics: int = 5, *, q_start=None,
@@ -107,10 +101,7 @@ def design_excitation(model: Model, period: float = 10.0, harmonics: int = 5, *,
     rng = np.random.default_rng(seed)
 
     def scaled(x):
-        a, b = coefficients_from_shape(x, n, harmonics)
-        ref = reference_from_coefficients(q_start, a, b, period)
-        s = feasible_scale(ref, q_start, limits)
-        return reference_from_coefficients(q_start, s * a, s * b, period)
+        return limits.fourier_at_rest(q_start, x, period, harmonics)
 
     def objective(x):
         return np.log(regressor_condition(model, base, scaled(x), samples))
