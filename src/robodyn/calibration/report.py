@@ -7,13 +7,12 @@ distance between target positions (m) and the angle between target orientations 
 
 from __future__ import annotations
 
-import io
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .._files import atomic_write_bytes
+from .._plots import pyplot, save_png
 from ..model.spatial import so3_log
 from .error_models import Kinematics
 from .measurements import Measurements
@@ -122,23 +121,12 @@ def validate(result, holdout: Measurements, label: str | None = None) -> Calibra
     return CalibrationReport(label or f"{len(holdout)} held-out measurements", before, after)
 
 
-def _figure_bytes(fig) -> bytes:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    return buf.getvalue()
-
-
 def write_error_plot(path, before: PoseErrors, after: PoseErrors, title: str = "") -> Path:
     """Histograms of error distributions before/after (position in mm; orientation in mrad)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     panels = [("position error (mm)", 1e3 * before.position, 1e3 * after.position)]
     if before.orientation is not None and after.orientation is not None:
         panels.append(("orientation error (mrad)", 1e3 * before.orientation, 1e3 * after.orientation))
-    fig, axes = plt.subplots(len(panels), 2, figsize=(8.0, 2.8 * len(panels)), squeeze=False)
+    fig, axes = pyplot().subplots(len(panels), 2, figsize=(8.0, 2.8 * len(panels)), squeeze=False)
     for row, (label, b, a) in zip(axes, panels):
         for ax, values, name in ((row[0], b, "before"), (row[1], a, "after")):
             ax.hist(values, bins=30, color="tab:red" if name == "before" else "tab:green", alpha=0.8)
@@ -151,9 +139,7 @@ def write_error_plot(path, before: PoseErrors, after: PoseErrors, title: str = "
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    out = atomic_write_bytes(path, _figure_bytes(fig))
-    plt.close(fig)
-    return out
+    return save_png(fig, path)
 
 
 def write_residual_plot(path, result) -> Path:

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._plots import pyplot, save_png
 from ..errors import DataError
 from ..info import table
 from ..model.model import Model
@@ -97,15 +98,7 @@ def _short(names):
 
 
 def _error_plot(study: Study, path: Path) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from .._files import atomic_write_bytes
-    from ..simulation.plots import _figure_bytes
-
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, ax = pyplot().subplots(figsize=(7, 4))
     for r in study.rows:
         e = np.linalg.norm(r.trajectory.error, axis=1)
         ax.semilogy(r.trajectory.t, np.maximum(e, 1e-9), lw=1, label=f"{r.controller}, model error: {r.model_error}")
@@ -114,9 +107,7 @@ def _error_plot(study: Study, path: Path) -> Path:
     ax.legend(fontsize=7)
     ax.set_title("tracking error")
     fig.tight_layout()
-    atomic_write_bytes(path, _figure_bytes(fig))
-    plt.close(fig)
-    return path
+    return save_png(fig, path)
 
 
 def study_reference(model: Model, q0: np.ndarray, amplitude: float = 0.8, segment: float = 1.2) -> Reference:

@@ -8,7 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .._files import atomic_write_bytes, atomic_write_text
+from .._files import atomic_write_text
+from .._plots import joint_grid, save_png
 from ..dynamics import inverse_dynamics
 from ..info import table
 from ..model.model import Model
@@ -97,20 +98,10 @@ def parameters_json(result: IdentificationResult, validation: Validation | None 
 
 def torque_plot(estimator: Estimator, samples: Samples, path: Path, cad: Model | None = None) -> Path:
     """Measured against predicted torque per joint (PNG)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from ..simulation.plots import _figure_bytes
-
     pred = estimator.predict(samples)
     cad_pred = inverse_dynamics(cad or estimator.model, samples.q, samples.v, samples.a, armature=False)
     n = samples.tau.shape[1]
-    cols = min(n, 4)
-    rows = int(np.ceil(n / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(3.8 * cols, 2.6 * rows), squeeze=False, sharex=True)
-    axes = axes.ravel()
+    fig, axes = joint_grid(n, panel_width=3.8)
     for j in range(n):
         ax = axes[j]
         ax.plot(samples.t, samples.tau[:, j], lw=0.8, label="measured")
@@ -118,15 +109,11 @@ def torque_plot(estimator: Estimator, samples: Samples, path: Path, cad: Model |
         ax.plot(samples.t, cad_pred[:, j], lw=0.6, ls=":", label="CAD")
         ax.set_title(samples.joint_names[j], fontsize=9)
         ax.tick_params(labelsize=7)
-    for ax in axes[n:]:
-        ax.axis("off")
     axes[0].legend(fontsize=7)
     fig.supxlabel("t (s)", fontsize=8)
     fig.supylabel("torque (N m)", fontsize=8)
     fig.tight_layout()
-    atomic_write_bytes(path, _figure_bytes(fig))
-    plt.close(fig)
-    return path
+    return save_png(fig, path)
 
 
 def report_markdown(run: Identification) -> str:
