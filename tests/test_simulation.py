@@ -7,6 +7,7 @@ import pytest
 import robodyn
 from robodyn.control import PID, ComputedTorque, FeedforwardPD, PDGravity, quintic
 from robodyn.control.study import compare_controllers
+from robodyn.errors import DataError
 
 PANDA = robodyn.load("panda")
 
@@ -211,6 +212,9 @@ def test_trajectory_files_round_trip_and_plots(tmp_path):
     files = traj.plot(tmp_path / "plots")
     assert [f.name for f in files] == ["positions.png", "error.png", "torques.png"]
     assert all(f.read_bytes()[:4] == b"\x89PNG" for f in files)
+    (tmp_path / "empty.csv").write_text("")
+    with pytest.raises(DataError, match="empty.csv: the file is empty"):
+        robodyn.Trajectory.load(tmp_path / "empty.csv")
 
 
 def test_bad_inputs():

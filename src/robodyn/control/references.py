@@ -21,7 +21,6 @@ class Reference:
     """Base class: subclasses implement _evaluate(t (N,)) -> (q, v, a) each (N, n)."""
 
     duration: float
-    names: tuple[str, ...] | None = None
 
     def evaluate(self, t) -> tuple[Array, Array, Array]:
         t_arr = np.asarray(t, dtype=float)
@@ -37,23 +36,19 @@ class Reference:
 
     def save_csv(self, path, dt: float = 1e-3, names=None):
         """Write t, q_<joint>, dq_<joint>, ddq_<joint> sampled every dt s over one duration (atomically)."""
-        import io
-
-        from .._files import atomic_write_text
+        from .._files import write_csv
 
         t, q, v, a = self.sample(dt)
-        names = names or self.names or [str(j) for j in range(q.shape[1])]
+        names = names or [str(j) for j in range(q.shape[1])]
         header = ["t"] + [f"{p}_{n}" for p in ("q", "dq", "ddq") for n in names]
-        buf = io.StringIO()
-        np.savetxt(buf, np.column_stack([t, q, v, a]), delimiter=",", fmt="%.12g", header=",".join(header), comments="")
-        return atomic_write_text(path, buf.getvalue())
+        return write_csv(path, header, np.column_stack([t, q, v, a]), fmt="%.12g")
 
     def check_limits(self, lower=None, upper=None, velocity=None, acceleration=None, names=None,
                      samples: int = 2001) -> "Reference":
         """Raise DataError at the first sampled violation of a position, velocity or acceleration limit."""
         t = np.linspace(0.0, self.duration, samples)
         q, v, a = self.evaluate(t)
-        names = names or self.names or [f"joint {j}" for j in range(q.shape[1])]
+        names = names or [f"joint {j}" for j in range(q.shape[1])]
         n = q.shape[1]
         inf = np.full(n, np.inf)
         checks = []

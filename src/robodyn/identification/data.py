@@ -16,13 +16,13 @@ Stale rows, jitter, outliers and gaps are handled by robodyn.identification.prep
 
 from __future__ import annotations
 
-import gzip
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from .._files import read_csv, write_csv, write_npz
 from ..errors import DataError, suggest
 from ..model.model import Model
 
@@ -50,18 +50,11 @@ class MotionLog:
 
     def save(self, path) -> Path:
         """Write the log as CSV (default schema; gzip-compressed for a .gz name) or .npz, atomically."""
-        import io
-
-        from .._files import atomic_write_bytes, atomic_write_text
-
-        path = Path(path)
-        if path.suffix == ".npz":
-            buf = io.BytesIO()
+        if Path(path).suffix == ".npz":
             arrays = dict(t=self.t, q=self.q, tau=self.tau, joint_names=np.array(self.joint_names))
             if self.dq is not None:
                 arrays["dq"] = self.dq
-            np.savez(buf, **arrays)
-            return atomic_write_bytes(path, buf.getvalue())
+            return write_npz(path, **arrays)
         names = ["t"] + [f"q_{j}" for j in self.joint_names]
         data = [self.t[:, None], self.q]
         if self.dq is not None:
@@ -69,41 +62,7 @@ class MotionLog:
             data.append(self.dq)
         names += [f"tau_{j}" for j in self.joint_names]
         data.append(self.tau)
-        buf = io.StringIO()
-        np.savetxt(buf, np.hstack(data), delimiter=",", fmt="%.17g", header=",".join(names), comments="")
-        if path.suffix == ".gz":
-            return atomic_write_bytes(path, gzip.compress(buf.getvalue().encode(), mtime=0))
-        return atomic_write_text(path, buf.getvalue())
-
-
-def _read_csv(path: Path) -> tuple[list[str], Array]:
-    if path.suffix == ".gz":
-        try:
-            text = gzip.decompress(path.read_bytes()).decode()
-        except (OSError, EOFError, UnicodeDecodeError) as e:
-            raise DataError(f"{path}: not a readable gzip-compressed CSV file ({e})") from None
-    else:
-        text = path.read_text()
-    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
-    if not lines:
-        raise DataError(f"{path}: the file is empty")
-    header = [h.strip() for h in lines[0].split(",")]
-    try:
-        data = np.loadtxt(lines[1:], delimiter=",", ndmin=2) if len(lines) > 1 else np.zeros((0, len(header)))
-    except ValueError:
-        for k, line in enumerate(lines[1:], start=1):
-            fields = line.split(",")
-            if len(fields) != len(header):
-                raise DataError(f"{path}: data row {k} has {len(fields)} fields, the header {len(header)}") from None
-            for name, field in zip(header, fields):
-                try:
-                    float(field)
-                except ValueError:
-                    raise DataError(f"{path}: data row {k}, column {name!r}: {field.strip()!r} is not a number") from None
-        raise
-    if data.shape[1] != len(header):
-        raise DataError(f"{path}: rows have {data.shape[1]} fields, the header {len(header)}")
-    return header, data
+        return write_csv(path, names, np.hstack(data))
 
 
 def load_log(path, model: Model, *, columns: dict[str, str] | None = None, torque_constants=None,
@@ -130,7 +89,7 @@ def load_log(path, model: Model, *, columns: dict[str, str] | None = None, torqu
                 raise DataError(f"{path}: array {name} has shape {arr.shape}, expected ({len(t)}, {len(joints)})")
         rows = np.arange(1, len(t) + 1)
     else:
-        header, data = _read_csv(path)
+        _, header, data = read_csv(path)
         index = {name: k for k, name in enumerate(header)}
 
         def column(default: str, required: bool = True):

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import io
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from .._files import atomic_write_bytes, atomic_write_text
+from .._files import read_csv, write_csv, write_npz
 from ..errors import DataError
 
 Array = np.ndarray
@@ -79,20 +78,12 @@ class Trajectory:
         """Write .npz or .csv (named columns t, q_<joint>, dq_, ddq_, tau_, q_des_, ...), atomically."""
         path = Path(path)
         if path.suffix == ".npz":
-            buf = io.BytesIO()
-            np.savez(buf, t=self.t, q=self.q, v=self.v, a=self.a, tau=self.tau, q_des=self.q_des, v_des=self.v_des,
+            return write_npz(path, t=self.t, q=self.q, v=self.v, a=self.a, tau=self.tau, q_des=self.q_des, v_des=self.v_des,
                      a_des=self.a_des, joint_names=np.array(self.joint_names), controller=np.array(self.controller),
                      configuration_names=np.array(self.configuration_names))
-            return atomic_write_bytes(path, buf.getvalue())
         if path.suffix == ".csv":
             names, data = self._columns()
-            buf = io.StringIO()
-            buf.write(",".join(names) + "\n")
-            np.savetxt(buf, data, delimiter=",", fmt="%.17g")
-            text = buf.getvalue()
-            if self.controller:
-                text = f"# controller: {self.controller}\n" + text
-            return atomic_write_text(path, text)
+            return write_csv(path, names, data, comments=[f"controller: {self.controller}"] if self.controller else ())
         raise DataError(f"trajectory files are .npz or .csv, got {str(path)!r}")
 
     @classmethod
@@ -105,14 +96,8 @@ class Trajectory:
                 conf = tuple(str(n) for n in z["configuration_names"]) if "configuration_names" in z.files else ()
                 return cls(z["t"], z["q"], z["v"], z["a"], z["tau"], z["q_des"], z["v_des"], z["a_des"],
                            tuple(str(n) for n in z["joint_names"]), str(z["controller"]), {}, conf)
-        lines = path.read_text().splitlines()
-        controller = ""
-        while lines and lines[0].startswith("#"):
-            if lines[0].startswith("# controller:"):
-                controller = lines[0].split(":", 1)[1].strip()
-            lines = lines[1:]
-        header = lines[0].split(",")
-        data = np.loadtxt(lines[1:], delimiter=",", ndmin=2)
+        comments, header, data = read_csv(path)
+        controller = next((c.split(":", 1)[1].strip() for c in comments if c.startswith("controller:")), "")
         conf = tuple(h[2:] for h in header if h.startswith("q_") and not h.startswith("q_des_"))
         joints = tuple(h[3:] for h in header if h.startswith("dq_") and not h.startswith("dq_des_"))
         get = lambda prefix, names: data[:, [header.index(f"{prefix}_{j}") for j in names]]  # noqa: E731
