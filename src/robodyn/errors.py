@@ -30,14 +30,17 @@ class SimulationError(RobodynError, RuntimeError):
         self.result = result
 
 
-def suggest(name: str, valid: Iterable[str], what: str) -> str:
-    """A message for an unknown `name`, listing the nearest valid names."""
+def nearest_names(name: str, valid: Iterable[str]) -> str:
+    """A hint for an unknown `name`: the nearest valid names, or the valid names themselves."""
     valid = list(valid)
     close = difflib.get_close_matches(name, valid, n=3, cutoff=0.4)
     if close:
-        hint = "did you mean " + " or ".join(repr(c) for c in close) + "?"
-    elif len(valid) <= 12:
-        hint = "valid names: " + ", ".join(repr(v) for v in valid)
-    else:
-        hint = f"{len(valid)} valid names, e.g. " + ", ".join(repr(v) for v in valid[:6])
-    return f"unknown {what} {name!r}; {hint}"
+        return "did you mean " + " or ".join(repr(c) for c in close) + "?"
+    if len(valid) <= 12:
+        return "valid names: " + ", ".join(repr(v) for v in valid)
+    return f"{len(valid)} valid names, e.g. " + ", ".join(repr(v) for v in valid[:6])
+
+
+def suggest(name: str, valid: Iterable[str], what: str) -> str:
+    """A message for an unknown `name`, listing the nearest valid names."""
+    return f"unknown {what} {name!r}; {nearest_names(name, valid)}"

@@ -21,6 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..model.spatial import skew
+
 Array = np.ndarray
 
 FIXED, JOINT, PARAMETER = "fixed", "joint", "parameter"
@@ -59,7 +61,7 @@ def elementary(axis: Array, prismatic: bool, value) -> Array:
         T[..., 0, 0] = T[..., 1, 1] = T[..., 2, 2] = 1.0
         T[..., :3, 3] = v[..., None] * u
         return T
-    K = np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
+    K = skew(u)
     s, c = np.sin(v)[..., None, None], (1.0 - np.cos(v))[..., None, None]
     T[..., :3, :3] = np.eye(3) + s * K + c * (K @ K)
     return T
@@ -108,7 +110,6 @@ class Chain:
             dirs = np.zeros((n, 3, self.n_parameters))
             origins = np.zeros((n, 3, self.n_parameters))
             rot = np.zeros(self.n_parameters, dtype=bool)
-            seen = np.zeros(self.n_parameters, dtype=bool)
         for f in self.factors:
             if f.kind == FIXED:
                 A = A @ f.matrix
@@ -121,13 +122,10 @@ class Chain:
                     dirs[:, :, j] = A[:, :3, :3] @ f.axis
                     origins[:, :, j] = A[:, :3, 3]
                     rot[j] = not f.prismatic
-                    seen[j] = True
         if not derivatives:
             return A
         x = A[:, :3, 3]
         lever = x[:, :, None] - origins
-        dx = np.where(rot, np.cross(dirs, lever, axis=1), dirs)
+        dx = np.where(rot, np.cross(dirs, lever, axis=1), dirs)  # zero for parameters not in the chain
         dphi = np.where(rot, dirs, 0.0)
-        dx[:, :, ~seen] = 0.0
-        dphi[:, :, ~seen] = 0.0
         return A, dx, dphi

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -11,7 +12,6 @@ from .poses import candidate_poses, select_poses
 from .report import compare_to_truth
 from .simulation import perturbed_robot
 from .solver import calibrate
-from .workflow import write_outputs
 
 
 def run_calibration_demo(out_dir: str = "out/demo/calibration", seed: int = 2024) -> str:
@@ -31,7 +31,7 @@ def run_calibration_demo(out_dir: str = "out/demo/calibration", seed: int = 2024
     held_out = candidate_poses(model, 500, seed + 2, singularity_margin=None)
     report = compare_to_truth(result, sim.truth, held_out)
     out.append(report.summary())
-    files = write_outputs(result, Path(out_dir), report)
+    files = result.write(Path(out_dir), report)
     reread = load(str(Path(out_dir) / "model.urdf"))
     urdf_err = _urdf_error(reread, result, sim, held_out)
     out.append(f"model.urdf read back: RMS position error against the true robot {1e3 * urdf_err:.4f} mm "
@@ -40,13 +40,7 @@ def run_calibration_demo(out_dir: str = "out/demo/calibration", seed: int = 2024
     return "\n\n".join(out)
 
 
-def _frame_pose(model, Q, frame):
-    from ..kinematics import frame_pose
-
-    return frame_pose(model, Q, frame)
-
-
 def _urdf_error(reread, result, sim, Q) -> float:
-    k = result.kinematics()
-    P = (k.base @ _frame_pose(reread, Q, k.frame) @ k.tool)[:, :3, 3]
+    """RMS target position error (m) of the re-read URDF with the calibrated set-up, against the true robot."""
+    P = replace(result.kinematics(), model=reread).positions(Q)
     return float(np.sqrt(np.mean(np.sum((P - sim.truth.positions(Q)) ** 2, axis=1))))

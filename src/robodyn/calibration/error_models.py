@@ -34,6 +34,7 @@ import numpy as np
 from ..errors import ModelError, suggest
 from ..model.joints import FREE
 from ..model.model import Model
+from ..model.spatial import transform
 from . import chain as _c
 
 Array = np.ndarray
@@ -103,9 +104,7 @@ def _rot(axis, angle):
 
 
 def _trans(v):
-    T = np.eye(4)
-    T[:3, 3] = v
-    return T
+    return transform(p=v)
 
 
 def _is(A, B, tol=1e-9):
@@ -286,7 +285,7 @@ class ErrorModel:
         R0, t0 = self.tool_reference[:3, :3], self.tool_reference[:3, 3]
         tool = [_c.fixed(_trans(t0))]
         tool += [_c.parameter(ax, True, self._index[f"tool.{c}"]) for ax, c in zip((_X, _Y, _Z), "xyz")]
-        tool.append(_c.fixed(np.eye(4) if self.measure == "position" else _rotation_only(R0)))
+        tool.append(_c.fixed(np.eye(4) if self.measure == "position" else transform(R0)))
         if self.measure == "pose":
             tool += [_c.parameter(ax, False, self._index[f"tool.r{c}"]) for ax, c in zip((_X, _Y, _Z), "xyz")]
         return base, tool
@@ -350,12 +349,6 @@ class ErrorModel:
 
     def __repr__(self) -> str:
         return f"ErrorModel({self.kind!r}, {self.model.name!r}, frame={self.frame!r}, measure={self.measure!r}, n={self.n})"
-
-
-def _rotation_only(R):
-    T = np.eye(4)
-    T[:3, :3] = R
-    return T
 
 
 def _as_transform(T, what: str) -> Array:

@@ -93,17 +93,25 @@ def identification_jacobian(em: ErrorModel, p: Array, Q: Array, orientation_weig
     return J.reshape(-1, em.n)
 
 
+def _unit_columns(J: Array, tolerance: float) -> tuple[Array, Array]:
+    """(J with unit columns, column norms); a column shorter than tolerance times the longest has
+    norm 0 (no effect) and is left as it is."""
+    norms = np.linalg.norm(J, axis=0)
+    norms = np.where(norms > tolerance * norms.max(initial=0.0), norms, 0.0)
+    return J / np.where(norms > 0, norms, 1.0), norms
+
+
 def dependent_columns(J: Array, tolerance: float = 1e-7) -> tuple[list[int], list[tuple[int, float]]]:
     """Columns kept and removed ((index, relative residual)) by ordered Gram-Schmidt on J's unit
     columns. A column shorter than tolerance times the longest (columns in comparable units) has
     no effect and is removed with residual 0."""
-    norms = np.linalg.norm(J, axis=0)
-    norms = np.where(norms > tolerance * norms.max(initial=0.0), norms, 0.0)
-    scale = np.where(norms > 0, norms, 1.0)
-    Js = J / scale
-    basis = np.zeros((J.shape[0], 0))
+    return _gram_schmidt(*_unit_columns(J, tolerance), tolerance)
+
+
+def _gram_schmidt(Js: Array, norms: Array, tolerance: float) -> tuple[list[int], list[tuple[int, float]]]:
+    basis = np.zeros((Js.shape[0], 0))
     kept, removed = [], []
-    for j in range(J.shape[1]):
+    for j in range(Js.shape[1]):
         c = Js[:, j].copy()
         for _ in range(2):  # twice is enough (Kahan)
             c -= basis @ (basis.T @ c)
@@ -128,13 +136,6 @@ def _combination(G: Array, norms: Array, scale: Array, j: int, kept: list[int], 
     return tuple((names[kept[k]], float(coef[k])) for k in order)
 
 
-def _gram(J: Array, tolerance: float) -> tuple[Array, Array]:
-    norms = np.linalg.norm(J, axis=0)
-    norms = np.where(norms > tolerance * norms.max(initial=0.0), norms, 0.0)
-    Js = J / np.where(norms > 0, norms, 1.0)
-    return Js.T @ Js, norms
-
-
 def _describe(combo, unit: str, units: dict) -> str:
     if not combo:
         return "it has no effect on the measurements"
@@ -145,14 +146,33 @@ def _describe(combo, unit: str, units: dict) -> str:
     return "its effect equals " + " ".join(terms)
 
 
+def _removal_pass(em: ErrorModel, J: Array, candidates: list[int], tolerance: float, reason: str, hint: str,
+                  structural: bool) -> tuple[list[int], list[Removed]]:
+    """Split `candidates` (columns of J, already column-scaled) into kept indices of J and removed
+    parameters, each with the combination of earlier kept parameters its effect equals."""
+    names, units = em.names, dict(zip(em.names, em.units))
+    cs = em.column_scale()[candidates]
+    Js, norms = _unit_columns(J, tolerance)
+    kept, rem = _gram_schmidt(Js, norms, tolerance)
+    gram = Js.T @ Js
+    removed = []
+    for j, rho in rem:
+        combo = _combination(gram, norms, cs, j, [k for k in kept if k < j], [names[c] for c in candidates])
+        name = names[candidates[j]]
+        removed.append(Removed(name, f"{reason}: " + _describe(combo, units[name], units) + hint, structural, rho,
+                               combo))
+    return kept, removed
+
+
 def analyse(em: ErrorModel, Q: Array, free: Array | None = None, p: Array | None = None,
             orientation_weight: float = 1.0, weights: Array | None = None, tolerance: float = 1e-7,
             generic_poses: int | Array | None = None, correlation_threshold: float = 0.9,
-            seed: int = 0) -> Identifiability:
+            seed: int = 0, jacobian: Array | None = None) -> Identifiability:
     """Identifiable and unidentifiable parameters among the free ones (mask over em.names).
 
     Q (N, nq): the poses measured (or planned). generic_poses: random poses for the structural
-    pass (a count, an (M, nq) array, or None for max(40, 3 n / d)); 0 skips it.
+    pass (a count, an (M, nq) array, or None for max(40, 3 n / d)); 0 skips it. jacobian: the
+    caller's identification_jacobian(em, p, Q, orientation_weight, weights), if it has it.
     """
     Q = np.atleast_2d(np.asarray(Q, dtype=float))
     free = em.default_free() if free is None else np.asarray(free, dtype=bool)
@@ -161,7 +181,6 @@ def analyse(em: ErrorModel, Q: Array, free: Array | None = None, p: Array | None
     if not idx:
         raise DataError("no free calibration parameters to identify")
     names = em.names
-    units = dict(zip(em.names, em.units))
     d = 3 if em.measure == "position" else 6
     if generic_poses is None:
         generic_poses = max(40, int(np.ceil(3 * len(idx) / d)))
@@ -170,25 +189,16 @@ def analyse(em: ErrorModel, Q: Array, free: Array | None = None, p: Array | None
     if not (isinstance(generic_poses, (int, np.integer)) and generic_poses == 0):
         G = generic_poses if not isinstance(generic_poses, (int, np.integer)) else \
             em.model.random_configuration(int(generic_poses), np.random.default_rng(seed))
-        cs = em.column_scale()[candidates]
-        J = identification_jacobian(em, p, G, orientation_weight)[:, candidates] * cs
-        kept, rem = dependent_columns(J, tolerance)
-        gram, norms = _gram(J, tolerance)
-        for j, rho in rem:
-            combo = _combination(gram, norms, cs, j, [k for k in kept if k < j], [names[c] for c in candidates])
-            name = names[candidates[j]]
-            removed.append(Removed(name, f"unidentifiable from {em.measure} data: "
-                                   + _describe(combo, units[name], units), True, rho, combo))
+        J = identification_jacobian(em, p, G, orientation_weight)[:, candidates] * em.column_scale()[candidates]
+        kept, rem = _removal_pass(em, J, candidates, tolerance, f"unidentifiable from {em.measure} data", "", True)
+        removed += rem
         candidates = [candidates[k] for k in kept]
-    cs = em.column_scale()[candidates]
-    J = identification_jacobian(em, p, Q, orientation_weight, weights)[:, candidates] * cs
-    kept, rem = dependent_columns(J, tolerance)
-    gram, norms = _gram(J, tolerance)
-    for j, rho in rem:
-        combo = _combination(gram, norms, cs, j, [k for k in kept if k < j], [names[c] for c in candidates])
-        name = names[candidates[j]]
-        removed.append(Removed(name, f"not excited by these {len(Q)} poses: " + _describe(combo, units[name], units)
-                               + " (add poses that move it, or fix it)", False, rho, combo))
+    if jacobian is None:
+        jacobian = identification_jacobian(em, p, Q, orientation_weight, weights)
+    J = jacobian[:, candidates] * em.column_scale()[candidates]
+    kept, rem = _removal_pass(em, J, candidates, tolerance, f"not excited by these {len(Q)} poses",
+                              " (add poses that move it, or fix it)", False)
+    removed += rem
     kept_idx = [candidates[k] for k in kept]
     Jk = J[:, kept]
     Js = Jk / np.linalg.norm(Jk, axis=0)

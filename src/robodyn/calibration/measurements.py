@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from .._files import atomic_write_text
-from ..errors import DataError, suggest
+from ..errors import DataError, nearest_names
 from ..model.model import Model
 from ..model.spatial import matrix_to_quaternion, quaternion_to_matrix, skew, so3_exp, so3_log
 
@@ -256,7 +256,7 @@ def parse_measurements(text: str, model: Model, measure: str | None = None, fram
     for h in header:
         if h.startswith("q_") and h not in joint_cols:
             raise DataError(f"{source}:{head_line}: column {h!r} names no joint of model {model.name!r}; "
-                            + suggest(h, joint_cols, "joint column").split("; ", 1)[1]
+                            + nearest_names(h, joint_cols)
                             + " (is this file for another robot?)")
     known = set(joint_cols) | set("xyz") | set(QUATERNION) | set(ROTVEC) | {"weight"} | set(METADATA_COLUMNS)
     unknown = [h for h in header if h not in known]

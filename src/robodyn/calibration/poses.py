@@ -142,9 +142,8 @@ def _logdet_gain(G: Array, Minv: Array) -> Array:
     return np.linalg.slogdet(S)[1]
 
 
-def _greedy_d_optimal(G: Array, K: int, passes: int) -> list[int]:
+def _greedy_d_optimal(G: Array, info: Array, K: int, passes: int) -> list[int]:
     C, d, n = G.shape
-    info = np.einsum("cdi,cdj->cij", G, G)
     eps = 1e-9 * np.trace(info.sum(axis=0)) / (n * C) + 1e-300
     M = eps * np.eye(n)
     chosen: list[int] = []
@@ -175,11 +174,11 @@ def _greedy_d_optimal(G: Array, K: int, passes: int) -> list[int]:
     return chosen
 
 
-def _exchange(G: Array, chosen: list[int], criterion: str, passes: int) -> list[int]:
-    """Exchange passes improving an eigenvalue criterion (min_singular, noise_amplification)."""
-    C, d, n = G.shape
+def _exchange(info: Array, chosen: list[int], criterion: str, passes: int) -> list[int]:
+    """Exchange passes improving an eigenvalue criterion (min_singular, noise_amplification);
+    info (C, n, n): each candidate's information matrix."""
+    C = info.shape[0]
     K = len(chosen)
-    info = np.einsum("cdi,cdj->cij", G, G)
     M = info[chosen].sum(axis=0)
     avail = np.ones(C, dtype=bool)
     avail[chosen] = False
@@ -233,17 +232,18 @@ def select_poses(model: Model, k: int = 50, *, frame: str | None = None, measure
     k = int(k)
     if not 0 < k <= len(Qc):
         raise DataError(f"cannot select {k} poses out of {len(Qc)} candidates")
-    ident = analyse(em, Qc, orientation_weight=orientation_weight, generic_poses=0)
+    J = identification_jacobian(em, np.zeros(em.n), Qc, orientation_weight)
+    ident = analyse(em, Qc, orientation_weight=orientation_weight, generic_poses=0, jacobian=J)
     sel = np.array([em.index(n) for n in ident.kept])
     d = 3 if em.measure == "position" else 6
     if k * d <= len(sel):
         raise DataError(f"{k} {em.measure} poses give {k * d} equations for {len(sel)} identifiable parameters; "
                         f"select at least {len(sel) // d + 1} poses")
-    J = identification_jacobian(em, np.zeros(em.n), Qc, orientation_weight)[:, sel] * em.column_scale()[sel]
-    G = J.reshape(len(Qc), d, len(sel))
-    chosen = _greedy_d_optimal(G, k, 5 if passes is None else passes)
+    G = (J[:, sel] * em.column_scale()[sel]).reshape(len(Qc), d, len(sel))
+    info = np.einsum("cdi,cdj->cij", G, G)  # each candidate's information matrix
+    chosen = _greedy_d_optimal(G, info, k, 5 if passes is None else passes)
     if criterion != "product":
-        chosen = _exchange(G, chosen, criterion, 2 if passes is None else passes)
+        chosen = _exchange(info, chosen, criterion, 2 if passes is None else passes)
 
     def indices(idx) -> dict:
         ev = np.linalg.eigvalsh(np.einsum("cdi,cdj->ij", G[idx], G[idx]))

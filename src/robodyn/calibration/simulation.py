@@ -75,15 +75,8 @@ def perturbed_robot(model: Model, rng: np.random.Generator | int | None = 0, fra
     point, default (0.05, 0.03, 0.1) m, off the last joint axis so that its offset is observable).
     """
     rng = np.random.default_rng(rng)
-    T = np.eye(4)
-    T[:3, 3] = (0.05, 0.03, 0.1)
-    if tool is not None:
-        tool = np.asarray(tool, dtype=float)
-        if tool.shape == (3,):
-            T[:3, 3] = tool
-        else:
-            T = tool
-    em = error_model(model, frame, "pose", "joint", base_reference=base, tool_reference=T)
+    tool = (0.05, 0.03, 0.1) if tool is None else tool  # a point or a 4x4, as error_model takes it
+    em = error_model(model, frame, "pose", "joint", base_reference=base, tool_reference=tool)
     errors = {}
     for prm in em.parameters:
         kind = prm.name.split(".")[-1]

@@ -21,7 +21,8 @@ Pipeline of :func:`calibrate`:
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -31,11 +32,12 @@ from scipy.stats import chi2
 from .._files import atomic_write_text
 from ..errors import DataError, ModelError
 from ..model.model import Model
+from ..model.spatial import transform
 from .error_models import ErrorModel, Kinematics
 from .error_models import error_model as _make_error_model
 from .identifiability import Identifiability, analyse
 from .measurements import Measurements, check_measurements, check_units, residuals
-from .report import PoseErrors, pose_errors
+from .report import CalibrationReport, PoseErrors, pose_errors
 
 Array = np.ndarray
 
@@ -75,8 +77,7 @@ def initial_registration(em: ErrorModel, m: Measurements, base_guess: Array | No
     B = np.eye(4) if base_guess is None else np.array(base_guess, dtype=float)
     T = np.eye(4) if tool_guess is None else np.array(tool_guess, dtype=float)
     if T.shape == (3,):
-        T = np.eye(4)
-        T[:3, 3] = tool_guess
+        T = transform(p=T)
     n = len(m)
     w = m.weight
     for _ in range(iterations if (base_guess is None or tool_guess is None) else 0):
@@ -230,7 +231,6 @@ class CalibrationResult:
     sigma: float = float("nan")  # residual scale (m) of the final fit
     outliers: tuple[int, ...] = ()
     orientation_weight: float = 1.0
-    correlations: tuple = field(default=())
     outliers_removed: bool = False  # the outliers were left out of the final fit
 
     # ------------------------------------------------------------------ robots
@@ -241,6 +241,11 @@ class CalibrationResult:
     @property
     def frame(self) -> str:
         return self.error_model.frame
+
+    @property
+    def correlations(self) -> tuple[tuple[str, str, float], ...]:
+        """Parameter pairs correlated above 0.9 (see Identifiability)."""
+        return self.identifiability.correlations
 
     def kinematics(self) -> Kinematics:
         """The calibrated robot, base (device -> robot base) and tool (link -> target)."""
@@ -272,13 +277,14 @@ class CalibrationResult:
     def _errors(self, p: Array) -> PoseErrors:
         return pose_errors(self.error_model.predict(p, self.measurements.q), self.measurements)
 
-    @property
+    @cached_property
     def errors_before(self) -> PoseErrors:
         """Per-measurement errors of the registered nominal robot (unweighted)."""
         return self._errors(self.registration)
 
-    @property
+    @cached_property
     def errors_after(self) -> PoseErrors:
+        """Per-measurement errors of the calibrated robot (unweighted)."""
         return self._errors(self.parameters)
 
     @property
@@ -385,19 +391,25 @@ class CalibrationResult:
             d["dh_table"] = table
         return d
 
-    def write_json(self, path) -> Path:
-        """calibration.json (atomic)."""
-        return atomic_write_text(path, json.dumps(_jsonable(self.to_dict()), indent=2) + "\n")
+    def write_json(self, path, validation: CalibrationReport | None = None) -> Path:
+        """calibration.json (atomic), with the held-out `validation` report when given."""
+        d = self.to_dict()
+        if validation is not None:
+            d["validation"] = validation.to_dict()
+        return atomic_write_text(path, json.dumps(_jsonable(d), indent=2) + "\n")
 
-    def write(self, out_dir) -> list[Path]:
-        """out_dir/model.urdf (the calibrated robot), calibration.json and residuals.png."""
+    def write(self, out_dir, validation: CalibrationReport | None = None) -> list[Path]:
+        """out_dir/model.urdf (the calibrated robot), calibration.json, residuals.png and, with a
+        held-out `validation` report, validation.png (the report also goes into the JSON)."""
         from .report import write_residual_plot
 
         out = Path(out_dir)
         files = [out / "model.urdf", out / "calibration.json"]
         self.calibrated_model().to_urdf(files[0])
-        self.write_json(files[1])
+        self.write_json(files[1], validation)
         files.append(write_residual_plot(out / "residuals.png", self))
+        if validation is not None:
+            files.append(validation.plot(out / "validation.png"))
         return files
 
 
@@ -542,9 +554,7 @@ def calibrate(model: Model, measurements: Measurements, error_model: str | Error
     estimated = np.zeros(em.n, dtype=bool)
     estimated[sel] = True
     res_after = prob.fun(sol.x).reshape(len(m), d)
-    res_before = _Problem(em, m, p_reg, np.array([], dtype=int), orientation_weight).fun(np.zeros(0)).reshape(len(m), d)
-    if loss == "linear":
-        outliers, _ = _outliers(res_after, prob.jac(sol.x))  # reported, not removed
+    res_before = residuals(m, em.predict(p_reg, m.q), orientation_weight)
     conv = {"success": bool(sol.success), "status": int(sol.status), "message": str(sol.message),
             "nfev": nfev, "njev": int(sol.njev or 0), "cost": float(sol.cost),
             "optimality": float(sol.optimality),
@@ -552,4 +562,4 @@ def calibrate(model: Model, measurements: Measurements, error_model: str | Error
     fixed_names = tuple(n for n, f in zip(em.names, mask) if not f)
     return CalibrationResult(em, m, p, std, estimated, cov, ident, fixed_names, p_reg, res_before, res_after, conv,
                              loss, fs, sigma, tuple(int(k) for k in outliers), float(orientation_weight),
-                             ident.correlations, bool(loss != "linear" and reject_outliers))
+                             bool(loss != "linear" and reject_outliers))

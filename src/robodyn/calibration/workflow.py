@@ -3,18 +3,16 @@ commands run): plan poses into a CSV; calibrate from a measurement CSV into an o
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .._files import atomic_write_text
 from ..model.model import Model
 from .measurements import Measurements, read_measurements
 from .poses import PoseSelection, select_poses
 from .report import CalibrationReport, validate
-from .solver import CalibrationResult, _jsonable, calibrate
+from .solver import CalibrationResult, calibrate
 
 Array = np.ndarray
 
@@ -55,18 +53,6 @@ class CalibrationRun:
         return "\n".join(out)
 
 
-def write_outputs(result: CalibrationResult, out_dir, validation: CalibrationReport | None = None) -> list[Path]:
-    """out_dir/model.urdf, calibration.json (with the validation report), residuals.png[, validation.png]."""
-    out = Path(out_dir)
-    files = result.write(out)
-    if validation is not None:
-        d = result.to_dict()
-        d["validation"] = validation.to_dict()
-        atomic_write_text(out / "calibration.json", json.dumps(_jsonable(d), indent=2) + "\n")
-        files.append(validation.plot(out / "validation.png"))
-    return files
-
-
 def calibrate_files(robot: str | Model, measurements_csv, out_dir, *, measure: str | None = None,
                     frame: str | None = None, holdout: float = 0.0, validation_csv=None, seed: int = 0,
                     **options) -> CalibrationRun:
@@ -87,5 +73,5 @@ def calibrate_files(robot: str | Model, measurements_csv, out_dir, *, measure: s
     report = None
     if held is not None:
         report = validate(result, held if held.kind == result.measure else held.positions_only())
-    files = write_outputs(result, out_dir, report)
+    files = result.write(out_dir, report)
     return CalibrationRun(result, report, tuple(files))
