@@ -94,6 +94,10 @@ def test_bad_numbers_name_the_element():
     text = urdf(joint("j1", "a", "b").replace('effort="1"', 'effort="lots"'))
     with pytest.raises(URDFError, match=r"<limit>: attribute effort='lots' is not a number"):
         robodyn.Model.from_urdf(text)
+    for attr in ("lower", "velocity"):  # NaN is not read as 'unlimited'
+        text = urdf(joint("j1", "a", "b").replace(f'{attr}="1"' if attr == "velocity" else 'lower="-1"', f'{attr}="nan"'))
+        with pytest.raises(URDFError, match=rf"<limit>: attribute {attr}='nan' is not a number"):
+            robodyn.Model.from_urdf(text)
 
 
 def test_zero_axis():

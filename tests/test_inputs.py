@@ -80,6 +80,10 @@ def test_models_are_immutable_including_named_configurations():
 def test_builtin_urdf_robots_take_loader_options():
     floating = robodyn.load("panda", floating_base=True)
     assert floating.nq == 14 and floating.joint_types[0] == "free"
+    assert "home" not in floating.named_configurations  # a 7-joint pose does not fit nq = 14
+    checked = robodyn.load("panda", check_inertia=True)
+    np.testing.assert_array_equal(checked.named_configurations["home"], [0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0,
+                                                                        np.pi / 2, np.pi / 4])
     with pytest.raises(robodyn.ModelError, match="does not take options"):
         robodyn.load("puma560", floating_base=True)
 

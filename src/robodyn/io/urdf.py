@@ -58,9 +58,12 @@ class _Context:
                 raise self.error(el, f"missing attribute {attr!r}")
             return float(default)
         try:
-            return float(raw)
+            value = float(raw)
         except ValueError:
-            raise self.error(el, f"attribute {attr}={raw!r} is not a number") from None
+            value = np.nan
+        if np.isnan(value):
+            raise self.error(el, f"attribute {attr}={raw!r} is not a number")
+        return value
 
     def origin(self, parent: Element) -> np.ndarray:
         el = parent.find("origin")
@@ -217,8 +220,6 @@ def _add_joint(ctx: _Context, builder: ModelBuilder, j: Element, mimic: str) -> 
     if lim is not None and jtype in ("revolute", "prismatic"):
         for side in ("lower", "upper"):
             value = ctx.scalar(lim, side, 0.0)
-            if np.isnan(value):
-                raise ctx.error(lim, f"attribute {side} is not a number")
             limits[side] = value if abs(value) < 1e300 else np.copysign(np.inf, value)  # huge: unlimited
     if lim is not None:
         for k in ("velocity", "effort"):

@@ -52,7 +52,6 @@ def _geometry(g) -> str:
 
 def urdf_text(model: Model) -> str:
     """URDF XML of `model` (numbers written with full precision)."""
-    body_link = {i: name for i, name in enumerate(model.body_names)}
     links: dict[str, list[str]] = {model.root_name: []}
     joints: list[str] = []
     geoms: dict[int, list[str]] = {}
@@ -60,9 +59,8 @@ def urdf_text(model: Model) -> str:
         geoms.setdefault(g.body, []).append(_geometry(g))
     links[model.root_name] += geoms.get(-1, [])
 
-    def parent_link(i: int) -> str:
-        p = model.parents[i]
-        return body_link[p] if p >= 0 else model.root_name
+    def link_of(body: int) -> str:
+        return model.body_names[body] if body >= 0 else model.root_name
 
     for i, name in enumerate(model.body_names):
         links[name] = [_inertial(model.inertial[i])] + geoms.get(i, [])
@@ -70,11 +68,11 @@ def urdf_text(model: Model) -> str:
         iq, iv = model.q_index[i], model.v_index[i]
         child = name
         offset = model.body_offsets[i]
-        has_offset = not np.allclose(offset, np.eye(4), rtol=0, atol=0)
+        has_offset = not np.array_equal(offset, np.eye(4))
         if has_offset:
             child = f"{name}_joint"
             links[child] = []
-        if jtype == FREE or model.joint_codes[i] == FREE:
+        if model.joint_codes[i] == FREE:
             body = f'<joint name={quoteattr(model.joint_names[i])} type="floating">'
         else:
             lo, hi = model.lower[iq], model.upper[iq]
@@ -92,7 +90,7 @@ def urdf_text(model: Model) -> str:
             body += "<limit " + " ".join(limit) + "/>"
             if model.viscous[iv] or model.coulomb[iv]:
                 body += f'<dynamics damping="{_num(model.viscous[iv])}" friction="{_num(model.coulomb[iv])}"/>'
-        body += f'<parent link={quoteattr(parent_link(i))}/><child link={quoteattr(child)}/>'
+        body += f'<parent link={quoteattr(link_of(model.parents[i]))}/><child link={quoteattr(child)}/>'
         body += _origin(model.joint_placements[i]) + "</joint>"
         joints.append(body)
         if has_offset:
@@ -101,8 +99,7 @@ def urdf_text(model: Model) -> str:
     for k, fname in enumerate(model.frame_names):
         if fname in links:
             continue
-        b = model.frame_bodies[k]
-        parent = body_link[b] if b >= 0 else model.root_name
+        parent = link_of(model.frame_bodies[k])
         links[fname] = []
         joints.append(f'<joint name={quoteattr(fname + "_fixed")} type="fixed"><parent link={quoteattr(parent)}/>'
                       f'<child link={quoteattr(fname)}/>{_origin(model.frame_placements[k])}</joint>')

@@ -161,7 +161,7 @@ class Model:
         set_("_buffers", (mf, mi))
         set_("_user_transforms", U)
         set_("_frame_buffers", pack_frames(self, U))
-        set_("_kernel_frames_are_user_frames", bool(np.allclose(U, np.eye(4), rtol=0, atol=0)))
+        set_("_kernel_frames_are_user_frames", bool(np.array_equal(U, np.broadcast_to(np.eye(4), U.shape))))
         set_("has_free_joint", bool(np.any(self.joint_codes == FREE)))
         # what the single-sample fast paths of the dynamics functions need, in one lookup
         set_("_single_sample", None if self.has_free_joint else (mf, mi, self.nv, (self.nv, self.nv)))

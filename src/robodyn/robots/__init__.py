@@ -27,25 +27,28 @@ _CONFIGURATIONS = {
 }
 
 
-def _with_configurations(model: Model, name: str) -> Model:
-    named = {k: np.array(v) for k, v in _CONFIGURATIONS.get(name, {}).items()}
+URDF_ROBOTS = {"panda": "panda.urdf", "ur5": "ur5.urdf"}
+
+
+def _urdf_robot(name: str, **options) -> Model:
+    """A built-in URDF robot (options as load_urdf) with its named configurations that fit its nq."""
+    from ..io.urdf import load_urdf
+
+    model = load_urdf(str(_DATA / URDF_ROBOTS[name]), **options)
+    named = {k: np.array(v) for k, v in _CONFIGURATIONS.get(name, {}).items() if len(v) == model.nq}
     return model.replace(named_configurations=named)
 
 
 @lru_cache(maxsize=None)
 def panda() -> Model:
     """Franka Emika Panda (7 DoF), hand and closed fingers lumped into panda_link7; tool frame panda_hand_tcp."""
-    from ..io.urdf import load_urdf
-
-    return _with_configurations(load_urdf(str(_DATA / "panda.urdf")), "panda")
+    return _urdf_robot("panda")
 
 
 @lru_cache(maxsize=None)
 def ur5() -> Model:
     """Universal Robots UR5 (6 DoF); tool frame tool0."""
-    from ..io.urdf import load_urdf
-
-    return _with_configurations(load_urdf(str(_DATA / "ur5.urdf")), "ur5")
+    return _urdf_robot("ur5")
 
 
 def puma560_data() -> dict:
@@ -197,9 +200,6 @@ def random_inertial_parameters(rng: np.random.Generator) -> np.ndarray:
 BUILTIN = {"panda": panda, "ur5": ur5, "puma560": puma560, "planar2": planar2}
 
 
-URDF_ROBOTS = {"panda": "panda.urdf", "ur5": "ur5.urdf"}
-
-
 def load(name_or_path: str | Path, **options) -> Model:
     """A built-in robot by name (panda, ur5, puma560, planar2, chainN, e.g. chain30) or a URDF path.
 
@@ -208,9 +208,7 @@ def load(name_or_path: str | Path, **options) -> Model:
     """
     key = str(name_or_path)
     if key in URDF_ROBOTS and options:
-        from ..io.urdf import load_urdf
-
-        return load_urdf(str(_DATA / URDF_ROBOTS[key]), **options)
+        return _urdf_robot(key, **options)
     if key in BUILTIN:
         try:
             return BUILTIN[key](**options)
