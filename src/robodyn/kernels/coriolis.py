@@ -19,20 +19,18 @@ from .dynamics import finite_row
 from .spatial import (
     BLOCK,
     add,
-    cross,
     cross_force,
     cross_motion,
-    dof_axis,
     dot,
+    free_axis,
     inertia_times,
     jit,
     joint_motion,
     joint_transform,
     kernel,
-    mat3,
     motion_to_child,
-    mul_mm,
-    mul_mv,
+    motion_to_parent,
+    pose_in_world,
     refresh_trig,
     scale,
     store3,
@@ -41,9 +39,11 @@ from .spatial import (
     transform_inertia_to_parent,
     trig_buffers,
     vec3,
+    world_axis,
 )
 
-# workspace per body: world R (9), p (3), body velocity in body coordinates (6), world inertia (10), Bc (36)
+# workspace per body: world R (9), p (3), body velocity in body coordinates (6), world inertia (10), Bc (36);
+# (R, p) in columns 0:12, where pose_in_world reads the parent's
 K_R, K_P, K_V, K_I, K_B = 0, 9, 12, 18, 28
 K_BODY = 64
 # workspace per dof: Psi (6), Psidot (6)
@@ -71,9 +71,7 @@ def coriolis(mf, mi, q, cq, sq, qd, C, w, wd, s6):
         parent = mi[b + I_PARENT]
         if parent >= 0:
             v, om = motion_to_child(R, p, vec3(w[parent], K_V), vec3(w[parent], K_V + 3))
-            Rp, pp = mat3(w[parent], K_R), vec3(w[parent], K_P)
-            p = add(pp, mul_mv(Rp, p))
-            R = mul_mm(Rp, R)
+            R, p = pose_in_world(w, parent, R, p)
         else:
             v = om = (0.0, 0.0, 0.0)
         vj, wj, _, _ = joint_motion(mf, mi, i, qd, qd)
@@ -83,16 +81,13 @@ def coriolis(mf, mi, q, cq, sq, qd, C, w, wd, s6):
         store3(w[i], K_V, v)
         store3(w[i], K_V + 3, om)
         # world-frame quantities: velocity at the world origin, inertia, motion subspace
-        ww = mul_mv(R, om)
-        vw = add(mul_mv(R, v), cross(p, ww))
+        vw, ww = motion_to_parent(R, p, v, om)
         Iw = transform_inertia_to_parent(mf, HF + BF * i + F_PHI, R, p)
         for k in range(10):
             w[i, K_I + k] = Iw[k]
         for c in range(mi[b + I_NV]):
             d = mi[b + I_IV] + c
-            bv, bw = dof_axis(mf, mi, i, c)
-            sw = mul_mv(R, bw)
-            sv = add(mul_mv(R, bv), cross(p, sw))
+            sv, sw = world_axis(mf, mi, i, c, R, p)
             store3(wd[d], K_PSI, sv)
             store3(wd[d], K_PSI + 3, sw)
             dv, dw = cross_motion(vw, ww, sv, sw)
@@ -101,8 +96,7 @@ def coriolis(mf, mi, q, cq, sq, qd, C, w, wd, s6):
         # B(I, v) column by column: B e = 1/2 [v x* (I e) + e x* (I v) - I (v x e)]
         Iv_f, Iv_n = inertia_times(w[i], K_I, vw, ww)
         for c in range(6):
-            ev = (1.0 if c == 0 else 0.0, 1.0 if c == 1 else 0.0, 1.0 if c == 2 else 0.0)
-            ew = (1.0 if c == 3 else 0.0, 1.0 if c == 4 else 0.0, 1.0 if c == 5 else 0.0)
+            ev, ew = free_axis(c)
             f1, n1 = inertia_times(w[i], K_I, ev, ew)
             f1, n1 = cross_force(vw, ww, f1, n1)
             f2, n2 = cross_force(ev, ew, Iv_f, Iv_n)

@@ -45,7 +45,6 @@ from .spatial import (
     cross,
     cross_force,
     cross_motion,
-    dof_axis,
     dot,
     force_to_parent,
     inertia_times,
@@ -58,9 +57,10 @@ from .spatial import (
     kernel_signature,
     mat3,
     motion_to_child,
-    mul_mm,
+    motion_to_parent,
     mul_mtv,
     mul_mv,
+    pose_in_world,
     refresh_trig,
     scale,
     store3,
@@ -69,6 +69,7 @@ from .spatial import (
     transform_inertia_to_parent,
     trig_buffers,
     vec3,
+    world_axis,
 )
 from .trig import sincos_block
 
@@ -229,16 +230,9 @@ def _rnea_one(mf, mi, q, qd, qdd, joint_terms, tau):
 
 # CRBA runs in world coordinates, so that composite inertias add as parameter vectors.
 # Workspace per body: world R (9), p (3), composite inertia (10); per dof: world Psi (6).
+# (R, p) in columns 0:12, where pose_in_world reads the parent's.
 C_R, C_P, C_I = 0, 9, 12
 C_BODY = 22
-
-
-@jit
-def world_axis(mf, mi, i, c, R, p):
-    """Column c of body i's motion subspace in world coordinates (at the world origin)."""
-    sv, sw = dof_axis(mf, mi, i, c)
-    ww = mul_mv(R, sw)
-    return add(mul_mv(R, sv), cross(p, ww)), ww
 
 
 @jit
@@ -255,9 +249,7 @@ def crba(mf, mi, q, cq, sq, use_armature, M, w, wd):
         R, p = joint_transform(mf, mi, i, q, cq, sq)
         parent = mi[b + I_PARENT]
         if parent >= 0:
-            Rp, pp = mat3(w[parent], C_R), vec3(w[parent], C_P)
-            p = add(pp, mul_mv(Rp, p))
-            R = mul_mm(Rp, R)
+            R, p = pose_in_world(w, parent, R, p)
         store_mat3(w[i], C_R, R)
         store3(w[i], C_P, p)
         I = transform_inertia_to_parent(mf, HF + BF * i + F_PHI, R, p)
@@ -323,7 +315,7 @@ def _crba_one(mf, mi, q, use_armature, M):
 # velocity-product acceleration c, motion subspace Psi (1-DoF joints), articulated inertia
 # blocks A, B, C ([[A, B], [B^T, C]], [linear; angular]), bias force pA, U = IA Psi, 1 / D, u,
 # acceleration a.
-# A and C are symmetric and stored as (xx, xy, xz, yy, yz, zz).
+# A and C are symmetric and stored as (xx, xy, xz, yy, yz, zz). (R, p) in columns 0:12 (pose_in_world).
 A_R, A_P, A_V, A_C, A_PSI, A_IA, A_IB, A_IC, A_PA, A_U, A_DINV, A_UU, A_ACC = (
     0, 9, 12, 18, 24, 30, 36, 45, 51, 57, 63, 64, 65)
 A_BODY = 71
@@ -417,20 +409,16 @@ def aba(mf, mi, q, cq, sq, qd, tau, fext, use_fext, joint_terms, qdd, w, m6, r6)
         R, p = joint_transform(mf, mi, i, q, cq, sq)
         parent = mi[b + I_PARENT]
         if parent >= 0:
-            Rp, pp = mat3(w[parent], A_R), vec3(w[parent], A_P)
-            p = add(pp, mul_mv(Rp, p))
-            R = mul_mm(Rp, R)
+            R, p = pose_in_world(w, parent, R, p)
             vp, wp = vec3(w[parent], A_V), vec3(w[parent], A_V + 3)
         else:
             vp = wp = (0.0, 0.0, 0.0)
         iv = mi[b + I_IV]
         if mi[b + I_CODE] == FREE:
-            lv, lw = mul_mv(R, vec3(qd, iv)), mul_mv(R, vec3(qd, iv + 3))
-            vj, wj = add(lv, cross(p, lw)), lw
+            vj, wj = motion_to_parent(R, p, vec3(qd, iv), vec3(qd, iv + 3))
         else:
             sv, sw = joint_axis(mf, i)
-            psi_w = mul_mv(R, sw)
-            psi_v = add(mul_mv(R, sv), cross(p, psi_w))
+            psi_v, psi_w = motion_to_parent(R, p, sv, sw)
             store3(w[i], A_PSI, psi_v)
             store3(w[i], A_PSI + 3, psi_w)
             vj, wj = scale(psi_v, qd[iv]), scale(psi_w, qd[iv])

@@ -15,7 +15,6 @@ from .spatial import (
     add,
     cross,
     cross_motion,
-    dof_axis,
     jit,
     joint_motion,
     joint_transform,
@@ -25,12 +24,14 @@ from .spatial import (
     mul_mm,
     mul_mtv,
     mul_mv,
+    pose_in_world,
     refresh_trig,
     store3,
     store_mat3,
     sub,
     trig_buffers,
     vec3,
+    world_axis,
 )
 
 REFERENCE_WORLD, REFERENCE_LOCAL, REFERENCE_ALIGNED = 0, 1, 2
@@ -43,9 +44,7 @@ def world_poses(mf, mi, q, cq, sq, pose):
         R, p = joint_transform(mf, mi, i, q, cq, sq)
         parent = mi[HI + BI * i + I_PARENT]
         if parent >= 0:
-            Rp, pp = mat3(pose[parent], 0), vec3(pose[parent], 9)
-            p = add(pp, mul_mv(Rp, p))
-            R = mul_mm(Rp, R)
+            R, p = pose_in_world(pose, parent, R, p)
         store_mat3(pose[i], 0, R)
         store3(pose[i], 9, p)
 
@@ -109,9 +108,7 @@ def frame_jacobian(mf, mi, Q, body, fT, reference, J):
             R, p = mat3(pose[i], 0), vec3(pose[i], 9)
             b = HI + BI * i
             for c in range(mi[b + I_NV]):
-                sv, sw = dof_axis(mf, mi, i, c)
-                w = mul_mv(R, sw)
-                v = add(mul_mv(R, sv), cross(p, w))
+                v, w = world_axis(mf, mi, i, c, R, p)
                 v, w = express_twist(v, w, Rf, pf, reference)
                 d = mi[b + I_IV] + c
                 for r in range(3):
@@ -129,9 +126,7 @@ def body_motions(mf, mi, q, cq, sq, qd, qdd, pose, vel, acc):
         if parent >= 0:
             v, w = motion_to_child(R, p, vec3(vel[parent], 0), vec3(vel[parent], 3))
             av, aw = motion_to_child(R, p, vec3(acc[parent], 0), vec3(acc[parent], 3))
-            Rp, pp = mat3(pose[parent], 0), vec3(pose[parent], 9)
-            p = add(pp, mul_mv(Rp, p))
-            R = mul_mm(Rp, R)
+            R, p = pose_in_world(pose, parent, R, p)
         else:
             v = w = av = aw = (0.0, 0.0, 0.0)
         vj, wj, ajv, ajw = joint_motion(mf, mi, i, qd, qdd)

@@ -13,7 +13,7 @@ import numpy as np
 
 from ..model.joints import FREE
 from ..model.layout import BI, HI, I_CODE, I_IQ, I_IV
-from .dynamics import aba, finite_row, rnea, runtime_false, runtime_one
+from .dynamics import A_BODY, W_BODY, aba, finite_row, rnea, runtime_false, runtime_one
 from .spatial import jit, kernel, mul_mv, quaternion_rotation
 from .trig import sincos_block
 
@@ -149,7 +149,7 @@ def simulate_chunk(pmf, pmi, pterms, cmf, cmi, cterms, code, gains, ilimit, tau_
     """
     nq, nv = Q.shape[1], V.shape[1]
     nb = max(pmi[0], cmi[0], 1)
-    w = np.empty((nb, 80))
+    w = np.empty((nb, max(A_BODY, W_BODY)))  # one workspace for the plant's ABA and the controller's RNEA
     m6, r6, fe = np.empty((6, 6)), np.empty(12), np.zeros((1, 6))
     cq, sq = np.empty(nq), np.empty(nq)
     tau, aux, qm, vm = np.empty(nv), np.empty(2 * nv), np.empty(nq), np.empty(nv)

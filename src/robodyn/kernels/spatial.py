@@ -249,10 +249,32 @@ def motion_to_child(R, p, v, w):
 
 
 @jit
+def motion_to_parent(R, p, v, w):
+    """A motion (v, w) in child coordinates, seen in the parent frame parent_T_child = (R, p)."""
+    wp = mul_mv(R, w)
+    return add(mul_mv(R, v), cross(p, wp)), wp
+
+
+@jit
 def force_to_parent(R, p, f, n):
     """A force (f, n) in child coordinates, seen in the parent frame."""
     fp = mul_mv(R, f)
     return fp, add(mul_mv(R, n), cross(p, fp))
+
+
+@jit
+def pose_in_world(poses, parent, R, p):
+    """The world pose of a body placed at (R, p) in its parent, whose world pose is stored as
+    poses[parent, 0:9] (R, row-major) and poses[parent, 9:12] (p)."""
+    Rp, pp = mat3(poses[parent], 0), vec3(poses[parent], 9)
+    return mul_mm(Rp, R), add(pp, mul_mv(Rp, p))
+
+
+@jit
+def world_axis(mf, mi, i, c, R, p):
+    """Column c of body i's motion subspace in world coordinates (at the world origin), body i at (R, p)."""
+    sv, sw = dof_axis(mf, mi, i, c)
+    return motion_to_parent(R, p, sv, sw)
 
 
 @jit
