@@ -31,9 +31,10 @@ class Oracle:
         self.pmodel = pin_model(urdf, floating)
         self.pdata = self.pmodel.createData()
         self.qmap, self.vmap = pin_velocity_permutation(self.model, self.pmodel)
+        #: Pinocchio's joint id of each robodyn body (the floating base is joint 1)
+        self.joint_ids = [self.pmodel.getJointId(j) if j != "root_joint" else 1 for j in self.model.joint_names]
         cols = []
-        for j in self.model.joint_names:
-            jid = self.pmodel.getJointId(j) if j != "root_joint" else 1
+        for jid in self.joint_ids:
             cols += list(range(10 * (jid - 1), 10 * jid))
         self.param_cols = np.array(cols)
         # robodyn's body frame is Pinocchio's joint frame times the body offset (standard DH):
@@ -155,8 +156,7 @@ def test_external_forces(oracle):
     qdd = robodyn.forward_dynamics(m, Q, V, tau, F, friction=False, armature=False)
     for k in range(len(Q)):
         fext = [pin.Force.Zero() for _ in range(pm.njoints)]
-        for i, j in enumerate(m.joint_names):
-            jid = pm.getJointId(j) if j != "root_joint" else 1
+        for i, jid in enumerate(oracle.joint_ids):
             fext[jid] = oracle.force(i, F[k, i])
         q, v, a = oracle.q(Q[k]), oracle.v(V[k]), oracle.v(A[k])
         close(tau[k], oracle.back(pin.rnea(pm, pd, q, v, a, fext)))

@@ -7,6 +7,7 @@ import numpy as np
 from numba import njit
 
 from .errors import DataError
+from .model.joints import FREE
 
 Array = np.ndarray
 
@@ -28,6 +29,15 @@ def kernel_array(x, name: str) -> Array:
     except (TypeError, ValueError):
         raise DataError(f"{name} must be an array of numbers, got {type(x).__name__}") from None
     return arr if arr.flags.writeable else arr.copy()
+
+
+def per_joint(value, n: int) -> Array | None:
+    """`value` (one number or n of them) as n floats, or None when it has another shape (or is not numbers)."""
+    try:
+        g = np.atleast_1d(np.asarray(value, dtype=float))
+    except (TypeError, ValueError):
+        return None
+    return np.broadcast_to(g, (n,)).copy() if g.shape in ((1,), (n,)) else None
 
 
 def as_batch(x, width: int, name: str, names: tuple[str, ...] | None = None) -> tuple[Array, bool]:
@@ -74,6 +84,23 @@ def batches(*named) -> tuple[list[Array], bool]:
     return arrays, all(singles)
 
 
+def coordinates(model, name: str) -> tuple[int, tuple[str, ...]]:
+    """Width and coordinate names of a named input: a configuration when the name starts with
+    'q' (q, q0, q1: nq wide), else a velocity-sized vector (v, a, tau: nv wide)."""
+    return (model.nq, model.configuration_names) if name[0] == "q" else (model.nv, model.velocity_names)
+
+
+def checked_states(model, **inputs) -> tuple[list[Array], bool]:
+    """Finite 2-D batches of the named configurations and velocity-sized inputs (see `coordinates`),
+    checked against each other and against the model (free-joint quaternions not zero)."""
+    arrays, single = batches(*((name, value, *coordinates(model, name)) for name, value in inputs.items()))
+    for name, arr in zip(inputs, arrays):
+        report_nonfinite(arr, name, single, coordinates(model, name)[1])
+        if name[0] == "q":
+            check_quaternions(model, arr, single, name)
+    return arrays, single
+
+
 def positive(name: str, x) -> float:
     """x as a float, or a DataError unless it is positive and finite."""
     try:
@@ -87,8 +114,8 @@ def positive(name: str, x) -> float:
 
 def check_quaternions(model, Q: Array, single: bool, name: str = "q") -> None:
     """DataError when a free joint's quaternion in Q (N, nq) is (nearly) zero or not finite."""
-    from .model.joints import FREE
-
+    if not model.has_free_joint:
+        return
     for i in np.flatnonzero(model.joint_codes == FREE):
         k = model.q_index[i] + 3
         norm = np.linalg.norm(Q[:, k : k + 4], axis=1)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._inputs import batches, check_quaternions, report_nonfinite
+from ._inputs import batches, check_quaternions, checked_states
 from .model.joints import FREE
 from .model.model import Model
 from .model.spatial import _se3_V, quaternion_multiply, quaternion_to_matrix, quaternion_to_rotvec
@@ -32,10 +32,7 @@ def _free_joints(model: Model):
 
 def integrate(model: Model, q, v, dt: float = 1.0) -> Array:
     """Configuration reached from q moving with velocity v for dt seconds (shape of q)."""
-    (Q, V), single = batches(("q", q, model.nq, None), ("v", v, model.nv, None))
-    report_nonfinite(Q, "q", single, model.configuration_names)
-    report_nonfinite(V, "v", single, model.velocity_names)
-    check_quaternions(model, Q, single)
+    (Q, V), single = checked_states(model, q=q, v=v)
     step = V * float(dt)
     out = Q.copy()
     simple_q = np.ones(model.nq, bool)
@@ -54,11 +51,7 @@ def integrate(model: Model, q, v, dt: float = 1.0) -> Array:
 
 def difference(model: Model, q0, q1) -> Array:
     """Velocity v (for dt = 1) with integrate(q0, v) = q1 (shape (nv,) or (N, nv))."""
-    (Q0, Q1), single = batches(("q0", q0, model.nq, None), ("q1", q1, model.nq, None))
-    report_nonfinite(Q0, "q0", single, model.configuration_names)
-    report_nonfinite(Q1, "q1", single, model.configuration_names)
-    check_quaternions(model, Q0, single, "q0")
-    check_quaternions(model, Q1, single, "q1")
+    (Q0, Q1), single = checked_states(model, q0=q0, q1=q1)
     out = np.empty((Q0.shape[0], model.nv))
     simple_q = np.ones(model.nq, bool)
     simple_v = np.ones(model.nv, bool)

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _parallel
-from ._inputs import batches, check_quaternions, report_nonfinite
+from ._inputs import checked_states
 from .errors import DataError
 from .kernels import kinematics as _k
 from .model.model import Model
@@ -33,10 +33,7 @@ def _reference(reference: str) -> int:
 
 
 def _configurations(model: Model, q) -> tuple[Array, bool]:
-    (Q,), single = batches(("q", q, model.nq, model.configuration_names))
-    report_nonfinite(Q, "q", single, model.configuration_names)
-    if model.has_free_joint:
-        check_quaternions(model, Q, single)
+    (Q,), single = checked_states(model, q=q)
     return Q, single
 
 
@@ -103,14 +100,7 @@ def frame_jacobian(model: Model, q, frame: str | int, reference: str = "world") 
 
 
 def _frame_motion(model, q, v, a, frame, reference, classical):
-    (Q, V, A), single = batches(("q", q, model.nq, model.configuration_names),
-                                ("v", v, model.nv, model.velocity_names),
-                                ("a", a, model.nv, model.velocity_names))
-    for name, arr, names in (("q", Q, model.configuration_names), ("v", V, model.velocity_names),
-                             ("a", A, model.velocity_names)):
-        report_nonfinite(arr, name, single, names)
-    if model.has_free_joint:
-        check_quaternions(model, Q, single)
+    (Q, V, A), single = checked_states(model, q=q, v=v, a=a)
     body, fT = _frame(model, frame)
     ref = _reference(reference)
     n = Q.shape[0]

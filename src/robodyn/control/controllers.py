@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._inputs import per_joint
 from ..dynamics import gravity_torques, inverse_dynamics, mass_matrix
 from ..errors import DataError, ModelError
 from ..kernels import simulation as _k
@@ -30,10 +31,9 @@ Array = np.ndarray
 
 
 def _gains(value, n: int, name: str, allow_inf: bool = False) -> Array:
-    try:
-        g = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
-    except ValueError:
-        raise DataError(f"{name} needs {n} values (one per joint) or one, got {np.shape(value)}") from None
+    g = per_joint(value, n)
+    if g is None:
+        raise DataError(f"{name} needs {n} values (one per joint) or one, got {np.shape(value)}")
     if np.any(np.isnan(g)) or (not allow_inf and not np.all(np.isfinite(g))) or np.any(g < 0):
         raise DataError(f"{name} must be {'' if allow_inf else 'finite and '}non-negative, got {value!r}")
     return g
@@ -56,10 +56,10 @@ class Controller:
                                                               ("kd", self.kd))])
 
     def per_joint(self, gains, nv: int, name: str) -> Array:
-        g = np.atleast_1d(np.asarray(gains, dtype=float))
-        if g.shape not in ((1,), (nv,)):
-            raise DataError(f"controller {self.name!r}: {name} has {g.size} values for a model with {nv} joints")
-        return np.broadcast_to(g, (nv,)).copy()
+        g = per_joint(gains, nv)
+        if g is None:
+            raise DataError(f"controller {self.name!r}: {name} has {np.size(gains)} values for a model with {nv} joints")
+        return g
 
     def reset(self) -> None:
         """Clear internal state (the PID integral)."""

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import _parallel
-from .._inputs import batches, check_quaternions, kernel_array, nonfinite_error
+from .._inputs import batches, check_quaternions, coordinates, kernel_array, nonfinite_error
 from ..errors import DataError
 from ..model.model import Model
 
@@ -19,23 +19,16 @@ def state_batches(model: Model, **inputs) -> tuple[list[Array], bool]:
     """2-D batches of q (nq) and velocity-sized inputs (nv), checked against each other."""
     fast = []
     for name, value in inputs.items():  # one sample as writable contiguous 1-D float64 arrays: views
-        width = model.nq if name[0] == "q" else model.nv
+        width = coordinates(model, name)[0]
         if (type(value) is not NDARRAY or value.ndim != 1 or value.shape[0] != width or value.dtype != np.float64
                 or not value.flags.c_contiguous or not value.flags.writeable):
             break
         fast.append(value.reshape(1, width))
+    if len(fast) == len(inputs):
+        arrays, single = fast, True
     else:
-        if model.has_free_joint and "q" in inputs:
-            check_quaternions(model, fast[0], True)
-        return fast, True
-    named = []
-    for name, value in inputs.items():
-        if name.startswith("q"):
-            named.append((name, value, model.nq, model.configuration_names))
-        else:
-            named.append((name, value, model.nv, model.velocity_names))
-    arrays, single = batches(*named)
-    if model.has_free_joint and "q" in inputs:
+        arrays, single = batches(*((name, value, *coordinates(model, name)) for name, value in inputs.items()))
+    if "q" in inputs:
         check_quaternions(model, arrays[list(inputs).index("q")], single)
     return arrays, single
 
@@ -99,6 +92,5 @@ def raise_nonfinite(model: Model, k: int, single: bool, **arrays) -> None:
         row = arr[k]
         bad = np.flatnonzero(~np.isfinite(row))
         if bad.size:
-            names = model.configuration_names if name.startswith("q") else model.velocity_names
-            raise nonfinite_error(arr, k * arr.shape[1] + int(bad[0]), name, single, names)
+            raise nonfinite_error(arr, k * arr.shape[1] + int(bad[0]), name, single, coordinates(model, name)[1])
     raise DataError(f"inputs of sample {k} are not finite")  # pragma: no cover - the kernel saw one

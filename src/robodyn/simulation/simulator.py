@@ -23,7 +23,7 @@ from typing import Callable
 
 import numpy as np
 
-from .._inputs import positive
+from .._inputs import per_joint, positive
 from ..control.controllers import Controller
 from ..control.references import Reference
 from ..errors import DataError, SimulationError
@@ -139,10 +139,9 @@ def simulate(model: Model, controller: Controller | Callable | None = None, q0=N
     elif torque_limits is False or torque_limits is None:
         tau_limit = np.full(model.nv, np.inf)
     else:
-        tau_limit = np.atleast_1d(np.asarray(torque_limits, dtype=float))
-        if tau_limit.shape not in ((1,), (model.nv,)) or np.any(np.isnan(tau_limit)) or np.any(tau_limit <= 0):
+        tau_limit = per_joint(torque_limits, model.nv)
+        if tau_limit is None or np.any(np.isnan(tau_limit)) or np.any(tau_limit <= 0):
             raise DataError(f"torque_limits must be positive, one value or {model.nv}, got {torque_limits!r}")
-        tau_limit = np.broadcast_to(tau_limit, (model.nv,)).copy()
     pmf, pmi, pterms = _plant_buffers(model, dt, integrator == "implicit-damping", friction, armature)
 
     builtin = isinstance(controller, Controller) and controller.code != _k.CTRL_EXTERNAL
