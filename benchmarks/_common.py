@@ -50,12 +50,6 @@ def machine() -> str:
             + ", ".join(f"{k} {v}" for k, v in versions.items()))
 
 
-def markdown_table(headers: list[str], rows: list[list]) -> str:
-    out = ["| " + " | ".join(headers) + " |", "|" + "|".join("---" for _ in headers) + "|"]
-    out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
-    return "\n".join(out)
-
-
 def run_python(code: str, env: dict | None = None) -> str:
     """Run Python code in a fresh interpreter and return its stdout."""
     full_env = dict(os.environ, **(env or {}))

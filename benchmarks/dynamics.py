@@ -21,9 +21,10 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
 import pinocchio as pin  # noqa: E402
-from _common import calls_for, machine, markdown_table, median_time, run_python  # noqa: E402
+from _common import calls_for, machine, median_time, run_python  # noqa: E402
 
 import robodyn  # noqa: E402
+from robodyn.info import markdown_table  # noqa: E402
 
 
 def pin_model(model: robodyn.Model):

@@ -21,13 +21,14 @@ import warnings
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
-from _common import machine, markdown_table  # noqa: E402
+from _common import machine  # noqa: E402
 
 import robodyn  # noqa: E402
 from robodyn.control import fourier_series  # noqa: E402
 from robodyn.identification import OLS, IdentificationWarning, find_base_parameters  # noqa: E402
 from robodyn.identification.demo import perturbed_robot  # noqa: E402
 from robodyn.identification.preprocess import Samples  # noqa: E402
+from robodyn.info import markdown_table  # noqa: E402
 
 
 def samples(model, plant, n: int, rng) -> Samples:

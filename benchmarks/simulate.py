@@ -17,11 +17,12 @@ import sys
 
 sys.path.insert(0, os.path.dirname(__file__))
 import mujoco  # noqa: E402
-from _common import machine, markdown_table, median_time  # noqa: E402
+from _common import machine, median_time  # noqa: E402
 
 import robodyn  # noqa: E402
 from robodyn.control import ComputedTorque  # noqa: E402
 from robodyn.control.study import study_reference  # noqa: E402
+from robodyn.info import markdown_table  # noqa: E402
 
 
 def mujoco_model(model: robodyn.Model):

@@ -86,6 +86,8 @@ def test_builtin_urdf_robots_take_loader_options():
                                                                         np.pi / 2, np.pi / 4])
     with pytest.raises(robodyn.ModelError, match="does not take options"):
         robodyn.load("puma560", floating_base=True)
+    np.testing.assert_array_equal(checked.home_configuration(), checked.named_configurations["home"])
+    np.testing.assert_array_equal(floating.home_configuration(), floating.neutral_configuration())
 
 
 def test_single_sample_kernels_are_compiled_for_one_signature_only():

@@ -45,7 +45,7 @@ def cmd_simulate(args) -> int:
     from .simulation import SensorNoise, simulate
 
     model = _load(args.robot)
-    q0 = model.named_configurations.get("home", model.neutral_configuration())
+    q0 = model.home_configuration()
     reference = make_reference(model, args.trajectory, q0, args.amplitude, args.duration, seed=args.seed)
     reference.check_model_limits(model)
     controller = _controller(args.controller, model, args.omega, args.zeta, q0)
@@ -87,16 +87,7 @@ def cmd_excite(args) -> int:
     ex.reference.check_limits(limits.lower, limits.upper, limits.velocity, limits.acceleration, names=model.joint_names)
     out = Path(args.out)
     ex.reference.save_csv(out, args.dt, model.joint_names)
-    coeff = out.with_suffix(".json")
-    import json
-
-    from ._files import atomic_write_text
-
-    r = ex.reference
-    atomic_write_text(coeff, json.dumps({"robot": model.name, "period": r.period, "harmonics": r.harmonics,
-                                         "q0": r.q0.tolist(), "a": r.a.tolist(), "b": r.b.tolist(),
-                                         "condition_number": ex.condition,
-                                         "random_condition_number": ex.random_condition}, indent=1))
+    coeff = ex.save_json(out.with_suffix(".json"), model.name)
     print(ex.summary())
     print(f"wrote {out} (t, q_, dq_, ddq_ columns at {1 / args.dt:g} Hz) and {coeff} (Fourier coefficients)")
     return 0
@@ -111,7 +102,7 @@ def cmd_identify(args) -> int:
     if args.rate:
         prep["rate"] = args.rate
     run = identify(model, args.log, method=args.method, validation_log=args.validate,
-                   validation_fraction=args.holdout if args.validate is None else 0.0, prepare_options=prep,
+                   validation_fraction=args.holdout, prepare_options=prep,
                    out_dir=args.out, progress=ProgressBar("identify"))
     print(run.summary())
     print("wrote " + ", ".join(str(f) for f in run.files))

@@ -34,8 +34,9 @@ def run_demo(out_dir: str = "out/demo") -> int:
     v, a = np.full(model.nv, 0.5), np.zeros(model.nv)
     print("gravity torques g(q) [N m]      =", gravity_torques(model, q))
     print("Coriolis torques C(q, qd) qd    =", coriolis_matrix(model, q, v) @ v)
-    print("inverse dynamics tau (a = 0)    =", inverse_dynamics(model, q, v, a))
-    print("forward dynamics of that tau    =", forward_dynamics(model, q, v, inverse_dynamics(model, q, v, a)))
+    tau = inverse_dynamics(model, q, v, a)
+    print("inverse dynamics tau (a = 0)    =", tau)
+    print("forward dynamics of that tau    =", forward_dynamics(model, q, v, tau))
     print("mass matrix M(q) [kg m^2]:")
     print(mass_matrix(model, q))
 

@@ -19,6 +19,13 @@ def table(headers: list[str], rows: list[list], align: str | None = None) -> str
     return "\n".join(line.rstrip() for line in lines)
 
 
+def markdown_table(headers: list[str], rows: list[list]) -> str:
+    """A Markdown (GitHub) table."""
+    out = ["| " + " | ".join(headers) + " |", "|" + "|".join("---" for _ in headers) + "|"]
+    out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return "\n".join(out)
+
+
 def _limit(lo: float, hi: float) -> str:
     if not np.isfinite(lo) and not np.isfinite(hi):
         return "unlimited"

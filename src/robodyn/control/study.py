@@ -157,7 +157,7 @@ def compare_controllers(model: Model | str = "panda", omega: float = 20.0, zeta:
                         payload: float = 2.0, scale_error: float = 0.2, flange: str | None = None) -> Study:
     """Run PID and computed torque with a perfect model and with model error (see the module doc)."""
     model = load(model) if isinstance(model, str) else model
-    q0 = model.named_configurations.get("home", model.neutral_configuration())
+    q0 = model.home_configuration()
     reference = study_reference(model, q0)
     reference.check_model_limits(model)
     duration = reference.duration + 0.3

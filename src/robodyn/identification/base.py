@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from ..dynamics import joint_torque_regressor, regressor_parameter_names, regressor_parameters
+from ..dynamics import joint_torque_regressor, regressor_parameter_names
 from ..model.model import Model
 
 Array = np.ndarray
@@ -93,7 +93,8 @@ def find_base_parameters(model: Model, *, friction: bool = False, offset: bool =
     Q = model.random_configuration(samples, rng=rng)
     V, A = rng.normal(size=(samples, model.nv)), rng.normal(size=(samples, model.nv))
     opts = dict(friction=friction, offset=offset, armature=armature)
-    Y = joint_torque_regressor(model, Q, V, A, **opts).reshape(-1, len(regressor_parameters(model, **opts)))
+    Y = joint_torque_regressor(model, Q, V, A, **opts)
+    Y = Y.reshape(-1, Y.shape[-1])
     # Columns that are zero up to rounding move no torque. The others are scaled to unit norm
     # so that the pivoting ranks them by independence rather than by their units.
     norms = np.linalg.norm(Y, axis=0)

@@ -65,7 +65,7 @@ def run_identification_demo(model: Model, out_dir, seed: int = 0) -> str:
                  + ("yes" if run.result.standard is not None else "no"))
     lines.append(run.validation.summary())
     identified = run.result.identified_model()
-    q0 = model.named_configurations.get("home", model.neutral_configuration())
+    q0 = model.home_configuration()
     ref = study_reference(model, q0)
     rows = []
     noise = SensorNoise(q=1e-5, v=0.01, seed=seed)  # what the controller sees on a real arm

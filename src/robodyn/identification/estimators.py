@@ -230,17 +230,23 @@ class IdentificationResult:
             viscous=np.maximum([fr[j]["viscous"] for j in self.model.joint_names], 0.0),
             coulomb=np.maximum([fr[j]["coulomb"] for j in self.model.joint_names], 0.0))
 
+    def parameter_rows(self, width: int | None = None) -> list[list]:
+        """[index, estimate, std, %sigma, description (cut to `width`)] per base parameter, formatted."""
+        return [[k, f"{self.phi_b[k]:.6g}", f"{self.std[k]:.3g}", f"{self.relative_std[k]:.2f}", d[:width]]
+                for k, d in enumerate(self.base.descriptions())]
+
+    def residual_rows(self) -> list[list]:
+        """[joint, residual RMS N m, relative %] per joint, formatted."""
+        return [[j, f"{r:.4g}", f"{100 * rr:.2f}"] for j, r, rr in
+                zip(self.model.joint_names, self.residual_rms, self.relative_residual_rms)]
+
     def summary(self, rows: int | None = None) -> str:
         head = (f"{self.method}: {self.base.count} base parameters from {self.samples} samples; condition number "
                 f"{self.cond:.3g}; rank tolerance {self.base.tolerance:g}; std include a factor "
                 f"{np.sqrt(self.noise_correlation):.2f} for correlated residuals")
-        desc = self.base.descriptions()
-        lines = [[k, f"{self.phi_b[k]:.6g}", f"{self.std[k]:.3g}", f"{self.relative_std[k]:.2f}", desc[k][:80]]
-                 for k in range(self.base.count)][:rows]
-        res = [[j, f"{r:.4g}", f"{100 * rr:.2f}"] for j, r, rr in
-               zip(self.model.joint_names, self.residual_rms, self.relative_residual_rms)]
-        out = [head, table(["#", "estimate", "std", "%sigma", "base parameter"], lines, align="rrrrl"),
-               table(["joint", "residual RMS N m", "relative %"], res, align="lrr")]
+        out = [head, table(["#", "estimate", "std", "%sigma", "base parameter"], self.parameter_rows(80)[:rows],
+                           align="rrrrl"),
+               table(["joint", "residual RMS N m", "relative %"], self.residual_rows(), align="lrr")]
         if self.standard is not None:
             out.append("physically consistent: every pseudo-inertia positive definite" if is_physical(
                 self.standard[: 10 * self.model.nbodies]) else "WARNING: not physically consistent")
@@ -312,12 +318,12 @@ class Estimator:
             res = self._residuals(samples, phi_b)
             used = np.ones_like(res, bool) if samples.weights is None else samples.weights > 0
             rss_j, count_j = np.sum((res * used) ** 2, axis=0), np.maximum(used.sum(axis=0), 1)
-        rms = np.sqrt(rss_j / count_j)
+        rms_j = np.sqrt(rss_j / count_j)
         sigma2 = float(np.sum(rss_j * w**2)) / max(float(np.sum(count_j)) - p, 1.0)
         inflation = self._inflation(samples, phi_b)
         Rinv = scipy.linalg.solve_triangular(prob.R + np.eye(p) * rank_tol * (s[-1] <= rank_tol), np.eye(p))
         std = np.sqrt(inflation * sigma2 * np.sum(Rinv**2, axis=1))
-        rel = rms / np.maximum(np.sqrt(np.mean(samples.tau**2, axis=0)), 1e-12)
+        rel = rms_j / torque_scale(samples.tau)
         if cond > 1e4:
             notes.append(f"condition number {cond:.3g}: the data excite some parameters poorly")
         with np.errstate(divide="ignore"):
@@ -326,7 +332,7 @@ class Estimator:
             notes.append(f"{len(poor)} base parameters have %sigma above 50 (poorly excited), e.g. {poor[:3]}")
         for note in notes:
             warnings.warn(note, IdentificationWarning, stacklevel=2)
-        self.result_ = IdentificationResult(self.method, self.model, self.base, phi_b, std, cond, rms, rel,
+        self.result_ = IdentificationResult(self.method, self.model, self.base, phi_b, std, cond, rms_j, rel,
                                             len(samples), standard, notes, inflation)
         return self
 
@@ -352,8 +358,7 @@ class Estimator:
 
     def score(self, samples: Samples) -> Array:
         """Relative RMS torque error per joint on `samples` (0 is perfect)."""
-        err = samples.tau - self.predict(samples)
-        return np.sqrt(np.mean(err**2, axis=0)) / np.maximum(np.sqrt(np.mean(samples.tau**2, axis=0)), 1e-12)
+        return rms(samples.tau - self.predict(samples)) / torque_scale(samples.tau)
 
 
 class OLS(Estimator):
@@ -373,6 +378,16 @@ class WLS(OLS):
         sigma = np.maximum(ols.residual_rms, 1e-12)
         self.joint_sigma_ = sigma
         return 1.0 / sigma
+
+
+def rms(x: Array) -> Array:
+    """Per-joint RMS of x (N, n)."""
+    return np.sqrt(np.mean(x**2, axis=0))
+
+
+def torque_scale(tau: Array) -> Array:
+    """Per-joint RMS of the torques tau (N, n), floored at 1e-12 N m: the scale of relative errors."""
+    return np.maximum(rms(tau), 1e-12)
 
 
 def _prior_vector(model: Model, base: BaseParameters, prior: Array | None) -> Array:

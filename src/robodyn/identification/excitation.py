@@ -14,11 +14,14 @@ regressor sampled along one period.
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from scipy.optimize import minimize
 
+from .._files import atomic_write_text
 from ..control.references import FourierReference, fourier_at_rest
 from ..errors import DataError
 from ..model.model import Model
@@ -75,6 +78,16 @@ class Excitation:
                 f"{self.condition:.4g} (a random Fourier trajectory within the same limits: {self.random_condition:.4g}, "
                 f"{self.random_condition / self.condition:.1f}x higher)")
 
+    def to_dict(self, robot: str) -> dict:
+        """The Fourier coefficients (q(t) = q0 + sum_k a_k sin + b_k cos, see FourierReference) and conditioning."""
+        r = self.reference
+        return {"robot": robot, "period": r.period, "harmonics": r.harmonics, "q0": r.q0.tolist(), "a": r.a.tolist(),
+                "b": r.b.tolist(), "condition_number": self.condition, "random_condition_number": self.random_condition}
+
+    def save_json(self, path, robot: str) -> Path:
+        """`to_dict` as JSON, written atomically."""
+        return atomic_write_text(path, json.dumps(self.to_dict(robot), indent=1))
+
 
 def random_excitation(model: Model, q_start: Array, period: float, harmonics: int, limits: ExcitationLimits,
                       rng) -> FourierReference:
@@ -92,7 +105,7 @@ def design_excitation(model: Model, period: float = 10.0, harmonics: int = 5, *,
     if model.has_free_joint:
         raise DataError("excitation design works in joint space and needs a fixed-base model")
     n = model.nv
-    q_start = model.named_configurations.get("home", model.neutral_configuration()) if q_start is None else np.asarray(q_start, float)
+    q_start = model.home_configuration() if q_start is None else np.asarray(q_start, float)
     limits = limits or ExcitationLimits.of(model)
     if np.any(q_start < limits.lower) or np.any(q_start > limits.upper):
         j = int(np.argmax((q_start < limits.lower) | (q_start > limits.upper)))

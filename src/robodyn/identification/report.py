@@ -11,10 +11,10 @@ import numpy as np
 from .._files import atomic_write_text
 from .._plots import joint_grid, save_png
 from ..dynamics import inverse_dynamics
-from ..info import table
+from ..info import markdown_table, table
 from ..model.model import Model
 from .data import check_log, load_log
-from .estimators import ESTIMATORS, Estimator, IdentificationResult
+from .estimators import ESTIMATORS, Estimator, IdentificationResult, rms, torque_scale
 from .physical import is_physical
 from .preprocess import Samples, prepare
 
@@ -32,21 +32,32 @@ class Validation:
     cad_relative: Array
     samples: int
 
-    def summary(self) -> str:
-        rows = [[j, f"{r:.4g}", f"{100 * rr:.2f}", f"{c:.4g}", f"{100 * cr:.2f}"]
+    HEADERS = ("joint", "identified RMS N m", "identified %", "CAD RMS N m", "CAD %")
+
+    def rows(self) -> list[list]:
+        """One formatted row per joint (see HEADERS)."""
+        return [[j, f"{r:.4g}", f"{100 * rr:.2f}", f"{c:.4g}", f"{100 * cr:.2f}"]
                 for j, r, rr, c, cr in zip(self.joint_names, self.rms, self.relative, self.cad_rms, self.cad_relative)]
-        return (f"validation on {self.samples} held-out samples:\n"
-                + table(["joint", "identified RMS N m", "identified %", "CAD RMS N m", "CAD %"], rows, align="lrrrr"))
+
+    def summary(self) -> str:
+        return f"validation on {self.samples} held-out samples:\n" + table(self.HEADERS, self.rows(), align="lrrrr")
 
 
-def validate(estimator: Estimator, samples: Samples, cad: Model | None = None) -> Validation:
-    """Predict the held-out torques with the identified model and with the CAD model (its friction included)."""
+def predictions(estimator: Estimator, samples: Samples, cad: Model | None = None) -> tuple[Array, Array]:
+    """Torques (N, n) at the samples' states predicted by the identified model and by the CAD
+    model (the estimator's model unless given; its friction included)."""
     cad = cad or estimator.model
-    tau_rms = np.maximum(np.sqrt(np.mean(samples.tau**2, axis=0)), 1e-12)
-    err = samples.tau - estimator.predict(samples)
-    cad_err = samples.tau - inverse_dynamics(cad, samples.q, samples.v, samples.a, armature=False)
-    rms, cad_rms = np.sqrt(np.mean(err**2, axis=0)), np.sqrt(np.mean(cad_err**2, axis=0))
-    return Validation(estimator.model.joint_names, rms, rms / tau_rms, cad_rms, cad_rms / tau_rms, len(samples))
+    return estimator.predict(samples), inverse_dynamics(cad, samples.q, samples.v, samples.a, armature=False)
+
+
+def validate(estimator: Estimator, samples: Samples, cad: Model | None = None,
+             predicted: tuple[Array, Array] | None = None) -> Validation:
+    """Predict the held-out torques with the identified model and with the CAD model (its friction
+    included); `predicted`: the two predictions if already made (see `predictions`)."""
+    pred, cad_pred = predicted if predicted is not None else predictions(estimator, samples, cad)
+    scale = torque_scale(samples.tau)
+    err, cad_err = rms(samples.tau - pred), rms(samples.tau - cad_pred)
+    return Validation(estimator.model.joint_names, err, err / scale, cad_err, cad_err / scale, len(samples))
 
 
 @dataclass
@@ -96,10 +107,10 @@ def parameters_json(result: IdentificationResult, validation: Validation | None 
     return out
 
 
-def torque_plot(estimator: Estimator, samples: Samples, path: Path, cad: Model | None = None) -> Path:
-    """Measured against predicted torque per joint (PNG)."""
-    pred = estimator.predict(samples)
-    cad_pred = inverse_dynamics(cad or estimator.model, samples.q, samples.v, samples.a, armature=False)
+def torque_plot(estimator: Estimator, samples: Samples, path: Path, cad: Model | None = None,
+                predicted: tuple[Array, Array] | None = None) -> Path:
+    """Measured against predicted torque per joint (PNG); `predicted` as for `validate`."""
+    pred, cad_pred = predicted if predicted is not None else predictions(estimator, samples, cad)
     n = samples.tau.shape[1]
     fig, axes = joint_grid(n, panel_width=3.8)
     for j in range(n):
@@ -121,21 +132,14 @@ def report_markdown(run: Identification) -> str:
     lines = [f"# Identification of {r.model.name}", "", f"Method: {r.method}. Samples: {r.samples}. "
              f"Condition number of the base regressor: {r.cond:.4g}.", "",
              "## Preprocessing", "", "```", json.dumps(run.fit_samples.info, indent=1, default=str), "```", "",
-             "## Base parameters", "", "| # | estimate | std | %σ | combination |", "|---|---|---|---|---|"]
-    for k, d in enumerate(r.base.descriptions()):
-        lines.append(f"| {k} | {r.phi_b[k]:.6g} | {r.std[k]:.3g} | {r.relative_std[k]:.2f} | {d} |")
-    lines += ["", "## Friction", "", "| joint | viscous N m s/rad | Coulomb N m | offset N m |", "|---|---|---|---|"]
-    for j, f in r.friction.items():
-        lines.append(f"| {j} | {f['viscous']:.5g} | {f['coulomb']:.5g} | {f['offset']:.5g} |")
-    lines += ["", "## Residuals on the fitted data", "", "| joint | RMS N m | relative % |", "|---|---|---|"]
-    for j, x, y in zip(r.model.joint_names, r.residual_rms, r.relative_residual_rms):
-        lines.append(f"| {j} | {x:.4g} | {100 * y:.2f} |")
+             "## Base parameters", "", markdown_table(["#", "estimate", "std", "%σ", "combination"], r.parameter_rows())]
+    friction = [[j, f"{f['viscous']:.5g}", f"{f['coulomb']:.5g}", f"{f['offset']:.5g}"] for j, f in r.friction.items()]
+    lines += ["", "## Friction", "", markdown_table(["joint", "viscous N m s/rad", "Coulomb N m", "offset N m"], friction)]
+    lines += ["", "## Residuals on the fitted data", "", markdown_table(["joint", "RMS N m", "relative %"],
+                                                                        r.residual_rows())]
     if run.validation is not None:
         v = run.validation
-        lines += ["", f"## Validation on {v.samples} held-out samples", "",
-                  "| joint | identified RMS N m | identified % | CAD RMS N m | CAD % |", "|---|---|---|---|---|"]
-        for j, a, b, c, d in zip(v.joint_names, v.rms, v.relative, v.cad_rms, v.cad_relative):
-            lines.append(f"| {j} | {a:.4g} | {100 * b:.2f} | {c:.4g} | {100 * d:.2f} |")
+        lines += ["", f"## Validation on {v.samples} held-out samples", "", markdown_table(v.HEADERS, v.rows())]
     if r.warnings:
         lines += ["", "## Warnings", ""] + [f"- {w}" for w in r.warnings]
     lines += ["", "Plots: `torques_fit.png` (fitted data), `torques_validation.png` (held-out data)."]
@@ -170,14 +174,16 @@ def identify(model: Model, log, *, method: str = "physical", validation_log=None
     else:
         fit, held = samples, None
     estimator = ESTIMATORS[method](model, progress=progress, **estimator_options).fit(fit)
-    validation = validate(estimator, held) if held is not None and len(held) else None
+    has_held = held is not None and len(held) > 0
+    held_predicted = predictions(estimator, held) if has_held else None
+    validation = validate(estimator, held, predicted=held_predicted) if has_held else None
     run = Identification(estimator, estimator.result_, fit, validation)
     if out_dir is not None:
         out = Path(out_dir)
         run.files.append(atomic_write_text(out / "parameters.json", json.dumps(parameters_json(run.result, validation), indent=1)))
         run.files.append(torque_plot(estimator, fit, out / "torques_fit.png"))
-        if held is not None and len(held):
-            run.files.append(torque_plot(estimator, held, out / "torques_validation.png"))
+        if has_held:
+            run.files.append(torque_plot(estimator, held, out / "torques_validation.png", predicted=held_predicted))
         run.files.append(atomic_write_text(out / "report.md", report_markdown(run)))
         if run.result.standard is not None:
             identified = run.result.identified_model()

@@ -349,6 +349,11 @@ class Model:
             q[self.q_index[i] + 6] = 1.0
         return q
 
+    def home_configuration(self) -> Array:
+        """The named configuration "home" when the model has one, else the neutral configuration."""
+        home = self.named_configurations.get("home")
+        return np.array(home) if home is not None else self.neutral_configuration()
+
     def random_configuration(self, n: int | None = None, rng: np.random.Generator | int | None = None) -> Array:
         """Configurations drawn uniformly within limits (shape (nq,) or (n, nq)).
 
