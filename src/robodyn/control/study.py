@@ -23,7 +23,7 @@ from ..robots import load
 from ..simulation import simulate
 from ..simulation.result import Trajectory
 from .controllers import PID, ComputedTorque
-from .references import Reference, via_points
+from .references import Reference, fourier_at_rest, minimum_jerk, quintic, via_points
 
 
 @dataclass
@@ -44,6 +44,11 @@ class StudyRow:
     def peak_torque(self) -> np.ndarray:
         return self.trajectory.peak_torque()
 
+    @property
+    def rms_all(self) -> float:
+        """RMS tracking error over all joints (rad)."""
+        return float(np.sqrt(np.mean(self.rms**2)))
+
 
 @dataclass
 class Study:
@@ -52,13 +57,16 @@ class Study:
     omega: float
     zeta: float
 
-    def row(self, controller: str, model_error: str) -> StudyRow:
-        return next(r for r in self.rows if r.controller == controller and r.model_error == model_error)
+    def row(self, controller: str, model_error: str, default: StudyRow | None = None) -> StudyRow:
+        """The run of `controller` under `model_error` (`default` when there is none; else KeyError)."""
+        found = next((r for r in self.rows if r.controller == controller and r.model_error == model_error), default)
+        if found is None:
+            raise KeyError(f"no run of {controller!r} with model error {model_error!r}")
+        return found
 
     def improvement(self) -> float:
         """RMS tracking error of PID over that of computed torque, both with a perfect model (all joints)."""
-        pid, ct = self.row("pid", "none"), self.row("computed-torque", "none")
-        return float(np.sqrt(np.mean(pid.rms**2)) / np.sqrt(np.mean(ct.rms**2)))
+        return self.row("pid", "none").rms_all / self.row("computed-torque", "none").rms_all
 
     def summary(self) -> str:
         joints = self.rows[0].trajectory.joint_names
@@ -67,19 +75,18 @@ class Study:
         lines = []
         for r in self.rows:
             lines.append([r.controller, r.model_error] + [f"{1e3 * x:.3f}" for x in r.rms]
-                         + [f"{1e3 * np.sqrt(np.mean(r.rms ** 2)):.3f}", f"{1e3 * r.max.max():.3f}",
+                         + [f"{1e3 * r.rms_all:.3f}", f"{1e3 * r.max.max():.3f}",
                             f"{r.peak_torque.max():.1f}"])
         speed = np.abs(self.reference.sample(1e-3)[2]).max()
         head = (f"tracking study: feedback bandwidth omega = {self.omega:g} rad/s, zeta = {self.zeta:g}; reference "
                 f"peak joint speed {speed:.2f} rad/s over {self.reference.duration:g} s\n")
-        base = self.row("computed-torque", "none").rms
+        base = self.row("computed-torque", "none").rms_all
         notes = [f"computed torque reduces the RMS tracking error {self.improvement():.0f}x against PID (perfect model)"]
         for r in self.rows:
             if r.controller == "computed-torque" and r.model_error != "none":
-                ratio = np.sqrt(np.mean(r.rms**2)) / np.sqrt(np.mean(base**2))
-                same = [x for x in self.rows if x.controller == "pid" and x.model_error == r.model_error]
-                pid = same[0] if same else self.row("pid", "none")  # PID uses no model: scaling leaves it as it is
-                vs_pid = np.sqrt(np.mean(pid.rms**2)) / np.sqrt(np.mean(r.rms**2))
+                ratio = r.rms_all / base
+                # PID uses no model: scaling the controller's inertia leaves it as it is
+                vs_pid = self.row("pid", r.model_error, default=self.row("pid", "none")).rms_all / r.rms_all
                 notes.append(f"computed torque with {r.model_error}: RMS error {ratio:.0f}x that with the perfect "
                              f"model, {vs_pid:.1f}x below PID's under the same condition")
         return head + table(headers, lines, align="ll" + "r" * (len(headers) - 2)) + "\n" + "\n".join(notes)
@@ -110,12 +117,23 @@ def _error_plot(study: Study, path: Path) -> Path:
     return save_png(fig, path)
 
 
+def _reach(model: Model, q0: np.ndarray, amplitude: float) -> np.ndarray:
+    """How far each joint may move from q0: amplitude, or 90 % of the nearer limit (rad or m)."""
+    return np.minimum(amplitude, 0.9 * np.minimum(model.upper - q0, q0 - model.lower))
+
+
+def _out_and_back(q0: np.ndarray, step: np.ndarray) -> list[np.ndarray]:
+    """q0, then out by step, back through q0 - step / 2, to q0: the via points of an out-and-back motion."""
+    return [q0, q0 + step, q0 - 0.5 * step, q0]
+
+
+def _alternating(model: Model) -> np.ndarray:
+    return np.where(np.arange(model.nv) % 2 == 0, 1.0, -1.0)
+
+
 def study_reference(model: Model, q0: np.ndarray, amplitude: float = 0.8, segment: float = 1.2) -> Reference:
     """Home, then out and back through two poses, segment seconds each: peak speeds near 1.5 rad/s."""
-    signs = np.where(np.arange(model.nv) % 2 == 0, 1.0, -1.0)
-    span = np.minimum(model.upper - q0, q0 - model.lower)
-    step = np.minimum(amplitude, 0.9 * span) * signs
-    points = [q0, q0 + step, q0 - 0.5 * step, q0]
+    points = _out_and_back(q0, _reach(model, q0, amplitude) * _alternating(model))
     return via_points(points, segment * np.arange(len(points)))
 
 
@@ -130,23 +148,18 @@ def make_reference(model: Model, kind: str, q0: np.ndarray, amplitude: float = 0
     via-points: out and back through two poses; fourier: a random finite Fourier series with
     joint amplitude about `amplitude` and period `duration`.
     """
-    from .references import minimum_jerk, quintic
-
-    span = np.minimum(model.upper - q0, q0 - model.lower)
-    step = np.minimum(amplitude, 0.9 * span) * np.where(np.arange(model.nv) % 2 == 0, 1.0, -1.0)
+    reach = _reach(model, q0, amplitude)
+    step = reach * _alternating(model)
     if kind == "quintic":
         ref = quintic(q0, q0 + step, duration)
     elif kind == "minimum-jerk":
         ref = minimum_jerk(q0, q0 + step, duration)
     elif kind == "via-points":
-        ref = via_points([q0, q0 + step, q0 - 0.5 * step, q0], np.linspace(0.0, duration, 4))
+        ref = via_points(_out_and_back(q0, step), np.linspace(0.0, duration, 4))
     elif kind == "fourier":  # from q0 at rest, within amplitude, 80 % of the velocity limits and 5 rad/s^2
-        from .references import fourier_at_rest
-
         if harmonics < 2:
             raise DataError("a Fourier reference at rest needs at least 2 harmonics")
         shape = np.random.default_rng(seed).normal(size=2 * model.nv * (harmonics - 1))
-        reach = np.minimum(amplitude, 0.9 * span)
         ref = fourier_at_rest(q0, shape, duration, q0 - reach, q0 + reach, 0.8 * model.velocity_limit, 5.0, harmonics)
     else:
         raise DataError(f"reference kind must be one of {REFERENCE_KINDS}, got {kind!r}")

@@ -17,7 +17,7 @@ Stale rows, jitter, outliers and gaps are handled by robodyn.identification.prep
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -44,6 +44,12 @@ class MotionLog:
     joint_names: tuple[str, ...]
     source: str = ""
     rows: Array | None = None  # the file's data-row number of each sample (1 = first row after the header)
+
+    def select(self, mask: Array, source: str | None = None) -> "MotionLog":
+        """The samples where `mask` (N,) is true, with their row numbers (and a new source label if given)."""
+        return MotionLog(self.t[mask], self.q[mask], None if self.dq is None else self.dq[mask], self.tau[mask],
+                         self.joint_names, self.source if source is None else source,
+                         None if self.rows is None else self.rows[mask])
 
     def __len__(self) -> int:
         return len(self.t)
@@ -140,9 +146,7 @@ def check_log(log: MotionLog, model: Model, *, check_units: bool = True, min_sam
             raise DataError(f"{src}{len(bad)} of {len(finite)} rows hold NaN or inf (rows {_rows(rows, bad)})")
         warnings.warn(f"{src}dropped {len(bad)} rows with NaN or inf: rows {_rows(rows, bad)}", IdentificationWarning,
                       stacklevel=3)
-        keep = finite
-        log = MotionLog(log.t[keep], log.q[keep], None if log.dq is None else log.dq[keep], log.tau[keep],
-                        log.joint_names, log.source, rows[keep])
+        log = replace(log, rows=rows).select(finite)
         rows = log.rows
     dt = np.diff(log.t)
     if np.any(dt <= 0):

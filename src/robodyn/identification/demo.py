@@ -54,9 +54,7 @@ def run_identification_demo(model: Model, out_dir, seed: int = 0) -> str:
                                                period, 2 * period))
     log = recorded_log(plant, traj, rng)
     first = log.t < period
-    fit_log = MotionLog(log.t[first], log.q[first], log.dq[first], log.tau[first], log.joint_names, "simulated log")
-    val_log = MotionLog(log.t[~first], log.q[~first], log.dq[~first], log.tau[~first], log.joint_names,
-                        "simulated log, second period")
+    fit_log, val_log = log.select(first), log.select(~first, "simulated log, second period")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", IdentificationWarning)
         run = identify(model, fit_log, method="physical", validation_log=val_log, out_dir=Path(out_dir) / "identify")

@@ -93,8 +93,8 @@ def prepare(log: MotionLog, *, rate: float | None = None, cutoff: float = 10.0, 
                           f"{' ...' if len(rows) > 8 else ''})", IdentificationWarning, stacklevel=2)
         keep &= ~bad
         info["outliers"] = int(bad.sum())
-    t, q, tau = log.t[keep], log.q[keep], log.tau[keep]
-    dq = None if log.dq is None else log.dq[keep]
+    kept = log.select(keep)
+    t, q, tau, dq = kept.t, kept.q, kept.tau, kept.dq
     if len(t) < 10:
         raise DataError(f"{src}only {len(t)} samples remain after dropping {info['stale_rows']} stale rows and "
                         f"outliers: the robot hardly moves in this log")
