@@ -139,13 +139,12 @@ def apply_limits(mi, lower, upper, q, v, mode):
 
 @kernel
 def simulate_chunk(pmf, pmi, pterms, cmf, cmi, cterms, code, gains, ilimit, tau_limit, lower, upper, limit_mode,
-                   integrator, dt, control_every, step0, nsteps, REF, NOISE, tau_external, integ, Q, V, A, TAU, DES,
-                   status):
+                   integrator, dt, control_every, step0, nsteps, REF, NOISE, tau_external, integ, Q, V, A, TAU, status):
     """Advance steps step0 .. step0 + nsteps - 1; Q[k], V[k] hold the state at step k (given for step0).
 
-    Records A[k] (acceleration at the start of step k), TAU[k] (applied torque), DES[k] (the
-    controller's reference). status (3,) = [code, step, joint] of the first problem, code -1
-    when the chunk ran to the end. Returns the number of steps taken.
+    Records A[k] (acceleration at the start of step k) and TAU[k] (applied torque); the controller's
+    reference at step k is REF[k // control_every]. status (3,) = [code, step, joint] of the first
+    problem, code -1 when the chunk ran to the end. Returns the number of steps taken.
     """
     nq, nv = Q.shape[1], V.shape[1]
     nb = max(pmi[0], cmi[0], 1)
@@ -176,12 +175,8 @@ def simulate_chunk(pmf, pmi, pterms, cmf, cmi, cterms, code, gains, ilimit, tau_
             if not finite_row(tau):
                 status[0], status[1], status[2] = STATUS_NONFINITE, k, -1
                 return k - step0
-        c = k // control_every
         for j in range(nv):
             TAU[k, j] = tau[j]
-            DES[k, 0, j] = REF[c, 0, j]
-            DES[k, 1, j] = REF[c, 1, j]
-            DES[k, 2, j] = REF[c, 2, j]
         accelerations(pmf, pmi, q, v, tau, pterms, k1, w, m6, r6, fe, cq, sq)
         for j in range(nv):
             A[k, j] = k1[j]

@@ -169,7 +169,6 @@ def simulate(model: Model, controller: Controller | Callable | None = None, q0=N
     V = np.full((nsteps + 1, model.nv), np.nan)
     A = np.full((nsteps + 1, model.nv), np.nan)
     TAU = np.full((nsteps + 1, model.nv), np.nan)
-    DES = np.full((nsteps + 1, 3, model.nv), np.nan)
     Q[0], V[0] = q0, v0
     integ, tau_ext = np.zeros(model.nv), np.zeros(model.nv)
     status = np.full(3, -1, dtype=np.int64)
@@ -200,13 +199,15 @@ def simulate(model: Model, controller: Controller | Callable | None = None, q0=N
                            f"at step {done} (t = {done * dt:.6g} s)")
                 break
             tau_ext[:] = tau
-        taken = _k.simulate_chunk(*args, done, n, ref, noise_arr, tau_ext, integ, Q, V, A, TAU, DES, status)
+        taken = _k.simulate_chunk(*args, done, n, ref, noise_arr, tau_ext, integ, Q, V, A, TAU, status)
         done += taken
         if status[0] != _k.STATUS_OK:
             failure = _failure(model, status, dt)
         if progress is not None:
             progress(done / nsteps)
     last = done
+    DES = np.empty((last + 1, 3, model.nv))
+    DES[:last] = ref[np.arange(last) // control_every]  # what the controller was given at each step
     DES[last] = _references(reference, q0, model.nv, np.array([last * dt]))[0]  # so the final error counts too
     traj = Trajectory(
         t=np.arange(last + 1) * dt, q=Q[: last + 1], v=V[: last + 1], a=A[: last + 1], tau=TAU[: last + 1],
