@@ -99,3 +99,20 @@ def test_identify_bad_log_is_a_clean_error(capsys, tmp_path):
     bad.write_text("t,q_a\n0,1\n")
     assert cli.main(["identify", "panda", str(bad), "-o", str(tmp_path / "out")]) == 2
     assert "unknown column 'q_panda_joint1'" in capsys.readouterr().err
+
+
+def test_progress_bar_redraws_at_a_bounded_rate_and_ends_the_line():
+    import io
+    import time
+
+    from robodyn.progress import ProgressBar
+
+    out = io.StringIO()
+    bar = ProgressBar("run", delay=0.0, stream=out, interval=0.1)
+    start = time.perf_counter()
+    for k in range(20000):
+        bar(k / 20000)
+    bar(1.0)
+    elapsed = time.perf_counter() - start
+    assert out.getvalue().count("\r") <= 2 + elapsed / 0.1  # not one redraw per call
+    assert out.getvalue().endswith("\n") and "100.0%" in out.getvalue()

@@ -6,6 +6,8 @@ import os
 from concurrent.futures import ThreadPoolExecutor
 from typing import Callable
 
+from .errors import DataError
+
 _state = {"threads": max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)),
           "pool": None}
 
@@ -21,8 +23,6 @@ def num_threads() -> int:
 def set_num_threads(n: int) -> None:
     """Use `n` threads for batched calls (1 disables threading)."""
     if int(n) < 1:
-        from .errors import DataError
-
         raise DataError(f"number of threads must be at least 1, got {n}")
     _state["threads"] = int(n)
     if _state["pool"] is not None:

@@ -65,6 +65,8 @@ def matvec6(w, o, v, om, transpose, out):
 @jit
 def coriolis(mf, mi, q, cq, sq, qd, C, w, wd, s6):
     nb = mi[0]
+    if mi[3]:  # branched tree: entries between unrelated branches stay zero (a chain writes every entry)
+        C[:, :] = 0.0
     for i in range(nb):
         b = HI + BI * i
         R, p = joint_transform(mf, mi, i, q, cq, sq)
@@ -114,11 +116,12 @@ def coriolis(mf, mi, q, cq, sq, qd, C, w, wd, s6):
             a_f, a_n = inertia_times(w[j], K_I, dv, dw)
             b_f, b_n = matvec6(w[j], K_B, sv, sw, False, s6)
             f1, n1 = add(a_f, b_f), add(a_n, b_n)
-            f2, n2 = inertia_times(w[j], K_I, sv, sw)
-            f3, n3 = matvec6(w[j], K_B, sv, sw, True, s6)  # Bc^T Psi_d
             for e in range(mi[bj + I_IV], mi[bj + I_IV] + mi[bj + I_NV]):
                 C[e, d] = dot(vec3(wd[e], K_PSI), f1) + dot(vec3(wd[e], K_PSI + 3), n1)
             a = mi[bj + I_PARENT]
+            if a >= 0:  # the entries with ancestor dofs need Ic Psi_d and Bc^T Psi_d
+                f2, n2 = inertia_times(w[j], K_I, sv, sw)
+                f3, n3 = matvec6(w[j], K_B, sv, sw, True, s6)
             while a >= 0:
                 ba = HI + BI * a
                 for e in range(mi[ba + I_IV], mi[ba + I_IV] + mi[ba + I_NV]):
@@ -147,6 +150,5 @@ def coriolis_batch(mf, mi, Q, V, C):
         if not (finite_row(Q[k]) and finite_row(V[k])):
             bad = k if bad < 0 else bad
             continue
-        C[k] = 0.0
         coriolis(mf, mi, Q[k], cq[k % BLOCK], sq[k % BLOCK], V[k], C[k], w, wd, s6)
     return bad
