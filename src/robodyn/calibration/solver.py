@@ -80,6 +80,7 @@ def initial_registration(em: ErrorModel, m: Measurements, base_guess: Array | No
         T = transform(p=T)
     n = len(m)
     w = m.weight
+    sw = np.repeat(np.sqrt(w), 3)  # per-coordinate square-root weights of the stacked positions
     for _ in range(iterations if (base_guess is None or tool_guess is None) else 0):
         t_old, B_old = T[:3, 3].copy(), B.copy()
         if base_guess is None:
@@ -92,13 +93,11 @@ def initial_registration(em: ErrorModel, m: Measurements, base_guess: Array | No
             rhs = Y - Lp @ RB.T
             if base_guess is None:  # unknowns: tool point t and base translation b
                 M = np.concatenate([A, np.broadcast_to(np.eye(3), (n, 3, 3))], axis=2).reshape(-1, 6)
-                sol = np.linalg.lstsq(M * np.repeat(np.sqrt(w), 3)[:, None], rhs.reshape(-1) * np.repeat(np.sqrt(w), 3),
-                                      rcond=None)[0]
+                sol = np.linalg.lstsq(M * sw[:, None], rhs.reshape(-1) * sw, rcond=None)[0]
                 T[:3, 3], B[:3, 3] = sol[:3], sol[3:]
             else:
                 rhs = rhs - B[:3, 3]
-                sol = np.linalg.lstsq(A.reshape(-1, 3) * np.repeat(np.sqrt(w), 3)[:, None],
-                                      rhs.reshape(-1) * np.repeat(np.sqrt(w), 3), rcond=None)[0]
+                sol = np.linalg.lstsq(A.reshape(-1, 3) * sw[:, None], rhs.reshape(-1) * sw, rcond=None)[0]
                 T[:3, 3] = sol
         if np.abs(T[:3, 3] - t_old).max() < 1e-12 and np.abs(B - B_old).max() < 1e-12:
             break
@@ -109,10 +108,11 @@ def initial_registration(em: ErrorModel, m: Measurements, base_guess: Array | No
 
 
 # ---------------------------------------------------------------------- least squares
-def _robust_weights(loss: str, r: Array, f_scale: float) -> Array:
-    z = (r / f_scale) ** 2
+def _robust_weights(loss: str, r: Array, f_scale: float | None) -> Array:
+    """IRLS weights rho'(z) of the residuals r at z = (r / f_scale)^2 (ones for least squares)."""
     if loss == "linear":
-        return np.ones_like(z)
+        return np.ones_like(r)
+    z = (r / f_scale) ** 2
     if loss == "huber":
         return np.where(z <= 1.0, 1.0, 1.0 / np.sqrt(np.maximum(z, 1e-300)))
     if loss == "soft_l1":
@@ -506,9 +506,9 @@ def calibrate(model: Model, measurements: Measurements, error_model: str | Error
     nfev = int(sol.nfev)
     fs = None
     sigma = max(_mad_sigma(sol.fun), SIGMA_FLOOR)
-    final_loss = "linear"
+    # the loss of the fit the covariance comes from: least squares unless a robust fit is kept as it is
+    final_loss = "linear" if loss == "linear" or reject_outliers else loss
     if loss != "linear":
-        final_loss = loss
         for _ in range(5):
             fs = float(f_scale) if f_scale is not None else 2.0 * sigma
             sol = prob.solve(sol.x, loss=loss, f_scale=fs, bounds=(lo, hi), x_scale=xs, max_nfev=max_evaluations)
@@ -538,10 +538,9 @@ def calibrate(model: Model, measurements: Measurements, error_model: str | Error
             if np.array_equal(again, outliers):
                 break
             outliers = again
-        final_loss = "linear"
     p = fit.full(sol.x)
     r, J = fit._eval(sol.x)
-    w = _robust_weights(final_loss, r, fs) if final_loss != "linear" else np.ones_like(r)
+    w = _robust_weights(final_loss, r, fs)
     Jw = J * np.sqrt(w)[:, None]
     dof = max(float(w.sum()) - len(sel), 1.0)
     s2 = float(np.sum(w * r**2) / dof)

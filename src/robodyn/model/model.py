@@ -252,8 +252,6 @@ class Model:
     def with_payload(self, frame: str, mass: float, com=(0.0, 0.0, 0.0), inertia=None) -> "Model":
         """A new model with a payload rigidly attached at `frame`: mass (kg), centre of mass in the
         frame (m), rotational inertia about the centre of mass in frame axes (default: a point mass)."""
-        from .inertia import parameters_from_inertia, transform_parameters
-
         k = self.frame_id(frame)
         body = int(self.frame_bodies[k])
         if body < 0:
@@ -265,7 +263,7 @@ class Model:
             raise ModelError(f"payload needs a centre of mass of 3 numbers and a 3x3 inertia, got {np.shape(com)} "
                              f"and {I_c.shape}")
         T = self.frame_placements[k]
-        phi = transform_parameters(parameters_from_inertia(float(mass), com, I_c), T[:3, :3], T[:3, 3])
+        phi = _inertia.transform_parameters(_inertia.parameters_from_inertia(float(mass), com, I_c), T[:3, :3], T[:3, 3])
         inertial = self.inertial.copy()
         inertial[body] += phi
         return self.replace(inertial=inertial)
