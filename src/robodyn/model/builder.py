@@ -28,7 +28,7 @@ Array = np.ndarray
 class LinkSpec:
     name: str
     inertial: Array  # standard parameters in the link frame
-    geometries: list = field(default_factory=list)  # (name, kind, placement, size, filename)
+    geometries: list = field(default_factory=list)  # (name, kind, placement, size, filename, (mu, k, b))
     where: str = ""
 
 
@@ -65,6 +65,7 @@ class ModelBuilder:
         self.joints: dict[str, JointSpec] = {}
         self.extra_frames: list[tuple[str, str, Array]] = []
         self.named_configurations: dict[str, Array] = {}
+        self.contact_exclusions: list[tuple[str, str]] = []
         self.source = ""
 
     # ------------------------------------------------------------------ input
@@ -86,12 +87,22 @@ class ModelBuilder:
         return self
 
     def add_geometry(self, link: str, kind: str, placement: Array, size=(), filename: str | None = None,
-                     name: str | None = None) -> "ModelBuilder":
+                     name: str | None = None, *, friction: float = 1.0, stiffness: float | None = None,
+                     damping: float | None = None) -> "ModelBuilder":
+        """A collision geometry on `link` at 4x4 `placement` in the link frame (see :class:`robodyn.Geometry`)."""
         if link not in self.links:
             raise ModelError(suggest(link, self.links, "link for a geometry:"))
         spec = self.links[link]
         spec.geometries.append((name or f"{link}_{len(spec.geometries)}", kind, np.asarray(placement, float),
-                                tuple(float(s) for s in size), filename))
+                                tuple(float(s) for s in size), filename, (friction, stiffness, damping)))
+        return self
+
+    def exclude_contact(self, link_a: str, link_b: str) -> "ModelBuilder":
+        """Links whose bodies never touch each other."""
+        for link in (link_a, link_b):
+            if link not in self.links:
+                raise ModelError(suggest(link, self.links, "link for a contact exclusion:"))
+        self.contact_exclusions.append((link_a, link_b))
         return self
 
     def add_joint(self, name: str, type: str, parent: str, child: str, *, origin: Array | None = None,
@@ -228,8 +239,8 @@ class ModelBuilder:
         geometries = []
         for name in [root] + order:
             b, T = link_body[name], link_T[name]
-            for gname, kind, placement, size, filename in self.links[name].geometries:
-                geometries.append(Geometry(gname, b, kind, T @ placement, size, filename))
+            for gname, kind, placement, size, filename, contact in self.links[name].geometries:
+                geometries.append(Geometry(gname, b, kind, T @ placement, size, filename, *contact))
         frame_names = [root] + order
         frame_bodies = [link_body[n] for n in frame_names]
         frame_T = [link_T[n] for n in frame_names]
@@ -268,6 +279,7 @@ class ModelBuilder:
             frame_bodies=np.array(frame_bodies, dtype=np.int64),
             frame_placements=np.array(frame_T).reshape(-1, 4, 4),
             geometries=tuple(geometries),
+            contact_exclusions=tuple((link_body[a], link_body[b]) for a, b in self.contact_exclusions),
             root_name=root,
             named_configurations=dict(self.named_configurations),
             source=self.source,

@@ -28,13 +28,19 @@ from .layout import pack, pack_frames
 Array = np.ndarray
 
 
+GEOMETRY_SIZES = {"plane": 0, "sphere": 1, "capsule": 2, "cylinder": 2, "box": 3, "mesh": 3}
+
+
 @dataclass(frozen=True)
 class Geometry:
-    """A collision primitive attached to a body: box, sphere, cylinder, capsule or mesh.
+    """A collision primitive attached to a body (-1 = the world): plane, sphere, capsule, cylinder, box or mesh.
 
-    `placement` is the 4x4 pose in the body frame; `size` is (x, y, z) for boxes, (r,) for
-    spheres, (r, length) for cylinders and capsules, the scale for meshes; `filename` is
-    recorded for meshes and never opened.
+    `placement` is the 4x4 pose in the body frame. `size` (m): () for a plane (the half-space
+    below the placement's x-y plane, outward normal +z), (r,) for a sphere, (r, length) for a
+    capsule or cylinder along z (length of the cylindrical part), the full extents (x, y, z) of a
+    box, the scale of a mesh (`filename` recorded, never opened). `friction` is the Coulomb
+    coefficient mu; `stiffness` (N/m) and `damping` (N s/m) override the soft contact law's
+    values for contacts of this geometry (the softer of two geometries wins: springs in series).
     """
 
     name: str
@@ -43,6 +49,34 @@ class Geometry:
     placement: Array
     size: tuple[float, ...]
     filename: str | None = None
+    friction: float = 1.0
+    stiffness: float | None = None
+    damping: float | None = None
+
+    def __post_init__(self):
+        where = f"geometry {self.name!r}"
+        if self.kind not in GEOMETRY_SIZES:
+            raise ModelError(suggest(self.kind, GEOMETRY_SIZES, f"kind of {where}:"))
+        size = tuple(float(s) for s in self.size)
+        if self.kind == "plane":
+            size = ()
+        elif len(size) != GEOMETRY_SIZES[self.kind]:
+            raise ModelError(f"{where}: a {self.kind} needs {GEOMETRY_SIZES[self.kind]} size values, got {len(size)}")
+        if not all(np.isfinite(s) and s > 0 for s in size):
+            raise ModelError(f"{where}: {self.kind} sizes must be positive and finite, got {size}")
+        T = np.array(self.placement, dtype=float)
+        if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+            raise ModelError(f"{where}: placement must be a finite 4x4 transform")
+        T.flags.writeable = False
+        for key in ("friction", "stiffness", "damping"):
+            value = getattr(self, key)
+            if value is None and key != "friction":
+                continue
+            if not (np.isfinite(value) and value >= 0):
+                raise ModelError(f"{where}: {key} must be finite and non-negative, got {value!r}")
+            object.__setattr__(self, key, float(value))
+        object.__setattr__(self, "size", size)
+        object.__setattr__(self, "placement", T)
 
 
 def _frozen(a, dtype=float) -> Array:
@@ -100,6 +134,7 @@ class Model:
     frame_bodies: Array = field(default_factory=lambda: _frozen([], int))  # (nf,) -1 = world
     frame_placements: Array = field(default_factory=lambda: _frozen(np.zeros((0, 4, 4))))
     geometries: tuple[Geometry, ...] = ()
+    contact_exclusions: tuple[tuple[int, int], ...] = ()  # body pairs (-1 = world) that never touch
     root_name: str = "world"
     named_configurations: Mapping = field(default_factory=dict)  # name -> q (read-only)
     source: str = ""
@@ -157,6 +192,15 @@ class Model:
             dofs = slice(self.v_index[i], self.v_index[i] + 6)
             if np.any(self.armature[dofs]) or np.any(self.viscous[dofs]) or np.any(self.coulomb[dofs]):
                 raise ModelError(f"model {self.name!r}: free joint {self.joint_names[i]!r} cannot have armature or friction")
+        for g in self.geometries:
+            if not -1 <= g.body < nb:
+                raise ModelError(f"model {self.name!r}: geometry {g.name!r} is on body {g.body}, not one of {nb} bodies")
+        pairs = []
+        for a, b in self.contact_exclusions:
+            if not (-1 <= a < nb and -1 <= b < nb):
+                raise ModelError(f"model {self.name!r}: contact exclusion ({a}, {b}) names a body out of range")
+            pairs.append((min(int(a), int(b)), max(int(a), int(b))))
+        set_("contact_exclusions", tuple(sorted(set(pairs))))
         mf, mi, U = pack(self)
         set_("_buffers", (mf, mi))
         set_("_user_transforms", U)
@@ -320,6 +364,40 @@ class Model:
             frame_placements=np.concatenate([self.frame_placements, T[None]]),
         )
 
+    # ------------------------------------------------------------------ collision geometry
+    def _attachment(self, where: str) -> tuple[int, Array]:
+        """(body, placement in the body frame) of a body, frame or the world by name."""
+        if where in (self.root_name, "world"):
+            return -1, np.eye(4)
+        if where in self.body_names or where in self.joint_names:
+            return self.body_id(where), np.eye(4)
+        k = self.frame_id(where)
+        return int(self.frame_bodies[k]), self.frame_placements[k]
+
+    def with_geometry(self, attach: str, kind: str, size=(), placement: Array | None = None, *, name: str | None = None,
+                      friction: float = 1.0, stiffness: float | None = None, damping: float | None = None) -> "Model":
+        """A new model with a collision geometry on body or frame `attach` ("world" for static geometry),
+        at 4x4 `placement` in that frame; kind and size as in :class:`Geometry`."""
+        body, T = self._attachment(attach)
+        P = np.eye(4) if placement is None else np.asarray(placement, dtype=float)
+        name = name or f"{attach}_{kind}_{len(self.geometries)}"
+        if P.shape != (4, 4):
+            raise ModelError(f"geometry {name!r}: placement must be a 4x4 transform, got shape {P.shape}")
+        g = Geometry(name, body, kind, T @ P, tuple(np.atleast_1d(np.asarray(size, dtype=float))), None,
+                     friction, stiffness, damping)
+        return self.replace(geometries=self.geometries + (g,))
+
+    def with_contact_exclusion(self, a: str, b: str) -> "Model":
+        """A new model in which bodies (or frames' bodies) `a` and `b` never touch."""
+        pair = (self._attachment(a)[0], self._attachment(b)[0])
+        return self.replace(contact_exclusions=self.contact_exclusions + (pair,))
+
+    def geometry_id(self, name: str) -> int:
+        names = [g.name for g in self.geometries]
+        if name in names:
+            return names.index(name)
+        raise ModelError(suggest(name, names, f"geometry of model {self.name!r}:"))
+
     # ------------------------------------------------------------------ checks
     def validate(self, allow_massless: bool = False) -> list[str]:
         """Every physical-validity violation of the inertias, one message per problem (empty if valid)."""
@@ -346,6 +424,12 @@ class Model:
         for i in np.flatnonzero(self.joint_codes == FREE):
             q[self.q_index[i] + 6] = 1.0
         return q
+
+    def initial_configuration(self) -> Array:
+        """Where a simulation starts without q0: the named configuration "initial" (an MJCF file's
+        qpos0) when the model has one, else the neutral configuration."""
+        initial = self.named_configurations.get("initial")
+        return np.array(initial) if initial is not None else self.neutral_configuration()
 
     def home_configuration(self) -> Array:
         """The named configuration "home" when the model has one, else the neutral configuration."""
@@ -388,6 +472,13 @@ class Model:
         from ..io.dh import model_from_dh
 
         return model_from_dh(rows, convention=convention, **options)
+
+    @classmethod
+    def from_mjcf(cls, source, **options) -> "Model":
+        """Load an MJCF scene from a path or an XML string; see :func:`robodyn.io.mjcf.load_mjcf`."""
+        from ..io.mjcf import load_mjcf
+
+        return load_mjcf(source, **options)
 
     def to_urdf(self, path=None) -> str:
         """URDF text of this model (written atomically to `path` when given)."""

@@ -59,7 +59,7 @@ class SensorNoise:
 
 
 def _state(model: Model, q0, v0) -> tuple[Array, Array]:
-    q = model.neutral_configuration() if q0 is None else np.array(q0, dtype=float)
+    q = model.initial_configuration() if q0 is None else np.array(q0, dtype=float)
     v = np.zeros(model.nv) if v0 is None else np.array(v0, dtype=float)
     if q.shape != (model.nq,) or v.shape != (model.nv,):
         raise DataError(f"initial state needs q0 of shape ({model.nq},) and v0 of shape ({model.nv},), "
