@@ -22,9 +22,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._inputs import per_joint
-from ..dynamics import gravity_torques, inverse_dynamics, mass_matrix
+from ..dynamics import mass_matrix
 from ..errors import DataError, ModelError
 from ..kernels import simulation as _k
+from ..kernels.dynamics import JOINT_ARMATURE, JOINT_FRICTION
+from ..model.layout import HF, HI
 from ..model.model import Model
 
 Array = np.ndarray
@@ -64,8 +66,47 @@ class Controller:
     def reset(self) -> None:
         """Clear internal state (the PID integral)."""
 
-    def __call__(self, t, q, v, q_d, v_d, a_d) -> Array:  # pragma: no cover - implemented by subclasses
-        raise NotImplementedError
+    def _law_buffers(self, nv: int, plant: Model | None) -> tuple[Array, Array]:
+        """The flat buffers of the model whose inverse dynamics the law uses: the controller's own,
+        else the plant's; a law without a model (PID) gets empty ones."""
+        cmodel = getattr(self, "model", None) or plant
+        if cmodel is None:
+            return np.zeros(HF), np.zeros(HI, dtype=np.int64)
+        if cmodel.nv != nv:
+            raise DataError(f"the controller's model has nv = {cmodel.nv}, the plant nv = {nv}")
+        return cmodel._buffers
+
+    def control_law(self, nv: int, period: float, control_every: int = 1, plant: Model | None = None):
+        """The compiled law's data (robodyn.simulation.stepper.ControlLaw) for nv joints, control period (s)."""
+        from ..simulation.stepper import ControlLaw
+
+        cmf, cmi = self._law_buffers(nv, plant)
+        gains = self.gain_matrix(nv)
+        ilimit = self.per_joint(getattr(self, "integral_limit", np.inf), nv, "integral_limit")
+        return ControlLaw(self.code, gains, ilimit, cmf, cmi, JOINT_FRICTION | JOINT_ARMATURE,
+                          int(control_every), float(period))
+
+    def torque(self, q, v, q_d, v_d, a_d, period: float = 1e-3, torque_limit=np.inf, plant: Model | None = None) -> Array:
+        """The torque (nv,) of this controller's compiled law, the one the simulator runs."""
+        from ..simulation.stepper import workspace
+
+        q, v = np.array(q, dtype=float).reshape(-1), np.array(v, dtype=float).reshape(-1)
+        nv = len(v)
+        law = self.control_law(nv, period, 1, plant)
+        ws = workspace(len(q), nv, 1, int(law.cmi[0]))
+        ref = np.stack([np.asarray(x, dtype=float).reshape(nv) for x in (q_d, v_d, a_d)])
+        limit = np.broadcast_to(np.asarray(torque_limit, dtype=float), (nv,)).copy()
+        tau = np.zeros(nv)
+        _k.controller_output(law, q, v, ref, self._integral_state(nv), limit, tau, ws)
+        return tau
+
+    def _integral_state(self, nv: int) -> Array:
+        """The PID integral the law updates (a scratch array for laws without one)."""
+        return np.zeros(nv)
+
+    def __call__(self, t, q, v, q_d, v_d, a_d) -> Array:
+        """tau for the state and reference: the same compiled law as in the simulator."""
+        return self.torque(q, v, q_d, v_d, a_d, getattr(self, "dt", 1e-3), getattr(self, "torque_limit", np.inf))
 
 
 @dataclass
@@ -78,6 +119,7 @@ class PID(Controller):
     integral_limit: Array = np.inf
     name: str = "pid"
     dt: float = 1e-3  # the control period, used when called from Python
+    torque_limit: Array = np.inf  # saturation for the anti-windup when called from Python (N m)
     _integral: Array = field(default=None, repr=False)
 
     code = _k.CTRL_PID
@@ -101,12 +143,10 @@ class PID(Controller):
     def reset(self) -> None:
         self._integral = np.zeros(len(self.kp))
 
-    def __call__(self, t, q, v, q_d, v_d, a_d) -> Array:
-        e = np.asarray(q_d) - q
-        self._integral = self._integral + e * self.dt
-        bound = np.where(self.ki > 0, self.integral_limit / np.where(self.ki > 0, self.ki, 1.0), np.inf)
-        self._integral = np.clip(self._integral, -bound, bound)
-        return self.kp * e + self.ki * self._integral + self.kd * (np.asarray(v_d) - v)
+    def _integral_state(self, nv: int) -> Array:
+        if self._integral is None or len(self._integral) != nv:
+            self._integral = np.zeros(nv)
+        return self._integral
 
 
 @dataclass
@@ -131,8 +171,6 @@ class PDGravity(ModelBasedPD):
 
     code = _k.CTRL_PD_GRAVITY
 
-    def __call__(self, t, q, v, q_d, v_d, a_d) -> Array:
-        return self.kp * (np.asarray(q_d) - q) + self.kd * (np.asarray(v_d) - v) + gravity_torques(self.model, q)
 
 
 @dataclass
@@ -149,9 +187,6 @@ class ComputedTorque(ModelBasedPD):
         omega = np.asarray(omega, dtype=float)
         return cls(model, omega**2, 2 * np.asarray(zeta, dtype=float) * omega, **kw)
 
-    def __call__(self, t, q, v, q_d, v_d, a_d) -> Array:
-        a_cmd = np.asarray(a_d) + self.kd * (np.asarray(v_d) - v) + self.kp * (np.asarray(q_d) - q)
-        return inverse_dynamics(self.model, np.asarray(q, float), np.asarray(v, float), a_cmd)
 
 
 @dataclass
@@ -162,6 +197,3 @@ class FeedforwardPD(ModelBasedPD):
 
     code = _k.CTRL_FEEDFORWARD_PD
 
-    def __call__(self, t, q, v, q_d, v_d, a_d) -> Array:
-        ff = inverse_dynamics(self.model, np.asarray(q_d, float), np.asarray(v_d, float), np.asarray(a_d, float))
-        return ff + self.kp * (np.asarray(q_d) - q) + self.kd * (np.asarray(v_d) - v)

@@ -1,8 +1,19 @@
-"""Compiled time stepping: integrators, joint limits and the built-in controllers.
+"""Compiled time stepping in named stages over one workspace (MuJoCo's pipeline order).
 
-One call advances the simulation by a chunk of physics steps. The controller runs every
-`control_every` steps and its torque is held in between (zero-order hold); its reference
-REF[c] = (q_d, v_d, a_d) and sensor noise NOISE[c] = (dq, dv) are indexed by control step c.
+Each physics step k runs:
+
+1. position stage     world poses of bodies and geometries, collision detection: contacts
+2. velocity stage     body velocities (for the contacts' relative velocities)
+3. control stage      the controller's torque at control instants, held in between (zero-order
+                      hold) and saturated at the torque limits
+4. force stage        passive and constraint forces as body wrenches: soft contact (robodyn.contact)
+5. acceleration stage forward dynamics (ABA) under the torque and the wrenches
+6. integration stage  semi-implicit Euler, or RK4 in free space; then the joint position limits
+                      (a projection: an inelastic stop, or an error)
+
+Stages 1, 2 and 4 run only for models with contact. A new force enters in the force stage and
+nowhere else; the integrator knows nothing of where forces come from. The workspace, the
+plant, the control law and the record are named tuples of arrays (see `robodyn.simulation.stepper`).
 """
 
 from __future__ import annotations
@@ -11,9 +22,10 @@ import math
 
 import numpy as np
 
+from ..contact import stage as contact_stage
 from ..model.joints import FREE
 from ..model.layout import BI, HI, I_CODE, I_IQ, I_IV
-from .dynamics import A_BODY, W_BODY, aba, finite_row, rnea, runtime_false, runtime_one
+from .dynamics import aba, finite_row, rnea, runtime_false, runtime_one
 from .spatial import jit, kernel, mul_mv, quaternion_rotation
 from .trig import sincos_block
 
@@ -24,10 +36,12 @@ SEMI_IMPLICIT_EULER, RK4 = 0, 1
 CTRL_EXTERNAL, CTRL_PID, CTRL_PD_GRAVITY, CTRL_COMPUTED_TORQUE, CTRL_FEEDFORWARD_PD = 0, 1, 2, 3, 4
 # joint position limits
 LIMITS_IGNORE, LIMITS_CLAMP, LIMITS_ERROR = 0, 1, 2
-# status codes beside "ran to the end" (-1): the state became non-finite, or a limit was hit (error mode)
-STATUS_OK, STATUS_NONFINITE, STATUS_LIMIT = -1, 1, 2
+# status codes beside "ran to the end" (-1): the state became non-finite, a limit was hit (error
+# mode), the contact buffers are full (the caller grows them and resumes at that step)
+STATUS_OK, STATUS_NONFINITE, STATUS_LIMIT, STATUS_CAPACITY = -1, 1, 2, 3
 
 
+# ---------------------------------------------------------------- stage 6 helpers: integration
 @jit
 def integrate_configuration(mi, q, v, h, out):
     """out = q (+) h v: coordinates add; a free joint moves along exp(h v) in its body frame."""
@@ -66,57 +80,6 @@ def integrate_configuration(mi, q, v, h, out):
 
 
 @jit
-def accelerations(mf, mi, q, v, tau, terms, qdd, w, m6, r6, fe, cq, sq):
-    """qdd = forward dynamics of the plant at (q, v) under tau."""
-    sincos_block(q, cq, sq)
-    aba(mf, mi, q, cq, sq, v, tau, fe, runtime_false(mi), terms, qdd, w, m6, r6)
-
-
-@jit
-def control_torque(code, gains, ilimit, cmf, cmi, cterms, q, v, ref, integ, hdt, tau, tau_limit, aux, w, cq, sq,
-                   fe):
-    """The built-in controller's torque into tau; integ is the PID integral (updated).
-
-    The controller's model (cmf, cmi) gives M, C qd and g through its inverse dynamics, with
-    its joint terms `cterms`.
-    """
-    nv = v.shape[0]
-    qd, vd, ad = ref[0], ref[1], ref[2]
-    no_fext, unit, no_terms = runtime_false(cmi), runtime_one(cmi), cterms & 0  # see runtime_false
-    if code == CTRL_COMPUTED_TORQUE:  # tau = M(q) a_cmd + C(q, qd) qd + g(q), a_cmd = a_d + Kd de + Kp e
-        for j in range(nv):
-            aux[j] = ad[j] + gains[2, j] * (vd[j] - v[j]) + gains[0, j] * (qd[j] - q[j])
-        sincos_block(q, cq, sq)
-        rnea(cmf, cmi, q, cq, sq, v, aux[:nv], fe, no_fext, unit, cterms, tau, w)
-        return
-    if code == CTRL_PD_GRAVITY or code == CTRL_FEEDFORWARD_PD:
-        if code == CTRL_PD_GRAVITY:  # g(q)
-            zero = aux[nv:]
-            for j in range(nv):
-                zero[j] = 0.0
-            sincos_block(q, cq, sq)
-            rnea(cmf, cmi, q, cq, sq, zero, zero, fe, no_fext, unit, no_terms, tau, w)
-        else:  # inverse dynamics of the reference
-            sincos_block(qd, cq, sq)
-            rnea(cmf, cmi, qd, cq, sq, vd, ad, fe, no_fext, unit, cterms, tau, w)
-        for j in range(nv):
-            tau[j] += gains[0, j] * (qd[j] - q[j]) + gains[2, j] * (vd[j] - v[j])
-        return
-    # PID with anti-windup: the integral is bounded by ilimit / Ki and frozen while the output
-    # saturates in the direction of the error
-    for j in range(nv):
-        e = qd[j] - q[j]
-        u = gains[0, j] * e + gains[1, j] * integ[j] + gains[2, j] * (vd[j] - v[j])
-        saturated = (u > tau_limit[j] and e > 0.0) or (u < -tau_limit[j] and e < 0.0)
-        if not saturated:
-            integ[j] += e * hdt
-            if gains[1, j] > 0.0:
-                bound = ilimit[j] / gains[1, j]
-                integ[j] = min(max(integ[j], -bound), bound)
-        tau[j] = gains[0, j] * e + gains[1, j] * integ[j] + gains[2, j] * (vd[j] - v[j])
-
-
-@jit
 def apply_limits(mi, lower, upper, q, v, mode):
     """Joint position limits: clamp (an inelastic stop) or report the first joint beyond one (-1: none)."""
     for i in range(mi[0]):
@@ -137,82 +100,185 @@ def apply_limits(mi, lower, upper, q, v, mode):
     return -1
 
 
-@kernel
-def simulate_chunk(pmf, pmi, pterms, cmf, cmi, cterms, code, gains, ilimit, tau_limit, lower, upper, limit_mode,
-                   integrator, dt, control_every, step0, nsteps, REF, NOISE, tau_external, integ, Q, V, A, TAU, status):
-    """Advance steps step0 .. step0 + nsteps - 1; Q[k], V[k] hold the state at step k (given for step0).
+# ---------------------------------------------------------------- stage 3: control
+@jit
+def pid_law(gains, ilimit, tau_limit, q, v, ref, integ, hdt, tau):
+    """Joint PID with anti-windup into tau; integ (the integral of the error, rad s) is updated.
 
-    Records A[k] (acceleration at the start of step k) and TAU[k] (applied torque); the controller's
-    reference at step k is REF[k // control_every]. status (3,) = [code, step, joint] of the first
-    problem, code -1 when the chunk ran to the end. Returns the number of steps taken.
+    The integral is bounded by ilimit / Ki and frozen while the output saturates at tau_limit in
+    the direction of the error. The one implementation: the Python PID calls it too.
     """
-    nq, nv = Q.shape[1], V.shape[1]
-    nb = max(pmi[0], cmi[0], 1)
-    w = np.empty((nb, max(A_BODY, W_BODY)))  # one workspace for the plant's ABA and the controller's RNEA
-    m6, r6, fe = np.empty((6, 6)), np.empty(12), np.zeros((1, 6))
-    cq, sq = np.empty(nq), np.empty(nq)
-    tau, aux, qm, vm = np.empty(nv), np.empty(2 * nv), np.empty(nq), np.empty(nv)
-    k1, k2, k3, k4 = np.empty(nv), np.empty(nv), np.empty(nv), np.empty(nv)
-    v2, v3, v4, qs, vsum = np.empty(nv), np.empty(nv), np.empty(nv), np.empty(nq), np.empty(nv)
-    hdt = dt * control_every
+    qd, vd = ref[0], ref[1]
+    for j in range(v.shape[0]):
+        e = qd[j] - q[j]
+        u = gains[0, j] * e + gains[1, j] * integ[j] + gains[2, j] * (vd[j] - v[j])
+        saturated = (u > tau_limit[j] and e > 0.0) or (u < -tau_limit[j] and e < 0.0)
+        if not saturated:
+            integ[j] += e * hdt
+            if gains[1, j] > 0.0:
+                bound = ilimit[j] / gains[1, j]
+                integ[j] = min(max(integ[j], -bound), bound)
+        tau[j] = gains[0, j] * e + gains[1, j] * integ[j] + gains[2, j] * (vd[j] - v[j])
+
+
+@jit
+def control_torque(law, q, v, ref, integ, tau_limit, tau, ws):
+    """The built-in controller's torque into tau (PID integral `integ` updated).
+
+    The controller's model (law.cmf, law.cmi) gives M, C qd and g through its inverse dynamics,
+    with its joint terms law.cterms.
+    """
+    nv = v.shape[0]
+    qd, vd, ad = ref[0], ref[1], ref[2]
+    gains, aux, cq, sq = law.gains, ws.aux, ws.cq, ws.sq
+    cmf, cmi, cterms = law.cmf, law.cmi, law.cterms
+    no_fext, unit, no_terms = runtime_false(cmi), runtime_one(cmi), cterms & 0  # see runtime_false
+    code = law.code
+    if code == CTRL_COMPUTED_TORQUE:  # tau = M(q) a_cmd + C(q, qd) qd + g(q), a_cmd = a_d + Kd de + Kp e
+        for j in range(nv):
+            aux[j] = ad[j] + gains[2, j] * (vd[j] - v[j]) + gains[0, j] * (qd[j] - q[j])
+        sincos_block(q, cq, sq)
+        rnea(cmf, cmi, q, cq, sq, v, aux[:nv], ws.fe, no_fext, unit, cterms, tau, ws.w)
+    elif code == CTRL_PD_GRAVITY or code == CTRL_FEEDFORWARD_PD:
+        if code == CTRL_PD_GRAVITY:  # g(q)
+            zero = aux[nv:]
+            for j in range(nv):
+                zero[j] = 0.0
+            sincos_block(q, cq, sq)
+            rnea(cmf, cmi, q, cq, sq, zero, zero, ws.fe, no_fext, unit, no_terms, tau, ws.w)
+        else:  # inverse dynamics of the reference
+            sincos_block(qd, cq, sq)
+            rnea(cmf, cmi, qd, cq, sq, vd, ad, ws.fe, no_fext, unit, cterms, tau, ws.w)
+        for j in range(nv):
+            tau[j] += gains[0, j] * (qd[j] - q[j]) + gains[2, j] * (vd[j] - v[j])
+    else:
+        pid_law(gains, law.ilimit, tau_limit, q, v, ref, integ, law.hdt, tau)
+
+
+@kernel
+def controller_output(law, q, v, ref, integ, tau_limit, tau, ws):
+    """One call of a built-in controller from Python (the same law as in the compiled loop)."""
+    control_torque(law, q, v, ref, integ, tau_limit, tau, ws)
+
+
+@jit
+def control_stage(plant, law, k, q, v, inputs, ws):
+    """At control instants, the controller's torque from the measured state (state + sensor noise),
+    saturated, into ws.tau (held between instants). False when the torque is not finite."""
+    if k % law.control_every != 0:
+        return True
+    c = k // law.control_every
+    nq, nv = q.shape[0], v.shape[0]
+    tau = ws.tau
+    if law.code == CTRL_EXTERNAL:
+        for j in range(nv):
+            tau[j] = inputs.tau_external[j]
+    else:
+        for j in range(nq):
+            ws.qm[j] = q[j] + inputs.noise[c, 0, j]
+        for j in range(nv):
+            ws.vm[j] = v[j] + inputs.noise[c, 1, j]
+        control_torque(law, ws.qm, ws.vm, inputs.ref[c], ws.integ, plant.tau_limit, tau, ws)
+    for j in range(nv):
+        tau[j] = min(max(tau[j], -plant.tau_limit[j]), plant.tau_limit[j])
+    return finite_row(tau)
+
+
+# ---------------------------------------------------------------- stages 1, 2, 4, 5 for one state
+@jit
+def acceleration_stage(plant, q, v, tau, fext, use_fext, qdd, ws):
+    """qdd = forward dynamics of the plant at (q, v) under tau and body wrenches fext (kernel frames)."""
+    sincos_block(q, ws.cq, ws.sq)
+    aba(plant.mf, plant.mi, q, ws.cq, ws.sq, v, tau, fext, use_fext, plant.terms, qdd, ws.w, ws.m6, ws.r6)
+
+
+# ---------------------------------------------------------------- one step
+@jit
+def step_semi_implicit(plant, scene, k, q, v, qn, vn, ws, record):
+    """Stages 1-6 with semi-implicit Euler: v+ = v + dt qdd(q, v), q+ = q (+) dt v+.
+    Returns a status code (STATUS_OK or STATUS_CAPACITY)."""
+    dt = plant.dt
+    use_fext = runtime_false(plant.mi)
+    if scene.active:
+        if not contact_stage.log_room(ws.contact, record.contacts, record.ncontacts):
+            return STATUS_CAPACITY
+        status = contact_stage.contact_forces(plant.mf, plant.mi, scene, q, v, dt, ws.contact, ws.cq, ws.sq)
+        if status != STATUS_OK:
+            return status
+        contact_stage.log_contacts(scene, ws.contact, k, record.contacts, record.ncontacts)
+        use_fext = ws.contact.nbody_force[0] > 0
+    acceleration_stage(plant, q, v, ws.tau, ws.contact.fext, use_fext, ws.k1, ws)
+    for j in range(v.shape[0]):
+        vn[j] = v[j] + dt * ws.k1[j]
+    integrate_configuration(plant.mi, q, vn, dt, qn)
+    return STATUS_OK
+
+
+@jit
+def step_rk4(plant, q, v, qn, vn, ws):
+    """Classic fourth-order Runge-Kutta with the torque held over the step (free space)."""
+    dt, nv = plant.dt, v.shape[0]
+    no = runtime_false(plant.mi)
+    fe, tau, qs = ws.contact.fext, ws.tau, ws.qs
+    k1, k2, k3, k4, v2, v3, v4 = ws.k1, ws.k2, ws.k3, ws.k4, ws.v2, ws.v3, ws.v4
+    acceleration_stage(plant, q, v, tau, fe, no, k1, ws)
+    for j in range(nv):
+        v2[j] = v[j] + 0.5 * dt * k1[j]
+    integrate_configuration(plant.mi, q, v, 0.5 * dt, qs)
+    acceleration_stage(plant, qs, v2, tau, fe, no, k2, ws)
+    for j in range(nv):
+        v3[j] = v[j] + 0.5 * dt * k2[j]
+    integrate_configuration(plant.mi, q, v2, 0.5 * dt, qs)
+    acceleration_stage(plant, qs, v3, tau, fe, no, k3, ws)
+    for j in range(nv):
+        v4[j] = v[j] + dt * k3[j]
+    integrate_configuration(plant.mi, q, v3, dt, qs)
+    acceleration_stage(plant, qs, v4, tau, fe, no, k4, ws)
+    for j in range(nv):
+        vn[j] = v[j] + dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+        ws.vsum[j] = (v[j] + 2.0 * v2[j] + 2.0 * v3[j] + v4[j]) / 6.0
+    integrate_configuration(plant.mi, q, ws.vsum, dt, qn)
+
+
+@jit
+def first_nonfinite(x):
+    for j in range(x.shape[0]):
+        if not math.isfinite(x[j]):
+            return j
+    return -1
+
+
+@kernel
+def simulate_chunk(plant, law, scene, inputs, step0, nsteps, ws, record, status):
+    """Advance steps step0 .. step0 + nsteps - 1; record.Q[k], record.V[k] hold the state at step k
+    (given for step0). Records A[k] (acceleration over step k) and TAU[k] (applied torque).
+
+    status (3,) = [code, step, index] of the first problem (code -1 when the chunk ran to the end;
+    index: the velocity coordinate, the joint at its limit, or -1). Returns the steps taken.
+    """
+    Q, V = record.Q, record.V
     status[0] = STATUS_OK
     for k in range(step0, step0 + nsteps):
-        q, v = Q[k], V[k]
-        if k % control_every == 0:
-            c = k // control_every
-            if code == CTRL_EXTERNAL:
-                for j in range(nv):
-                    tau[j] = tau_external[j]
-            else:
-                for j in range(nq):
-                    qm[j] = q[j] + NOISE[c, 0, j]
-                for j in range(nv):
-                    vm[j] = v[j] + NOISE[c, 1, j]
-                control_torque(code, gains, ilimit, cmf, cmi, cterms, qm, vm, REF[c], integ, hdt, tau, tau_limit, aux,
-                               w, cq, sq, fe)
-            for j in range(nv):
-                tau[j] = min(max(tau[j], -tau_limit[j]), tau_limit[j])
-            if not finite_row(tau):
-                status[0], status[1], status[2] = STATUS_NONFINITE, k, -1
-                return k - step0
-        for j in range(nv):
-            TAU[k, j] = tau[j]
-        accelerations(pmf, pmi, q, v, tau, pterms, k1, w, m6, r6, fe, cq, sq)
-        for j in range(nv):
-            A[k, j] = k1[j]
-        qn, vn = Q[k + 1], V[k + 1]
-        if integrator == SEMI_IMPLICIT_EULER:
-            for j in range(nv):
-                vn[j] = v[j] + dt * k1[j]
-            integrate_configuration(pmi, q, vn, dt, qn)
+        q, v, qn, vn = Q[k], V[k], Q[k + 1], V[k + 1]
+        if not control_stage(plant, law, k, q, v, inputs, ws):
+            status[0], status[1], status[2] = STATUS_NONFINITE, k, -1
+            return k - step0
+        if plant.integrator == RK4:
+            step_rk4(plant, q, v, qn, vn, ws)
         else:
-            for j in range(nv):
-                v2[j] = v[j] + 0.5 * dt * k1[j]
-            integrate_configuration(pmi, q, v, 0.5 * dt, qs)
-            accelerations(pmf, pmi, qs, v2, tau, pterms, k2, w, m6, r6, fe, cq, sq)
-            for j in range(nv):
-                v3[j] = v[j] + 0.5 * dt * k2[j]
-            integrate_configuration(pmi, q, v2, 0.5 * dt, qs)
-            accelerations(pmf, pmi, qs, v3, tau, pterms, k3, w, m6, r6, fe, cq, sq)
-            for j in range(nv):
-                v4[j] = v[j] + dt * k3[j]
-            integrate_configuration(pmi, q, v3, dt, qs)
-            accelerations(pmf, pmi, qs, v4, tau, pterms, k4, w, m6, r6, fe, cq, sq)
-            for j in range(nv):
-                vn[j] = v[j] + dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
-                vsum[j] = (v[j] + 2.0 * v2[j] + 2.0 * v3[j] + v4[j]) / 6.0
-            integrate_configuration(pmi, q, vsum, dt, qn)
-        if limit_mode != LIMITS_IGNORE:
-            joint = apply_limits(pmi, lower, upper, qn, vn, limit_mode)
+            code = step_semi_implicit(plant, scene, k, q, v, qn, vn, ws, record)
+            if code != STATUS_OK:
+                status[0], status[1], status[2] = code, k, -1
+                return k - step0
+        for j in range(v.shape[0]):
+            record.TAU[k, j] = ws.tau[j]
+            record.A[k, j] = ws.k1[j]
+        if plant.limit_mode != LIMITS_IGNORE:
+            joint = apply_limits(plant.mi, plant.lower, plant.upper, qn, vn, plant.limit_mode)
             if joint >= 0:
                 status[0], status[1], status[2] = STATUS_LIMIT, k + 1, joint
                 return k + 1 - step0
         if not (finite_row(qn) and finite_row(vn)):
-            bad = -1
-            for j in range(nv):
-                if not math.isfinite(vn[j]):
-                    bad = j
-                    break
-            status[0], status[1], status[2] = STATUS_NONFINITE, k + 1, bad
+            status[0], status[1], status[2] = STATUS_NONFINITE, k + 1, first_nonfinite(vn)
             return k + 1 - step0
     return nsteps

@@ -35,3 +35,38 @@ def plot_trajectory(traj, out_dir: Path, prefix: str = "") -> list[Path]:
         fig.tight_layout()
         files.append(save_png(fig, out_dir / f"{prefix}{name}.png"))
     return files
+
+
+def plot_contacts(traj, out_dir: Path, prefix: str = "") -> list[Path]:
+    """contact_forces.png (total normal force per geometry pair over time) and penetration.png
+    (histogram of the loaded contacts' penetration depth)."""
+    import numpy as np
+
+    from .._plots import pyplot
+
+    c = traj.contacts
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(7.0, 3.2))
+    nsteps = len(traj.t)
+    pairs = {tuple(p) for p in c.geometry.tolist()}
+    for a, b in sorted(pairs)[:12]:
+        rows = (c.geometry[:, 0] == a) & (c.geometry[:, 1] == b)
+        total = np.zeros(nsteps)
+        np.add.at(total, c.step[rows], c.normal_force[rows])
+        ax.plot(traj.t, total, lw=1.0, label=f"{c.geometry_names[a]} - {c.geometry_names[b]}")
+    ax.set_xlabel("t (s)", fontsize=8)
+    ax.set_ylabel("normal force (N)", fontsize=8)
+    if pairs:
+        ax.legend(fontsize=6)
+    fig.suptitle("contact forces", fontsize=10)
+    fig.tight_layout()
+    files = [save_png(fig, out_dir / f"{prefix}contact_forces.png")]
+    fig, ax = plt.subplots(figsize=(5.0, 3.2))
+    depth = c.penetration() * 1e3
+    ax.hist(depth if len(depth) else [0.0], bins=40)
+    ax.set_xlabel("penetration (mm)", fontsize=8)
+    ax.set_ylabel("contacts", fontsize=8)
+    fig.suptitle("penetration of loaded contacts", fontsize=10)
+    fig.tight_layout()
+    files.append(save_png(fig, out_dir / f"{prefix}penetration.png"))
+    return files

@@ -14,6 +14,77 @@ Array = np.ndarray
 
 
 @dataclass
+class ContactRecord:
+    """Every contact of every step of a run, one row per contact (M rows).
+
+    step (M,) int and t (M,) s; geometry (M, 2) int: the pair (a, b), indices into
+    `geometry_names`; feature (M,) int (which corner or face pair, stable while the contact lasts);
+    point (M, 3) m and normal (M, 3) (unit, from a to b) in world coordinates; gap (M,) m (negative:
+    penetration); force (M, 3) N on geometry b (world; a gets the opposite).
+    """
+
+    step: Array
+    t: Array
+    geometry: Array
+    feature: Array
+    point: Array
+    normal: Array
+    gap: Array
+    force: Array
+    geometry_names: tuple[str, ...] = ()
+    geometry_bodies: tuple[int, ...] = ()  # body index of each geometry (-1 = world)
+    body_names: tuple[str, ...] = ()  # "world" then the model's bodies
+
+    @classmethod
+    def from_log(cls, log: Array, dt: float, geometry_names=(), geometry_bodies=(), body_names=()) -> "ContactRecord":
+        """From the compiled log's rows (robodyn.contact.stage LOG_* columns)."""
+        step = log[:, 0].astype(np.int64)
+        return cls(step, step * dt, log[:, 1:3].astype(np.int64), log[:, 3].astype(np.int64), log[:, 4:7].copy(),
+                   log[:, 7:10].copy(), log[:, 10].copy(), log[:, 11:14].copy(), tuple(geometry_names),
+                   tuple(geometry_bodies), tuple(body_names))
+
+    def __len__(self) -> int:
+        return len(self.step)
+
+    @property
+    def normal_force(self) -> Array:
+        """(M,) N: the force's component along the normal."""
+        return np.einsum("ij,ij->i", self.force, self.normal)
+
+    def pair_names(self) -> list[tuple[str, str]]:
+        """(geometry a, geometry b) names of each row."""
+        return [(self.geometry_names[a], self.geometry_names[b]) for a, b in self.geometry]
+
+    def body_pair(self, row: int) -> tuple[str, str]:
+        """Names of the two bodies of a row's contact."""
+        a, b = self.geometry[row]
+        return self.body_names[self.geometry_bodies[a] + 1], self.body_names[self.geometry_bodies[b] + 1]
+
+    def at_step(self, k: int) -> Array:
+        """Row indices of step k's contacts."""
+        lo, hi = np.searchsorted(self.step, [k, k + 1])
+        return np.arange(lo, hi)
+
+    def total_force(self, nsteps: int) -> Array:
+        """(nsteps, 3) N: the sum of every contact's force on its geometry b, per step."""
+        out = np.zeros((nsteps, 3))
+        np.add.at(out, self.step[self.step < nsteps], self.force[self.step < nsteps])
+        return out
+
+    def penetration(self) -> Array:
+        """(M,) m: penetration depth of the loaded contacts (force > 0)."""
+        loaded = self.normal_force > 0
+        return -self.gap[loaded]
+
+    def arrays(self) -> dict:
+        return {f"contact_{k}": getattr(self, k) for k in ("step", "geometry", "feature", "point", "normal", "gap",
+                                                          "force")} | {
+            "contact_geometry_names": np.array(self.geometry_names, dtype=str),
+            "contact_geometry_bodies": np.array(self.geometry_bodies, dtype=np.int64),
+            "contact_body_names": np.array(self.body_names, dtype=str)}
+
+
+@dataclass
 class Trajectory:
     """Time series of one run. t (N,) s; q (N, nq); v, a, tau (N, nv); q_des, v_des, a_des the
     controller's reference (NaN where there is none). a and tau at sample k act over [t_k, t_k+1);
@@ -31,6 +102,7 @@ class Trajectory:
     controller: str = ""
     meta: dict = field(default_factory=dict)
     configuration_names: tuple[str, ...] = ()  # one per q coordinate (default: joint_names)
+    contacts: ContactRecord | None = None  # with contact: every contact of every step
 
     def __post_init__(self):
         if not self.configuration_names:
@@ -78,9 +150,10 @@ class Trajectory:
         """Write .npz or .csv (named columns t, q_<joint>, dq_, ddq_, tau_, q_des_, ...), atomically."""
         path = Path(path)
         if path.suffix == ".npz":
+            extra = self.contacts.arrays() if self.contacts is not None else {}
             return write_npz(path, t=self.t, q=self.q, v=self.v, a=self.a, tau=self.tau, q_des=self.q_des, v_des=self.v_des,
-                     a_des=self.a_des, joint_names=np.array(self.joint_names), controller=np.array(self.controller),
-                     configuration_names=np.array(self.configuration_names))
+                             a_des=self.a_des, joint_names=np.array(self.joint_names), controller=np.array(self.controller),
+                             configuration_names=np.array(self.configuration_names), **extra)
         if path.suffix == ".csv":
             names, data = self._columns()
             return write_csv(path, names, data, comments=[f"controller: {self.controller}"] if self.controller else ())
@@ -94,8 +167,17 @@ class Trajectory:
         if path.suffix == ".npz":
             with np.load(path, allow_pickle=False) as z:
                 conf = tuple(str(n) for n in z["configuration_names"]) if "configuration_names" in z.files else ()
+                contacts = None
+                if "contact_step" in z.files:
+                    dt = float(z["t"][1] - z["t"][0]) if len(z["t"]) > 1 else 0.0
+                    step = z["contact_step"]
+                    contacts = ContactRecord(step, step * dt, z["contact_geometry"], z["contact_feature"],
+                                             z["contact_point"], z["contact_normal"], z["contact_gap"], z["contact_force"],
+                                             tuple(str(n) for n in z["contact_geometry_names"]),
+                                             tuple(int(b) for b in z["contact_geometry_bodies"]),
+                                             tuple(str(n) for n in z["contact_body_names"]))
                 return cls(z["t"], z["q"], z["v"], z["a"], z["tau"], z["q_des"], z["v_des"], z["a_des"],
-                           tuple(str(n) for n in z["joint_names"]), str(z["controller"]), {}, conf)
+                           tuple(str(n) for n in z["joint_names"]), str(z["controller"]), {}, conf, contacts)
         comments, header, data = read_csv(path)
         controller = next((c.split(":", 1)[1].strip() for c in comments if c.startswith("controller:")), "")
         conf = tuple(h[2:] for h in header if h.startswith("q_") and not h.startswith("q_des_"))
@@ -107,6 +189,9 @@ class Trajectory:
     # ------------------------------------------------------------------ plots
     def plot(self, out_dir, prefix: str = "") -> list[Path]:
         """PNG plots per joint: position vs desired, tracking error, torque. Returns the files."""
-        from .plots import plot_trajectory
+        from .plots import plot_contacts, plot_trajectory
 
-        return plot_trajectory(self, Path(out_dir), prefix)
+        files = plot_trajectory(self, Path(out_dir), prefix)
+        if self.contacts is not None:
+            files += plot_contacts(self, Path(out_dir), prefix)
+        return files

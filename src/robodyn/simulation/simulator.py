@@ -12,26 +12,38 @@ SimulationError; "ignore" lets joints pass. Torques saturate at the model's effo
 
 Built-in controllers and the plant run in compiled code; a Python controller (any callable
 tau = f(t, q, v, q_d, v_d, a_d)) is called once per control period. On failure (non-finite
-state or torque, a limit in "error" mode, a controller's bad output) a SimulationError names
-the time step and joint, and carries what was simulated so far as `.result`.
+state or torque, a limit in "error" mode, a controller's bad output or exception) a
+SimulationError names the time step and joint, and carries what was simulated so far as
+`.result`. Ctrl-C stops the run between chunks and returns the partial trajectory (with a
+warning; `traj.meta["interrupted"]` is True).
+
+Contact: `contact=SoftContact(...)` turns on collision detection between the model's geometries
+and soft contact forces (robodyn.contact); the stability advisor runs first and warns when dt
+is beyond its stable limit or bodies start in deep penetration. Every contact of every step is
+in `traj.contacts`. Contact runs with the semi-implicit Euler integrators.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+import warnings
 from typing import Callable
 
 import numpy as np
 
 from .._inputs import per_joint, positive
 from ..control.controllers import Controller
+from ..contact.scene import grown, pack_scene, unsupported_pairs
+from ..contact.soft import SoftContact
+from ..contact.stage import LOGW
 from ..control.references import Reference
 from ..errors import DataError, SimulationError
 from ..kernels import simulation as _k
 from ..kernels.dynamics import JOINT_ARMATURE, JOINT_FRICTION
 from ..model.layout import BF, DF, F_ARMATURE, HF
 from ..model.model import Model
-from .result import Trajectory
+from . import stepper as sp
+from .result import ContactRecord, Trajectory
 
 Array = np.ndarray
 
@@ -106,12 +118,81 @@ def _failure(model: Model, status: Array, dt: float) -> str:
     return f"simulation diverged{jname} {where}: the state or torque is not finite"
 
 
+def _controller(model: Model, controller, pmf, pmi, tau_limit, control_every: int, dt: float):
+    """(ControlLaw, built-in?, name) of a controller: built-in ones run compiled, others from Python."""
+    builtin = isinstance(controller, Controller) and controller.code != _k.CTRL_EXTERNAL
+    if builtin and model.has_free_joint:
+        raise DataError(f"the built-in controllers work in joint space; the plant {model.name!r} has a free joint "
+                        "(pass a Python controller)")
+    if builtin:
+        law = controller.control_law(model.nv, control_every * dt, control_every, model)
+        controller.reset()
+        return law, True, controller.name
+    if controller is not None and not callable(controller):
+        raise DataError(f"controller must be a robodyn controller or a callable, got {type(controller).__name__}")
+    law = sp.ControlLaw(_k.CTRL_EXTERNAL, np.zeros((3, model.nv)), np.full(model.nv, np.inf), pmf, pmi, 0,
+                        control_every, control_every * dt)
+    name = getattr(controller, "name", getattr(controller, "__name__", "python")) if controller else "none"
+    return law, False, name
+
+
+def _torque_limits(model: Model, torque_limits) -> Array:
+    if torque_limits is True:
+        return model.effort_limit.copy()
+    if torque_limits is False or torque_limits is None:
+        return np.full(model.nv, np.inf)
+    tau_limit = per_joint(torque_limits, model.nv)
+    if tau_limit is None or np.any(np.isnan(tau_limit)) or np.any(tau_limit <= 0):
+        raise DataError(f"torque_limits must be positive, one value or {model.nv}, got {torque_limits!r}")
+    return tau_limit
+
+
+def _python_torque(model: Model, controller, name: str, step: int, dt: float, qm, vm, ref) -> Array:
+    """The Python controller's torque at `step`, or a SimulationError-ready message (str)."""
+    when = f"at step {step} (t = {step * dt:.6g} s)"
+    try:
+        tau = np.asarray(controller(step * dt, qm, vm, ref[0], ref[1], ref[2]), dtype=float)
+    except Exception as e:  # any failure of user code ends the run with what was simulated so far
+        return f"controller {name!r} raised {type(e).__name__} {when}: {e}"
+    if tau.shape != (model.nv,):
+        return f"controller {name!r} returned shape {tau.shape} {when}; expected ({model.nv},)"
+    bad = np.flatnonzero(~np.isfinite(tau))
+    if bad.size:
+        return f"controller {name!r} returned a non-finite torque for {model.velocity_names[bad[0]]!r} {when}"
+    return tau
+
+
+def _contact_setup(model: Model, contact, integrator: str, dt: float, q0: Array, record: bool):
+    """(ContactScene, packed geometry ids) after the checks and the stability advice."""
+    if contact is None:
+        return pack_scene(model, None)
+    if not isinstance(contact, SoftContact):
+        raise DataError(f"contact must be a robodyn.SoftContact or None, got {type(contact).__name__}")
+    if integrator == "rk4":
+        raise DataError("contact runs with the semi-implicit Euler integrators ('semi-implicit-euler', "
+                        "'implicit-damping'); rk4 is for free space")
+    scene, ids = pack_scene(model, contact.law_array(), record and contact.record)
+    bad = unsupported_pairs(model, scene, ids)
+    if bad:
+        raise DataError(f"model {model.name!r}: no collision test for the geometry pairs {', '.join(bad[:4])}"
+                        f"{' ...' if len(bad) > 4 else ''}; exclude them (Model.with_contact_exclusion) or change a shape")
+    from ..contact.advisor import advise
+
+    advice = advise(model, contact, q0)
+    for message in advice.warnings(dt):
+        warnings.warn(message, stacklevel=3)
+    return scene, ids
+
+
 def simulate(model: Model, controller: Controller | Callable | None = None, q0=None, v0=None,
              duration: float = 1.0, dt: float = 1e-3, *, integrator: str = "semi-implicit-euler",
              reference: Reference | None = None, control_dt: float | None = None, noise: SensorNoise | None = None,
              position_limits: str = "clamp", torque_limits=True, friction: bool = True, armature: bool = True,
-             progress: Callable[[float], None] | None = None) -> Trajectory:
-    """Simulate `model` from (q0, v0) for `duration` s with physics step `dt` s (see module doc)."""
+             contact: SoftContact | None = None, progress: Callable[[float], None] | None = None) -> Trajectory:
+    """Simulate `model` from (q0, v0) for `duration` s with physics step `dt` s (see module doc).
+
+    q0 defaults to the model's initial configuration (an MJCF file's initial pose, else neutral).
+    """
     duration, dt = positive("duration", duration), positive("dt", dt)
     if integrator not in INTEGRATORS:
         raise DataError(f"integrator must be one of {sorted(INTEGRATORS)}, got {integrator!r}")
@@ -127,95 +208,87 @@ def simulate(model: Model, controller: Controller | Callable | None = None, q0=N
     nsteps = int(round(duration / dt))
     n_ctrl = nsteps // control_every + 1
     ctrl_times = np.arange(n_ctrl) * control_every * dt
-    if reference is not None:
-        if not isinstance(reference, Reference):
-            raise DataError(f"reference must be a robodyn Reference, got {type(reference).__name__}")
+    if reference is not None and not isinstance(reference, Reference):
+        raise DataError(f"reference must be a robodyn Reference, got {type(reference).__name__}")
     ref = _references(reference, q0, model.nv, ctrl_times)
     if isinstance(noise, dict):
         noise = SensorNoise(**noise)
-    noise_arr = noise.draw(n_ctrl, model.nq, model.nv) if noise is not None else np.zeros((n_ctrl, 2, max(model.nq, model.nv)))
-    if torque_limits is True:
-        tau_limit = model.effort_limit.copy()
-    elif torque_limits is False or torque_limits is None:
-        tau_limit = np.full(model.nv, np.inf)
-    else:
-        tau_limit = per_joint(torque_limits, model.nv)
-        if tau_limit is None or np.any(np.isnan(tau_limit)) or np.any(tau_limit <= 0):
-            raise DataError(f"torque_limits must be positive, one value or {model.nv}, got {torque_limits!r}")
+    width = max(model.nq, model.nv)
+    noise_arr = noise.draw(n_ctrl, model.nq, model.nv) if noise is not None else np.zeros((n_ctrl, 2, width))
+    tau_limit = _torque_limits(model, torque_limits)
     pmf, pmi, pterms = _plant_buffers(model, dt, integrator == "implicit-damping", friction, armature)
+    law, builtin, name = _controller(model, controller, pmf, pmi, tau_limit, control_every, dt)
+    scene, geometry_ids = _contact_setup(model, contact, integrator, dt, q0, True)
 
-    builtin = isinstance(controller, Controller) and controller.code != _k.CTRL_EXTERNAL
-    if builtin and model.has_free_joint:
-        raise DataError(f"the built-in controllers work in joint space; the plant {model.name!r} has a free joint "
-                        "(pass a Python controller)")
-    if builtin:
-        cmodel = getattr(controller, "model", None) or model
-        if cmodel.nv != model.nv:
-            raise DataError(f"the controller's model has nv = {cmodel.nv}, the plant nv = {model.nv}")
-        cmf, cmi = cmodel._buffers
-        cterms = JOINT_FRICTION | JOINT_ARMATURE
-        code, gains = controller.code, controller.gain_matrix(model.nv)
-        ilimit = controller.per_joint(getattr(controller, "integral_limit", np.inf), model.nv, "integral_limit")
-        controller.reset()
-        name = controller.name
-    else:
-        if controller is not None and not callable(controller):
-            raise DataError(f"controller must be a robodyn controller or a callable, got {type(controller).__name__}")
-        cmf, cmi, cterms = pmf, pmi, 0
-        code, gains, ilimit = _k.CTRL_EXTERNAL, np.zeros((3, model.nv)), np.full(model.nv, np.inf)
-        name = getattr(controller, "name", getattr(controller, "__name__", "python")) if controller else "none"
-
+    plant = sp.Plant(pmf, pmi, pterms, model.lower, model.upper, tau_limit, LIMITS[position_limits],
+                     INTEGRATORS[integrator], dt)
+    tau_ext = np.zeros(model.nv)
+    inputs = sp.Inputs(ref, noise_arr, tau_ext)
+    ws = sp.workspace(model.nq, model.nv, model.nbodies, law.cmi[0], ngeom=len(geometry_ids))
+    if scene.active:
+        ws = sp.with_contact(ws, sp.contact_work(model.nbodies, len(geometry_ids), 16 * len(geometry_ids),
+                                                 16 * len(geometry_ids)))
     Q = np.full((nsteps + 1, model.nq), np.nan)
     V = np.full((nsteps + 1, model.nv), np.nan)
     A = np.full((nsteps + 1, model.nv), np.nan)
     TAU = np.full((nsteps + 1, model.nv), np.nan)
     Q[0], V[0] = q0, v0
-    integ, tau_ext = np.zeros(model.nv), np.zeros(model.nv)
+    log_rows = 4096 if scene.active and scene.record else 1
+    record = sp.Record(Q, V, A, TAU, np.zeros((log_rows, LOGW)), np.zeros(1, dtype=np.int64))
     status = np.full(3, -1, dtype=np.int64)
-    lower, upper = model.lower, model.upper
-    args = (pmf, pmi, pterms, cmf, cmi, cterms, code, gains, ilimit, tau_limit, lower, upper,
-            LIMITS[position_limits], INTEGRATORS[integrator], dt, control_every)
 
-    done, failure = 0, None
+    done, failure, interrupted = 0, None, False
     step = CHUNK if controller is None or builtin else control_every
-    while done < nsteps and failure is None:
-        n = min(step, nsteps - done)
-        if not builtin and controller is not None:
-            c = done // control_every
-            qm = Q[done] + noise_arr[c, 0, : model.nq]
-            vm = V[done] + noise_arr[c, 1, : model.nv]
-            try:
-                tau = np.asarray(controller(done * dt, qm, vm, ref[c, 0], ref[c, 1], ref[c, 2]), dtype=float)
-            except (TypeError, ValueError) as e:
-                failure = f"controller {name!r} failed at step {done} (t = {done * dt:.6g} s): {e}"
-                break
-            if tau.shape != (model.nv,):
-                failure = (f"controller {name!r} returned shape {tau.shape} at step {done} (t = {done * dt:.6g} s); "
-                           f"expected ({model.nv},)")
-                break
-            bad = np.flatnonzero(~np.isfinite(tau))
-            if bad.size:
-                failure = (f"controller {name!r} returned a non-finite torque for {model.velocity_names[bad[0]]!r} "
-                           f"at step {done} (t = {done * dt:.6g} s)")
-                break
-            tau_ext[:] = tau
-        taken = _k.simulate_chunk(*args, done, n, ref, noise_arr, tau_ext, integ, Q, V, A, TAU, status)
-        done += taken
-        if status[0] != _k.STATUS_OK:
-            failure = _failure(model, status, dt)
-        if progress is not None:
-            progress(done / nsteps)
+    try:
+        while done < nsteps and failure is None:
+            n = min(step, nsteps - done)
+            if not builtin and controller is not None:
+                c = done // control_every
+                tau = _python_torque(model, controller, name, done, dt, Q[done] + noise_arr[c, 0, : model.nq],
+                                     V[done] + noise_arr[c, 1, : model.nv], ref[c])
+                if isinstance(tau, str):
+                    failure = tau
+                    break
+                tau_ext[:] = tau
+            taken = _k.simulate_chunk(plant, law, scene, inputs, done, n, ws, record, status)
+            done += taken
+            if status[0] == _k.STATUS_CAPACITY:
+                ws, record = _grow(ws, record)
+            elif status[0] != _k.STATUS_OK:
+                failure = _failure(model, status, dt)
+            if progress is not None:
+                progress(done / nsteps)
+    except KeyboardInterrupt:
+        interrupted = True
+        warnings.warn(f"simulation interrupted at step {done} (t = {done * dt:.6g} s); returning the partial "
+                      "trajectory", stacklevel=2)
     last = done
     DES = np.empty((last + 1, 3, model.nv))
     DES[:last] = ref[np.arange(last) // control_every]  # what the controller was given at each step
     DES[last] = _references(reference, q0, model.nv, np.array([last * dt]))[0]  # so the final error counts too
+    contacts = None
+    if scene.active:
+        contacts = ContactRecord.from_log(record.contacts[: record.ncontacts[0]], dt,
+                                          tuple(model.geometries[k].name for k in geometry_ids),
+                                          tuple(int(model.geometries[k].body) for k in geometry_ids),
+                                          ("world",) + model.body_names)
     traj = Trajectory(
         t=np.arange(last + 1) * dt, q=Q[: last + 1], v=V[: last + 1], a=A[: last + 1], tau=TAU[: last + 1],
         q_des=DES[: last + 1, 0], v_des=DES[: last + 1, 1], a_des=DES[: last + 1, 2],
         joint_names=model.velocity_names, controller=name,
-        meta={"model": model.name, "dt": dt, "integrator": integrator, "control_dt": control_every * dt},
-        configuration_names=model.configuration_names,
+        meta={"model": model.name, "dt": dt, "integrator": integrator, "control_dt": control_every * dt,
+              "interrupted": interrupted},
+        configuration_names=model.configuration_names, contacts=contacts,
     )
     if failure is not None:
         raise SimulationError(failure + f"; the {last + 1} samples simulated so far are in .result", traj)
     return traj
+
+
+def _grow(ws: sp.Workspace, record: sp.Record) -> tuple[sp.Workspace, sp.Record]:
+    """Larger contact buffers (the step that found them too small is then run again)."""
+    if record.ncontacts[0] + ws.contact.contacts.shape[0] > record.contacts.shape[0]:
+        log = np.zeros((2 * record.contacts.shape[0] + ws.contact.contacts.shape[0], record.contacts.shape[1]))
+        log[: record.ncontacts[0]] = record.contacts[: record.ncontacts[0]]
+        return ws, record._replace(contacts=log)
+    return sp.with_contact(ws, grown(ws.contact)), record

@@ -1,0 +1,913 @@
+"""Collision detection for contact: narrow phase between primitive pairs, AABBs and a
+sweep-and-prune broad phase. Allocation-free numba kernels over tuples and caller arrays.
+
+Geometry, as the kernels take it: (code, size, R, p)
+
+- code: PLANE, SPHERE, CAPSULE, CYLINDER or BOX;
+- size (3-tuple, m): plane unused; sphere (radius, 0, 0); capsule and cylinder (radius,
+  half_length, 0) along local z; box (hx, hy, hz) half extents;
+- R: world rotation, 9-tuple row-major; p: world position, 3-tuple. A plane passes through p
+  with outward normal R's third column (local +z) and is the solid half-space below it.
+
+Contact rows (CONTACT_WIDTH = 8 floats): [px, py, pz, nx, ny, nz, gap, feature]
+
+- n: unit normal from geometry a to geometry b; gap: signed distance (m, < 0 in penetration);
+- witness points: witness_b = witness_a + gap n, point = (witness_a + witness_b) / 2, so
+  witness_a = point - gap/2 n; when separated witness_a is on a's surface, witness_b on b's;
+- feature: a small non-negative integer (as float) naming the contact inside its pair, kept
+  while the same physical contact persists (box corner, clipped vertex labels, segment end...).
+
+Algorithms: closed forms for the plane, sphere and capsule pairs (segment-segment closest
+points as in Ericson, Real-Time Collision Detection, 5.1.9); segment-box distance by exact
+minimisation of the piecewise quadratic squared distance; box-box by the separating axis test
+over 15 axes (Gottschalk et al., OBBTree), face contacts clipped as the intersection of the
+incident face with the reference face (vertices of each inside the other and edge crossings,
+labelled by the two edges that meet there, as Box2D's feature pairs), reduced to four points;
+exact distance of separated boxes from all vertex-box and edge-edge pairs.
+"""
+
+from __future__ import annotations
+
+import math
+
+from ..kernels.spatial import add, cross, dot, jit, mul_mtv, mul_mv, scale, sub
+
+PLANE, SPHERE, CAPSULE, CYLINDER, BOX = 0, 1, 2, 3, 4
+#: floats per contact row: point (3), normal a -> b (3), gap, feature
+CONTACT_WIDTH = 8
+#: most contacts one pair writes
+MAX_PAIR_CONTACTS = 4
+#: floats per AABB row: min (3), max (3)
+AABB_WIDTH = 6
+
+# feature code bases of the box-box contacts (see _box_box)
+_F_EDGE_EDGE = 4608  # + 16 (3 i + j) + 4 edge-of-A signs + edge-of-B signs
+_F_VERTEX_A = 4752  # + corner of A (separated boxes, closest feature)
+_F_VERTEX_B = 4760  # + corner of B
+_F_EDGES = 4768  # + 12 edge of A + edge of B
+INF = math.inf
+
+# ---------------------------------------------------------------- small helpers
+
+
+@jit
+def _xaxis(R):
+    return (R[0], R[3], R[6])
+
+
+@jit
+def _yaxis(R):
+    return (R[1], R[4], R[7])
+
+
+@jit
+def _zaxis(R):
+    return (R[2], R[5], R[8])
+
+
+@jit
+def _axis(R, k):
+    """Column k of R (k a run-time integer)."""
+    return (R[k], R[3 + k], R[6 + k])
+
+
+@jit
+def _clamp(x, lo, hi):
+    return lo if x < lo else (hi if x > hi else x)
+
+
+@jit
+def _sgn(x):
+    return -1.0 if x < 0.0 else 1.0
+
+
+@jit
+def _put(out, row, wa, n, gap, feature):
+    """Write a contact row from the witness point on a, the normal a -> b, the gap, the feature."""
+    h = 0.5 * gap
+    out[row, 0] = wa[0] + h * n[0]
+    out[row, 1] = wa[1] + h * n[1]
+    out[row, 2] = wa[2] + h * n[2]
+    out[row, 3] = n[0]
+    out[row, 4] = n[1]
+    out[row, 5] = n[2]
+    out[row, 6] = gap
+    out[row, 7] = feature
+
+
+@jit
+def tangent_basis(n):
+    """Two unit 3-tuples (t1, t2) with (t1, t2, n) orthonormal and right-handed (t1 x t2 = n),
+    for a unit 3-tuple n: Duff et al. 2017, "Building an orthonormal basis, revisited"
+    (continuous except across n_z = 0 with n_z < 0 -> > 0 sign changes)."""
+    s = 1.0 if n[2] >= 0.0 else -1.0
+    a = -1.0 / (s + n[2])
+    b = n[0] * n[1] * a
+    t1 = (1.0 + s * n[0] * n[0] * a, s * b, -s * n[0])
+    t2 = (b, s + n[1] * n[1] * a, -n[1])
+    return t1, t2
+
+
+# ---------------------------------------------------------------- points, segments, boxes
+
+
+@jit
+def _closest_segments(p1, d1, p2, d2):
+    """Parameters (s, t) in [0, 1] of the closest points p1 + s d1, p2 + t d2 of two segments
+    (Ericson 5.1.9; parallel segments: s = 0 unless clamped)."""
+    r = sub(p1, p2)
+    a = dot(d1, d1)
+    e = dot(d2, d2)
+    f = dot(d2, r)
+    if a <= 0.0 and e <= 0.0:
+        return 0.0, 0.0
+    if a <= 0.0:
+        return 0.0, _clamp(f / e, 0.0, 1.0)
+    c = dot(d1, r)
+    if e <= 0.0:
+        return _clamp(-c / a, 0.0, 1.0), 0.0
+    b = dot(d1, d2)
+    den = a * e - b * b
+    s = _clamp((b * f - c * e) / den, 0.0, 1.0) if den > 1e-14 * a * e else 0.0
+    t = (b * s + f) / e
+    if t < 0.0:
+        t = 0.0
+        s = _clamp(-c / a, 0.0, 1.0)
+    elif t > 1.0:
+        t = 1.0
+        s = _clamp((b - c) / a, 0.0, 1.0)
+    return s, t
+
+
+@jit
+def _point_box(q, h):
+    """A point q against the box |x_i| <= h_i (local coordinates): (closest surface point,
+    signed distance, outward unit normal there). Inside: the nearest face."""
+    c = (_clamp(q[0], -h[0], h[0]), _clamp(q[1], -h[1], h[1]), _clamp(q[2], -h[2], h[2]))
+    d = sub(q, c)
+    d2 = dot(d, d)
+    if d2 > 0.0:
+        r = math.sqrt(d2)
+        return c, r, scale(d, 1.0 / r)
+    e0, e1, e2 = h[0] - abs(q[0]), h[1] - abs(q[1]), h[2] - abs(q[2])
+    if e0 <= e1 and e0 <= e2:
+        s = _sgn(q[0])
+        return (s * h[0], q[1], q[2]), -e0, (s, 0.0, 0.0)
+    if e1 <= e2:
+        s = _sgn(q[1])
+        return (q[0], s * h[1], q[2]), -e1, (0.0, s, 0.0)
+    s = _sgn(q[2])
+    return (q[0], q[1], s * h[2]), -e2, (0.0, 0.0, s)
+
+
+@jit
+def _dist2_box(q, h):
+    """Squared distance of local point q to the box |x_i| <= h_i (0 inside)."""
+    x = max(abs(q[0]) - h[0], 0.0)
+    y = max(abs(q[1]) - h[1], 0.0)
+    z = max(abs(q[2]) - h[2], 0.0)
+    return x * x + y * y + z * z
+
+
+@jit
+def _depth_box(q, h):
+    """max_i (|q_i| - h_i): the signed distance of a local point inside the box (convex)."""
+    return max(abs(q[0]) - h[0], max(abs(q[1]) - h[1], abs(q[2]) - h[2]))
+
+
+@jit
+def _breakpoint(c, d, h, H):
+    """Parameters t in [-H, H] where c + t d crosses the slab planes -h and +h (or -H)."""
+    if d == 0.0:
+        return -H, -H
+    return _clamp((-h - c) / d, -H, H), _clamp((h - c) / d, -H, H)
+
+
+@jit
+def _segment_box(c, d, H, h):
+    """Closest parameter t in [-H, H] of the segment c + t d (local, d unit) to the box
+    |x_i| <= h_i, and its squared distance; if the segment meets the box, the t of deepest
+    point depth (min of max_i |x_i| - h_i) and that depth (<= 0) instead. Exact: the squared
+    distance is a convex piecewise quadratic in t, minimised in closed form on each piece."""
+    b0, b1 = _breakpoint(c[0], d[0], h[0], H)
+    b2, b3 = _breakpoint(c[1], d[1], h[1], H)
+    b4, b5 = _breakpoint(c[2], d[2], h[2], H)
+    T = (-H, H, b0, b1, b2, b3, b4, b5)
+    best_t, best = -H, _dist2_box(add(c, scale(d, -H)), h)
+    f = _dist2_box(add(c, scale(d, H)), h)
+    if f < best:
+        best_t, best = H, f
+    for k in range(8):
+        ta = T[k]
+        tb = INF
+        for m in range(8):
+            if T[m] > ta and T[m] < tb:
+                tb = T[m]
+        if tb == INF:
+            continue
+        tm = 0.5 * (ta + tb)
+        qm = add(c, scale(d, tm))
+        a2 = 0.0
+        a1 = 0.0
+        for i in range(3):
+            if abs(qm[i]) > h[i]:
+                off = c[i] - _sgn(qm[i]) * h[i]
+                a2 += d[i] * d[i]
+                a1 += d[i] * off
+        t = ta if a2 <= 0.0 else _clamp(-a1 / a2, ta, tb)
+        f = _dist2_box(add(c, scale(d, t)), h)
+        if f < best or (f == best and t < best_t):
+            best_t, best = t, f
+    if best > 0.0:
+        return best_t, best
+    # the segment meets the box: minimise the point depth, convex piecewise linear in t;
+    # candidates are the ends, the kinks of |x_i| and the crossings of two slab depths
+    best_t, best = -H, _depth_box(add(c, scale(d, -H)), h)
+    for k in range(17):
+        if k == 0:
+            t = H
+        elif k < 4:
+            i = k - 1
+            if d[i] == 0.0:
+                continue
+            t = -c[i] / d[i]
+        else:
+            m = k - 4  # 12 cases: axis pair (3) x signs (4)
+            pair, sg = m // 4, m % 4
+            i = 0 if pair < 2 else 1
+            j = 1 if pair == 0 else 2
+            si = 1.0 if sg & 1 else -1.0
+            sj = 1.0 if sg & 2 else -1.0
+            den = si * d[i] - sj * d[j]
+            if den == 0.0:
+                continue
+            t = ((sj * c[j] - h[j]) - (si * c[i] - h[i])) / den
+        t = _clamp(t, -H, H)
+        g = _depth_box(add(c, scale(d, t)), h)
+        if g < best:
+            best_t, best = t, g
+    return best_t, best
+
+
+# ---------------------------------------------------------------- plane pairs
+
+
+@jit
+def _plane_point(n, pp, c, r, margin, out, row, feature):
+    """Plane (normal n through pp) against a sphere of radius r at c: 0 or 1 contact."""
+    d = dot(sub(c, pp), n)
+    gap = d - r
+    if gap >= margin:
+        return 0
+    _put(out, row, sub(c, scale(n, d)), n, gap, feature)
+    return 1
+
+
+@jit
+def _plane_sphere(Ra, pa, sb, Rb, pb, margin, out, row):
+    return _plane_point(_zaxis(Ra), pa, pb, sb[0], margin, out, row, 0.0)
+
+
+@jit
+def _plane_capsule(Ra, pa, sb, Rb, pb, margin, out, row):
+    n, z = _zaxis(Ra), scale(_zaxis(Rb), sb[1])
+    k = _plane_point(n, pa, sub(pb, z), sb[0], margin, out, row, 0.0)
+    return k + _plane_point(n, pa, add(pb, z), sb[0], margin, out, row + k, 1.0)
+
+
+@jit
+def _box_corner(R, p, h, k):
+    """World position of box corner k: bit 0, 1, 2 of k set = +h_x, +h_y, +h_z."""
+    x = h[0] if k & 1 else -h[0]
+    y = h[1] if k & 2 else -h[1]
+    z = h[2] if k & 4 else -h[2]
+    return add(p, mul_mv(R, (x, y, z)))
+
+
+@jit
+def _plane_box(Ra, pa, sb, Rb, pb, margin, out, row):
+    """The (up to) 4 deepest box corners below the margin, deepest first; feature = corner."""
+    n = _zaxis(Ra)
+    used = 0
+    count = 0
+    for _ in range(4):
+        best, kb = margin, -1
+        for k in range(8):
+            if used & (1 << k):
+                continue
+            g = dot(sub(_box_corner(Rb, pb, sb, k), pa), n)
+            if g < best:
+                best, kb = g, k
+        if kb < 0:
+            break
+        used |= 1 << kb
+        c = _box_corner(Rb, pb, sb, kb)
+        _put(out, row + count, sub(c, scale(n, best)), n, best, float(kb))
+        count += 1
+    return count
+
+
+@jit
+def _cylinder_rim(a, e1, e2, c, h, r, k):
+    """Rim point k of a cylinder: cap k // 4 (0: -h, 1: +h), direction e1, e2, -e1, -e2."""
+    j = k % 4
+    u = e1 if j == 0 else (e2 if j == 1 else (scale(e1, -1.0) if j == 2 else scale(e2, -1.0)))
+    return add(add(c, scale(a, h if k >= 4 else -h)), scale(u, r))
+
+
+@jit
+def _plane_cylinder(Ra, pa, sb, Rb, pb, margin, out, row):
+    """Four rim points per cap at 90 degrees, e1 along the plane normal's downward direction in
+    the cap plane (the cylinder's local x when tilted less than 1e-3 rad, so that a cylinder
+    standing flat keeps its points; the depth is then at most 0.3 r sin(tilt) short). The 4
+    deepest below the margin; feature = 4 cap + rim index (0..7)."""
+    n, a = _zaxis(Ra), _zaxis(Rb)
+    r, h = sb[0], sb[1]
+    u = add(scale(n, -1.0), scale(a, dot(n, a)))
+    lu = math.sqrt(dot(u, u))
+    e1 = scale(u, 1.0 / lu) if lu > 1e-3 else _xaxis(Rb)
+    e2 = cross(a, e1)
+    used = 0
+    count = 0
+    for _ in range(4):
+        best, kb = margin, -1
+        for k in range(8):
+            if used & (1 << k):
+                continue
+            g = dot(sub(_cylinder_rim(a, e1, e2, pb, h, r, k), pa), n)
+            if g < best:
+                best, kb = g, k
+        if kb < 0:
+            break
+        used |= 1 << kb
+        x = _cylinder_rim(a, e1, e2, pb, h, r, kb)
+        _put(out, row + count, sub(x, scale(n, best)), n, best, float(kb))
+        count += 1
+    return count
+
+
+# ---------------------------------------------------------------- sphere and capsule pairs
+
+
+@jit
+def _sphere_gap(ca, ra, cb, rb):
+    d = sub(cb, ca)
+    return math.sqrt(dot(d, d)) - ra - rb
+
+
+@jit
+def _spheres(ca, ra, cb, rb, margin, out, row, feature):
+    """Spheres (ca, ra) and (cb, rb): 0 or 1 contact (coincident centres: normal +z)."""
+    d = sub(cb, ca)
+    dist = math.sqrt(dot(d, d))
+    gap = dist - ra - rb
+    if gap >= margin:
+        return 0
+    n = scale(d, 1.0 / dist) if dist > 0.0 else (0.0, 0.0, 1.0)
+    _put(out, row, add(ca, scale(n, ra)), n, gap, feature)
+    return 1
+
+
+@jit
+def _sphere_sphere(sa, Ra, pa, sb, Rb, pb, margin, out, row):
+    return _spheres(pa, sa[0], pb, sb[0], margin, out, row, 0.0)
+
+
+@jit
+def _sphere_capsule(sa, Ra, pa, sb, Rb, pb, margin, out, row):
+    z = _zaxis(Rb)
+    t = _clamp(dot(sub(pa, pb), z), -sb[1], sb[1])
+    return _spheres(pa, sa[0], add(pb, scale(z, t)), sb[0], margin, out, row, 0.0)
+
+
+@jit
+def _capsule_capsule(sa, Ra, pa, sb, Rb, pb, margin, out, row):
+    """Closest points of the segments (feature 0). Nearly parallel (sin^2 < 1e-6) overlapping
+    segments: the two ends of the overlap (features 1, 2), plus feature 0 if it is deeper."""
+    za, zb = _zaxis(Ra), _zaxis(Rb)
+    ra, ha, rb, hb = sa[0], sa[1], sb[0], sb[1]
+    a0, b0 = sub(pa, scale(za, ha)), sub(pb, scale(zb, hb))
+    da, db = scale(za, 2.0 * ha), scale(zb, 2.0 * hb)
+    s, t = _closest_segments(a0, da, b0, db)
+    qa, qb = add(a0, scale(da, s)), add(b0, scale(db, t))
+    cz = cross(za, zb)
+    if ha > 0.0 and hb > 0.0 and dot(cz, cz) < 1e-6:
+        u0, u1 = dot(sub(b0, pa), za), dot(sub(add(b0, db), pa), za)
+        lo, hi = max(min(u0, u1), -ha), min(max(u0, u1), ha)
+        if hi - lo > 1e-9 * (ha + hb):
+            ebb = dot(db, db)
+            count = 0
+            gmin = INF
+            for k in range(2):
+                x = add(pa, scale(za, lo if k == 0 else hi))
+                y = add(b0, scale(db, _clamp(dot(sub(x, b0), db) / ebb, 0.0, 1.0)))
+                gmin = min(gmin, _sphere_gap(x, ra, y, rb))
+                count += _spheres(x, ra, y, rb, margin, out, row + count, float(k + 1))
+            if _sphere_gap(qa, ra, qb, rb) < gmin - 1e-12 * (ra + rb + ha + hb):
+                count += _spheres(qa, ra, qb, rb, margin, out, row + count, 0.0)
+            return count
+    return _spheres(qa, ra, qb, rb, margin, out, row, 0.0)
+
+
+@jit
+def _sphere_box_local(c, r, Rb, pb, hb, margin, out, row, feature):
+    """Sphere (c, r) against box (Rb, pb, hb): 0 or 1 contact, normal sphere -> box."""
+    cl, sd, nl = _point_box(mul_mtv(Rb, sub(c, pb)), hb)
+    gap = sd - r
+    if gap >= margin:
+        return 0
+    n = scale(mul_mv(Rb, nl), -1.0)
+    wb = add(pb, mul_mv(Rb, cl))
+    _put(out, row, sub(wb, scale(n, gap)), n, gap, feature)
+    return 1
+
+
+@jit
+def _sphere_box(sa, Ra, pa, sb, Rb, pb, margin, out, row):
+    return _sphere_box_local(pa, sa[0], Rb, pb, sb, margin, out, row, 0.0)
+
+
+@jit
+def _capsule_box(sa, Ra, pa, sb, Rb, pb, margin, out, row):
+    """The closest point of the segment to the box (exact; in penetration the segment point of
+    deepest point depth) with feature 0, or 1 / 2 when it is the -h / +h end; then each other
+    segment end as a sphere (features 1, 2), so that a capsule lying on a face gets 2 points."""
+    r, H = sa[0], sa[1]
+    za = _zaxis(Ra)
+    c, d = mul_mtv(Rb, sub(pa, pb)), mul_mtv(Rb, za)
+    t, _ = _segment_box(c, d, H, sb)
+    tol = 1e-12 * (H + 1.0)
+    f0 = 1.0 if t <= -H + tol else (2.0 if t >= H - tol else 0.0)
+    count = _sphere_box_local(add(pa, scale(za, t)), r, Rb, pb, sb, margin, out, row, f0)
+    if H > 0.0:
+        if f0 != 1.0:
+            count += _sphere_box_local(sub(pa, scale(za, H)), r, Rb, pb, sb, margin, out, row + count, 1.0)
+        if f0 != 2.0:
+            count += _sphere_box_local(add(pa, scale(za, H)), r, Rb, pb, sb, margin, out, row + count, 2.0)
+    return count
+
+
+# ---------------------------------------------------------------- box-box
+
+
+@jit
+def _box_support_axis(R, h, n):
+    """Half-width of box (R, h) along unit direction n."""
+    return h[0] * abs(dot(_xaxis(R), n)) + h[1] * abs(dot(_yaxis(R), n)) + h[2] * abs(dot(_zaxis(R), n))
+
+
+@jit
+def _box_edge(R, p, h, e):
+    """Edge e (0..11) of a box: (start, direction to the end); axis e // 4, the other two
+    coordinates' signs from bits of e % 4."""
+    ax = e // 4
+    b = e % 4
+    k, m = (ax + 1) % 3, (ax + 2) % 3
+    sk = h[k] if b & 1 else -h[k]
+    sm = h[m] if b & 2 else -h[m]
+    center = add(p, add(scale(_axis(R, k), sk), scale(_axis(R, m), sm)))
+    d = scale(_axis(R, ax), h[ax])
+    return sub(center, d), scale(d, 2.0)
+
+
+@jit
+def _boxes_closest(Ra, pa, ha, Rb, pb, hb):
+    """Exact distance of two disjoint boxes: (d, witness on a, witness on b, feature), the
+    minimum over the corners of each against the other box and the 144 edge pairs."""
+    best = INF
+    wa, wb = pa, pb
+    feat = 0.0
+    for k in range(8):
+        x = _box_corner(Ra, pa, ha, k)
+        cl, sd, _ = _point_box(mul_mtv(Rb, sub(x, pb)), hb)
+        if sd < best:
+            best, wa, wb, feat = sd, x, add(pb, mul_mv(Rb, cl)), float(_F_VERTEX_A + k)
+        x = _box_corner(Rb, pb, hb, k)
+        cl, sd, _ = _point_box(mul_mtv(Ra, sub(x, pa)), ha)
+        if sd < best:
+            best, wa, wb, feat = sd, add(pa, mul_mv(Ra, cl)), x, float(_F_VERTEX_B + k)
+    for ea in range(12):
+        a0, da = _box_edge(Ra, pa, ha, ea)
+        for eb in range(12):
+            b0, db = _box_edge(Rb, pb, hb, eb)
+            s, t = _closest_segments(a0, da, b0, db)
+            x, y = add(a0, scale(da, s)), add(b0, scale(db, t))
+            v = sub(y, x)
+            dd = math.sqrt(dot(v, v))
+            if dd < best:
+                best, wa, wb, feat = dd, x, y, float(_F_EDGES + 12 * ea + eb)
+    return best, wa, wb, feat
+
+
+@jit
+def _quad_side(U, V, k, x, y):
+    """Signed area of (x, y) against the edge k -> k+1 of the quad (U, V)."""
+    m = (k + 1) % 4
+    return (U[m] - U[k]) * (y - V[k]) - (V[m] - V[k]) * (x - U[k])
+
+
+@jit
+def _clip_candidate(k, U, V, W, hu, hv, plane, orient):
+    """Candidate k (0..23) of the intersection of the incident face (quad, vertex i at
+    (U[i], V[i]) in the reference face's coordinates, height W[i] above it) with the
+    reference rectangle |u| <= hu, |v| <= hv: (valid, u, v, w, label code). 0..3: incident
+    vertices inside the rectangle; 4..7: rectangle corners inside the quad; 8..23: crossings of
+    incident edge (k - 8) // 4 with side (k - 8) % 4. Labels: incident edges 0..3, sides 4..7
+    (u = +hu, v = +hv, u = -hu, v = -hv); code = 8 min + max of the two labels that meet."""
+    eu, ev = 1e-9 * hu, 1e-9 * hv
+    if k < 4:
+        ok = abs(U[k]) <= hu + eu and abs(V[k]) <= hv + ev
+        a, b = (k + 3) % 4, k
+        return ok, U[k], V[k], W[k], 8 * min(a, b) + max(a, b)
+    if k < 8:
+        c = k - 4
+        x = hu if (c == 0 or c == 3) else -hu
+        y = hv if c < 2 else -hv
+        ok = True
+        tol = 1e-9 * (hu + hv) * (hu + hv)
+        for i in range(4):
+            if orient * _quad_side(U, V, i, x, y) < -tol:
+                ok = False
+        w = plane[0] + plane[1] * x + plane[2] * y
+        a, b = 4 + c, 4 + (c + 1) % 4
+        return ok, x, y, w, 8 * min(a, b) + max(a, b)
+    m = (k - 8) // 4
+    s = (k - 8) % 4
+    n = (m + 1) % 4
+    if s % 2 == 0:  # u = +-hu
+        lim = hu if s == 0 else -hu
+        a0, a1, b0, b1, bl = U[m], U[n], V[m], V[n], hv
+    else:  # v = +-hv
+        lim = hv if s == 1 else -hv
+        a0, a1, b0, b1, bl = V[m], V[n], U[m], U[n], hu
+    if (a0 - lim) * (a1 - lim) >= 0.0:
+        return False, 0.0, 0.0, 0.0, 0
+    tau = (lim - a0) / (a1 - a0)
+    other = b0 + tau * (b1 - b0)
+    w = W[m] + tau * (W[n] - W[m])
+    ok = abs(other) <= bl
+    code = 8 * m + 4 + s
+    if s % 2 == 0:
+        return ok, lim, other, w, code
+    return ok, other, lim, w, code
+
+
+@jit
+def _face_contacts(Rr, pr, hr, i, sr, Ri, pi, hi, ref_is_b, margin, out, row):
+    """Face contact: reference face i (sign sr) of box (Rr, pr, hr), incident box (Ri, pi, hi).
+    Clip the incident face to the reference face, keep points below the margin, reduce to 4
+    (deepest, farthest from it, largest triangle on either side). Normal a -> b."""
+    nr = scale(_axis(Rr, i), sr)
+    ku, kv = (i + 1) % 3, (i + 2) % 3
+    Uax, Vax = _axis(Rr, ku), _axis(Rr, kv)
+    hu, hv = hr[ku], hr[kv]
+    rc = add(pr, scale(nr, hr[i]))
+    # incident face: most anti-parallel to nr
+    d0, d1, d2 = dot(nr, _axis(Ri, 0)), dot(nr, _axis(Ri, 1)), dot(nr, _axis(Ri, 2))
+    j = 0 if (abs(d0) >= abs(d1) and abs(d0) >= abs(d2)) else (1 if abs(d1) >= abs(d2) else 2)
+    dj = d0 if j == 0 else (d1 if j == 1 else d2)
+    sj = -_sgn(dj)
+    nI = scale(_axis(Ri, j), sj)
+    fc = add(pi, scale(nI, hi[j]))
+    Ik, Il = _axis(Ri, (j + 1) % 3), _axis(Ri, (j + 2) % 3)
+    hk, hl = hi[(j + 1) % 3], hi[(j + 2) % 3]
+    v0 = sub(add(fc, add(scale(Ik, hk), scale(Il, hl))), rc)
+    v1 = sub(add(fc, add(scale(Ik, -hk), scale(Il, hl))), rc)
+    v2 = sub(add(fc, add(scale(Ik, -hk), scale(Il, -hl))), rc)
+    v3 = sub(add(fc, add(scale(Ik, hk), scale(Il, -hl))), rc)
+    U = (dot(v0, Uax), dot(v1, Uax), dot(v2, Uax), dot(v3, Uax))
+    V = (dot(v0, Vax), dot(v1, Vax), dot(v2, Vax), dot(v3, Vax))
+    W = (dot(v0, nr), dot(v1, nr), dot(v2, nr), dot(v3, nr))
+    # the incident plane as w = c0 + cu u + cv v (|nI . nr| >= 1/sqrt(3))
+    nu, nv, nw = dot(nI, Uax), dot(nI, Vax), dot(nI, nr)
+    fu, fv, fw = dot(sub(fc, rc), Uax), dot(sub(fc, rc), Vax), dot(sub(fc, rc), nr)
+    plane = (fw + (nu * fu + nv * fv) / nw, -nu / nw, -nv / nw)
+    orient = _sgn(_quad_side(U, V, 0, U[2], V[2]))
+    # reduction to 4: k0 deepest, k1 farthest from k0, k2 / k3 largest areas either side
+    k0, w0 = -1, margin
+    for k in range(24):
+        ok, u, v, w, _ = _clip_candidate(k, U, V, W, hu, hv, plane, orient)
+        if ok and w < w0:
+            k0, w0 = k, w
+    if k0 < 0:
+        return 0
+    _, u0, v0_, _, _ = _clip_candidate(k0, U, V, W, hu, hv, plane, orient)
+    scale2 = (hu + hv) * (hu + hv)
+    k1, best = -1, 1e-12 * scale2
+    for k in range(24):
+        ok, u, v, w, _ = _clip_candidate(k, U, V, W, hu, hv, plane, orient)
+        e = (u - u0) * (u - u0) + (v - v0_) * (v - v0_)
+        if ok and w < margin and e > best:
+            k1, best = k, e
+    k2, k3 = -1, -1
+    if k1 >= 0:
+        _, u1, v1_, _, _ = _clip_candidate(k1, U, V, W, hu, hv, plane, orient)
+        amax, amin = 1e-12 * scale2, -1e-12 * scale2
+        for k in range(24):
+            ok, u, v, w, _ = _clip_candidate(k, U, V, W, hu, hv, plane, orient)
+            if not ok or w >= margin:
+                continue
+            area = (u1 - u0) * (v - v0_) - (v1_ - v0_) * (u - u0)
+            if area > amax:
+                k2, amax = k, area
+            if area < amin:
+                k3, amin = k, area
+    base = 64.0 * ((2 * j + (1 if sj > 0 else 0)) + 6.0 * ((2 * i + (1 if sr > 0 else 0)) + 6.0 * (1.0 if ref_is_b else 0.0)))
+    n = scale(nr, -1.0) if ref_is_b else nr
+    count = 0
+    for q in range(4):
+        k = k0 if q == 0 else (k1 if q == 1 else (k2 if q == 2 else k3))
+        if k < 0:
+            continue
+        _, u, v, w, code = _clip_candidate(k, U, V, W, hu, hv, plane, orient)
+        xr = add(rc, add(scale(Uax, u), scale(Vax, v)))  # on the reference face
+        xi = add(xr, scale(nr, w))  # on the incident face
+        _put(out, row + count, xi if ref_is_b else xr, n, w, base + code)
+        count += 1
+    return count
+
+
+@jit
+def _box_box(sa, Ra, pa, sb, Rb, pb, margin, out, row):
+    """Box-box by the separating axis test. Face axis (preferred unless an edge axis separates
+    clearly better): clipped face contact. Edge axis in penetration: one point at the closest
+    points of the two edges. Separated boxes: the exact closest features are added when they
+    are closer than the face contact's points (or there is none)."""
+    T = sub(pb, pa)
+    L = min(min(sa[0], min(sa[1], sa[2])), min(sb[0], min(sb[1], sb[2])))
+    scl = sa[0] + sa[1] + sa[2] + sb[0] + sb[1] + sb[2]
+    smax = -INF
+    fa, fa_s, fa_sg = -1, -INF, 1.0
+    fb, fb_s, fb_sg = -1, -INF, 1.0
+    for k in range(3):
+        A = _axis(Ra, k)
+        t = dot(T, A)
+        s = abs(t) - sa[k] - _box_support_axis(Rb, sb, A)
+        smax = max(smax, s)
+        if s > fa_s:
+            fa, fa_s, fa_sg = k, s, _sgn(t)
+        B = _axis(Rb, k)
+        t = dot(T, B)
+        s = abs(t) - sb[k] - _box_support_axis(Ra, sa, B)
+        smax = max(smax, s)
+        if s > fb_s:
+            fb, fb_s, fb_sg = k, s, _sgn(t)
+    ee, ee_s, ee_n = -1, -INF, (0.0, 0.0, 1.0)
+    for m in range(9):
+        A, B = _axis(Ra, m // 3), _axis(Rb, m % 3)
+        Lx = cross(A, B)
+        ln = math.sqrt(dot(Lx, Lx))
+        if ln < 1e-6:
+            continue
+        Lx = scale(Lx, 1.0 / ln)
+        t = dot(T, Lx)
+        s = abs(t) - _box_support_axis(Ra, sa, Lx) - _box_support_axis(Rb, sb, Lx)
+        smax = max(smax, s)
+        if s > ee_s:
+            ee, ee_s, ee_n = m, s, scale(Lx, _sgn(t))
+    if smax >= margin:
+        return 0
+    # axis choice with hysteresis: of two nearly equal face axes the larger face is the
+    # reference (the smaller one's corners are then the contacts), else A's; an edge pair only
+    # when it separates clearly better
+    tol = 0.02 * abs(fa_s) + 1e-4 * L
+    area_a = sa[(fa + 1) % 3] * sa[(fa + 2) % 3]
+    area_b = sb[(fb + 1) % 3] * sb[(fb + 2) % 3]
+    use_b = fb_s > fa_s + tol or (fb_s >= fa_s - tol and area_b > area_a)
+    face_s = fb_s if use_b else fa_s
+    use_edge = ee >= 0 and ee_s > face_s + 0.05 * abs(face_s) + 1e-3 * L
+    count = 0
+    if smax > 0.0:
+        d, wa, wb, feat = _boxes_closest(Ra, pa, sa, Rb, pb, sb)
+        if d >= margin:
+            return 0
+        gmin = INF
+        if not use_edge:
+            if use_b:
+                count = _face_contacts(Rb, pb, sb, fb, -fb_sg, Ra, pa, sa, True, margin, out, row)
+            else:
+                count = _face_contacts(Ra, pa, sa, fa, fa_sg, Rb, pb, sb, False, margin, out, row)
+            for q in range(count):
+                gmin = min(gmin, out[row + q, 6])
+        if count == 0 or d < gmin - 1e-12 * scl:
+            if count == MAX_PAIR_CONTACTS:
+                qmax = 0
+                for q in range(count):
+                    if out[row + q, 6] > out[row + qmax, 6]:
+                        qmax = q
+                for c in range(CONTACT_WIDTH):
+                    out[row + qmax, c] = out[row + count - 1, c]
+                count -= 1
+            v = sub(wb, wa)
+            _put(out, row + count, wa, scale(v, 1.0 / d), d, feat)
+            count += 1
+        return count
+    if not use_edge:
+        if use_b:
+            return _face_contacts(Rb, pb, sb, fb, -fb_sg, Ra, pa, sa, True, margin, out, row)
+        return _face_contacts(Ra, pa, sa, fa, fa_sg, Rb, pb, sb, False, margin, out, row)
+    # edge-edge: the supporting edges of A along +n and of B along -n
+    i, j = ee // 3, ee % 3
+    n = ee_n
+    ia, ib = (i + 1) % 3, (i + 2) % 3
+    ja, jb = (j + 1) % 3, (j + 2) % 3
+    s1, s2 = _sgn(dot(n, _axis(Ra, ia))), _sgn(dot(n, _axis(Ra, ib)))
+    s3, s4 = -_sgn(dot(n, _axis(Rb, ja))), -_sgn(dot(n, _axis(Rb, jb)))
+    ca = add(pa, add(scale(_axis(Ra, ia), s1 * sa[ia]), scale(_axis(Ra, ib), s2 * sa[ib])))
+    cb = add(pb, add(scale(_axis(Rb, ja), s3 * sb[ja]), scale(_axis(Rb, jb), s4 * sb[jb])))
+    da, db = scale(_axis(Ra, i), sa[i]), scale(_axis(Rb, j), sb[j])
+    a0, b0 = sub(ca, da), sub(cb, db)
+    s, t = _closest_segments(a0, scale(da, 2.0), b0, scale(db, 2.0))
+    x = add(a0, scale(da, 2.0 * s))
+    y = add(b0, scale(db, 2.0 * t))
+    mid = scale(add(x, y), 0.5)
+    bits = (1 if s1 > 0 else 0) + 2 * (1 if s2 > 0 else 0) + 4 * (1 if s3 > 0 else 0) + 8 * (1 if s4 > 0 else 0)
+    _put(out, row, sub(mid, scale(n, 0.5 * ee_s)), n, ee_s, float(_F_EDGE_EDGE + 16 * ee + bits))
+    return 1
+
+
+# ---------------------------------------------------------------- dispatch
+
+
+@jit
+def supported(ca, cb):
+    """Whether `collide` handles shape codes ca and cb (in either order)."""
+    lo, hi = min(ca, cb), max(ca, cb)
+    if lo == PLANE:
+        return hi <= BOX
+    if lo == SPHERE:
+        return hi == SPHERE or hi == CAPSULE or hi == BOX
+    if lo == CAPSULE:
+        return hi == CAPSULE or hi == BOX
+    return lo == BOX and hi == BOX
+
+
+@jit
+def _collide_ordered(ca, sa, Ra, pa, cb, sb, Rb, pb, margin, out, row):
+    """collide for ca <= cb."""
+    if ca == PLANE:
+        if cb == PLANE:
+            return 0
+        if cb == SPHERE:
+            return _plane_sphere(Ra, pa, sb, Rb, pb, margin, out, row)
+        if cb == CAPSULE:
+            return _plane_capsule(Ra, pa, sb, Rb, pb, margin, out, row)
+        if cb == CYLINDER:
+            return _plane_cylinder(Ra, pa, sb, Rb, pb, margin, out, row)
+        if cb == BOX:
+            return _plane_box(Ra, pa, sb, Rb, pb, margin, out, row)
+    elif ca == SPHERE:
+        if cb == SPHERE:
+            return _sphere_sphere(sa, Ra, pa, sb, Rb, pb, margin, out, row)
+        if cb == CAPSULE:
+            return _sphere_capsule(sa, Ra, pa, sb, Rb, pb, margin, out, row)
+        if cb == BOX:
+            return _sphere_box(sa, Ra, pa, sb, Rb, pb, margin, out, row)
+    elif ca == CAPSULE:
+        if cb == CAPSULE:
+            return _capsule_capsule(sa, Ra, pa, sb, Rb, pb, margin, out, row)
+        if cb == BOX:
+            return _capsule_box(sa, Ra, pa, sb, Rb, pb, margin, out, row)
+    elif ca == BOX and cb == BOX:
+        return _box_box(sa, Ra, pa, sb, Rb, pb, margin, out, row)
+    return -1
+
+
+@jit
+def collide(ca, sa, Ra, pa, cb, sb, Rb, pb, margin, out, row):
+    """Contacts between geometry a (ca, sa, Ra, pa) and geometry b (see the module docstring).
+
+    Writes up to MAX_PAIR_CONTACTS rows out[row:row + 4, :CONTACT_WIDTH] (out a 2-D float64
+    array), only contacts with gap < margin (m), normals from a to b. Returns the count, or -1
+    for an unsupported pair (cylinder with anything but a plane)."""
+    if ca <= cb:
+        return _collide_ordered(ca, sa, Ra, pa, cb, sb, Rb, pb, margin, out, row)
+    count = _collide_ordered(cb, sb, Rb, pb, ca, sa, Ra, pa, margin, out, row)
+    for k in range(row, row + max(count, 0)):
+        out[k, 3] = -out[k, 3]
+        out[k, 4] = -out[k, 4]
+        out[k, 5] = -out[k, 5]
+    return count
+
+
+# ---------------------------------------------------------------- bounding boxes, broad phase
+
+
+@jit
+def aabb(c, s, R, p, margin, out, row):
+    """World AABB of a geometry inflated by margin (m): out[row, :6] = [min xyz, max xyz].
+
+    Planes: -inf / +inf on every axis, except that a normal exactly along +-x, +-y or +-z
+    bounds the solid side on that axis (normal +z: max z = p_z + margin)."""
+    if c == PLANE:
+        lo0, lo1, lo2, hi0, hi1, hi2 = -INF, -INF, -INF, INF, INF, INF
+        n = _zaxis(R)
+        if n[1] == 0.0 and n[2] == 0.0:
+            if n[0] > 0.0:
+                hi0 = p[0] + margin
+            else:
+                lo0 = p[0] - margin
+        elif n[0] == 0.0 and n[2] == 0.0:
+            if n[1] > 0.0:
+                hi1 = p[1] + margin
+            else:
+                lo1 = p[1] - margin
+        elif n[0] == 0.0 and n[1] == 0.0:
+            if n[2] > 0.0:
+                hi2 = p[2] + margin
+            else:
+                lo2 = p[2] - margin
+        out[row, 0], out[row, 1], out[row, 2] = lo0, lo1, lo2
+        out[row, 3], out[row, 4], out[row, 5] = hi0, hi1, hi2
+        return
+    for i in range(3):
+        a = (R[3 * i], R[3 * i + 1], R[3 * i + 2])  # row i: the axes' i-th components
+        if c == SPHERE:
+            e = s[0]
+        elif c == CAPSULE:
+            e = s[1] * abs(a[2]) + s[0]
+        elif c == CYLINDER:
+            e = s[1] * abs(a[2]) + s[0] * math.sqrt(max(0.0, 1.0 - a[2] * a[2]))
+        else:
+            e = s[0] * abs(a[0]) + s[1] * abs(a[1]) + s[2] * abs(a[2])
+        out[row, i] = p[i] - e - margin
+        out[row, 3 + i] = p[i] + e + margin
+
+
+@jit
+def _heapsort(boxes, n, order):
+    """Sort order[:n] by boxes[order, 0] (in place)."""
+    for start in range(n // 2 - 1, -1, -1):
+        _sift(boxes, order, start, n)
+    for end in range(n - 1, 0, -1):
+        order[0], order[end] = order[end], order[0]
+        _sift(boxes, order, 0, end)
+
+
+@jit
+def _sift(boxes, order, root, end):
+    while True:
+        child = 2 * root + 1
+        if child >= end:
+            return
+        if child + 1 < end and boxes[order[child + 1], 0] > boxes[order[child], 0]:
+            child += 1
+        if boxes[order[child], 0] > boxes[order[root], 0]:
+            order[root], order[child] = order[child], order[root]
+            root = child
+        else:
+            return
+
+
+@jit
+def _sort_order(boxes, n, order):
+    """Insertion sort of order[:n] by min x (linear when nearly sorted: last step's order);
+    falls back to heapsort after 8 n + 64 moves."""
+    budget = 8 * n + 64
+    moves = 0
+    for a in range(1, n):
+        i = order[a]
+        key = boxes[i, 0]
+        b = a - 1
+        while b >= 0 and boxes[order[b], 0] > key:
+            order[b + 1] = order[b]
+            b -= 1
+        moves += a - 1 - b
+        order[b + 1] = i
+        if moves > budget:
+            _heapsort(boxes, n, order)
+            return
+
+
+@jit
+def broad_phase(boxes, nbox, is_static, order, pairs):
+    """Candidate pairs by sweep and prune along x over AABB rows boxes[:nbox] ([min, max]).
+
+    order: int64 (nbox,) permutation, last call's sorted order (arange on the first call),
+    updated in place. is_static: bool (nbox,), static-static pairs are skipped. Writes pairs
+    (i, j), i < j, of overlapping boxes (closed intervals on all 3 axes) into pairs (cap, 2)
+    int64 and returns their number, or -number when it exceeds the capacity (only the first
+    cap were written: grow pairs and call again). Infinite boxes (planes) sort first and sweep
+    against everything."""
+    _sort_order(boxes, nbox, order)
+    cap = pairs.shape[0]
+    count = 0
+    for a in range(nbox):
+        i = order[a]
+        xmax = boxes[i, 3]
+        si = is_static[i]
+        for b in range(a + 1, nbox):
+            j = order[b]
+            if boxes[j, 0] > xmax:
+                break
+            if si and is_static[j]:
+                continue
+            if boxes[i, 1] > boxes[j, 4] or boxes[j, 1] > boxes[i, 4]:
+                continue
+            if boxes[i, 2] > boxes[j, 5] or boxes[j, 2] > boxes[i, 5]:
+                continue
+            if count < cap:
+                pairs[count, 0] = min(i, j)
+                pairs[count, 1] = max(i, j)
+            count += 1
+    return count if count <= cap else -count

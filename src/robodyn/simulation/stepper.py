@@ -1,0 +1,38 @@
+"""The named tuples the compiled stepper (robodyn.kernels.simulation) runs on, and their builders."""
+
+from __future__ import annotations
+
+from collections import namedtuple
+
+import numpy as np
+
+from ..contact.scene import ContactWork, contact_work
+from ..kernels.dynamics import A_BODY, W_BODY
+
+Array = np.ndarray
+
+Plant = namedtuple("Plant", "mf mi terms lower upper tau_limit limit_mode integrator dt")
+Plant.__doc__ = "The simulated model's buffers, joint terms, limits and the integrator (kernel codes)."
+ControlLaw = namedtuple("ControlLaw", "code gains ilimit cmf cmi cterms control_every hdt")
+ControlLaw.__doc__ = "A built-in controller: kernel code, (3, nv) Kp/Ki/Kd, its model's buffers, its period."
+Inputs = namedtuple("Inputs", "ref noise tau_external")
+Inputs.__doc__ = "Per control step: reference (n, 3, nv), sensor noise (n, 2, max(nq, nv)); an external torque (nv,)."
+Workspace = namedtuple("Workspace", "w m6 r6 fe cq sq tau aux qm vm integ k1 k2 k3 k4 v2 v3 v4 qs vsum contact")
+Workspace.__doc__ = "Every buffer a step writes: dynamics scratch, torque, PID integral, integrator stages, contacts."
+Record = namedtuple("Record", "Q V A TAU contacts ncontacts")
+Record.__doc__ = "What a run writes: states (N+1, nq/nv), accelerations and torques, the contact log and its length."
+
+
+def workspace(nq: int, nv: int, nb_plant: int, nb_control: int, contact: ContactWork | None = None,
+              ngeom: int = 0) -> Workspace:
+    nb = max(nb_plant, nb_control, 1)
+    e = lambda n: np.zeros(n)  # noqa: E731
+    if contact is None:
+        contact = contact_work(nb_plant, ngeom, 1, 1)
+    return Workspace(np.zeros((nb, max(A_BODY, W_BODY))), np.zeros((6, 6)), np.zeros(12), np.zeros((1, 6)),
+                     e(nq), e(nq), e(nv), e(2 * nv), e(nq), e(nv), e(nv), e(nv), e(nv), e(nv), e(nv), e(nv), e(nv),
+                     e(nv), e(nq), e(nv), contact)
+
+
+def with_contact(ws: Workspace, contact: ContactWork) -> Workspace:
+    return ws._replace(contact=contact)
