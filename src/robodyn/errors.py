@@ -18,6 +18,10 @@ class URDFError(ModelError):
     """A URDF file or string cannot be turned into a model (names the file, line and element)."""
 
 
+class MJCFError(ModelError):
+    """An MJCF (MuJoCo XML) file or string cannot be turned into a model (names the file, line and element)."""
+
+
 class DataError(RobodynError, ValueError):
     """An input array, log or measurement file is malformed (names the argument, row or column)."""
 
