@@ -1,27 +1,30 @@
 """The stability advisor of soft contact: before a run, the largest stable step and the resting
-penetration for the law's stiffness and damping and the smallest effective mass in contact.
+penetration for the law's stiffness and damping and the bodies that can be in contact.
 
-The effective mass of a geometry is 1 / lambda_max(J M^-1 J^T) over its extreme points (box
-corners, segment ends, centres), J the point Jacobian (3, nv): the lightest a contact there can
-feel. Semi-implicit Euler on m x'' + b x' + k x = 0 is stable for dt < (-c + sqrt(c^2 + 4 w^2)) / w^2
-(w^2 = k/m, c = b/m; robodyn.contact.soft.stable_step). Several simultaneous contacts on one body
-(a box on its face) stiffen its rocking modes by up to ~1.25 in frequency, so the warning fires at
-0.8 of the single-contact limit.
+For each movable geometry the advisor puts isotropic springs (normal and tangential: stiffness
+k, damping b, linearised for Hunt-Crossley) at its up to four lowest extreme points along gravity
+(a box's bottom corners, a capsule's ends, a sphere's centre) and finds the largest dt for which
+semi-implicit Euler on M x'' + C x' + K x = 0 (K = sum k J^T J, C = sum b J^T J over those points,
+J the point Jacobians (3, nv)) has spectral radius <= 1, by bisection on the iteration matrix.
+The smallest effective mass at those points, 1 / lambda_max(J M^-1 J^T), is reported with it.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import math
+
 import numpy as np
 
 from ..dynamics import mass_matrix
+from ..kinematics import forward_kinematics
 from ..model.model import Model
 from .jacobian import point_jacobian
 from .scene import collision_geometries
-from .soft import SoftContact, stable_step
+from .soft import SoftContact
 
-SAFETY = 0.8  # fraction of the single-contact limit at which simulate warns
+SAFETY = 1.0  # fraction of the stable step beyond which simulate warns
 
 
 def extreme_points(g) -> np.ndarray:
@@ -38,9 +41,29 @@ def extreme_points(g) -> np.ndarray:
     return np.zeros((1, 3))
 
 
+def semi_implicit_stable_step(Minv_K: np.ndarray, Minv_C: np.ndarray, upper: float = 1.0) -> float:
+    """Largest h (s) with spectral radius <= 1 of semi-implicit Euler's step on x'' = -A x - B x'
+    (A = M^-1 K, B = M^-1 C), by bisection (relative 1e-3)."""
+    n = Minv_K.shape[0]
+    eye = np.eye(n)
+
+    def stable(h):
+        S = np.block([[eye - h * h * Minv_K, h * (eye - h * Minv_C)], [-h * Minv_K, eye - h * Minv_C]])
+        return np.abs(np.linalg.eigvals(S)).max() <= 1.0 + 1e-9
+
+    lo, hi = 0.0, upper
+    if stable(hi):
+        return math.inf
+    while hi - lo > 1e-3 * hi:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if stable(mid) else (lo, mid)
+    return lo
+
+
 @dataclass
 class ContactAdvice:
-    """What the advisor found; `stable_dt` (s) is the single-contact limit of semi-implicit Euler."""
+    """What the advisor found: `stable_dt` (s), the largest stable step of semi-implicit Euler, set by
+    the geometry `lightest_geometry`; its smallest effective mass (kg) at a contact point."""
 
     stiffness: float
     damping: float
@@ -55,8 +78,8 @@ class ContactAdvice:
         if dt > SAFETY * self.stable_dt:
             out.append(f"dt = {dt:g} s is beyond the soft contact's stable step: {self.stable_dt:.3g} s for "
                        f"stiffness {self.stiffness:g} N/m, damping {self.damping:g} N s/m and the effective mass "
-                       f"{self.effective_mass:.3g} kg at geometry {self.lightest_geometry!r} (warning from "
-                       f"{SAFETY:g} of it); lower dt or the stiffness")
+                       f"{self.effective_mass:.3g} kg at geometry {self.lightest_geometry!r}; lower dt, the "
+                       "stiffness or the damping")
         for a, b, depth in self.initial_penetration:
             out.append(f"geometries {a!r} and {b!r} start {depth * 1e3:.3g} mm deep in each other")
         return out
@@ -64,7 +87,7 @@ class ContactAdvice:
     def summary(self) -> str:
         lines = [f"soft contact: k = {self.stiffness:g} N/m, b = {self.damping:g} N s/m",
                  f"smallest effective mass {self.effective_mass:.4g} kg (geometry {self.lightest_geometry!r})",
-                 f"largest stable dt (semi-implicit Euler, one contact) {self.stable_dt:.4g} s"]
+                 f"largest stable dt (semi-implicit Euler) {self.stable_dt:.4g} s"]
         lines += [f"resting penetration of {b!r} under its weight on one contact: {d * 1e3:.4g} mm"
                   for b, d in self.resting_penetration.items()]
         return "\n".join(lines)
@@ -74,39 +97,44 @@ def advise(model: Model, contact: SoftContact, q=None) -> ContactAdvice:
     """The advice for `model` at configuration q (default: its initial configuration)."""
     q = model.initial_configuration() if q is None else np.asarray(q, dtype=float)
     Minv = np.linalg.inv(mass_matrix(model, q)) if model.nv else np.zeros((0, 0))
-    worst = (np.inf, np.inf, "", contact.stiffness, contact.damping)  # (dt, mass, name, k, b)
+    poses = forward_kinematics(model, q).bodies
+    down = model.gravity / max(np.linalg.norm(model.gravity), 1e-12)
+    weight = float(np.linalg.norm(model.gravity))
+    worst = (math.inf, math.inf, "", contact.stiffness, contact.damping)  # (dt, mass, name, k, b)
     for k in collision_geometries(model):
         g = model.geometries[k]
         if g.body < 0 or g.kind == "plane":
             continue
-        kg = contact.stiffness if g.stiffness is None else g.stiffness
-        bg = contact.damping if g.damping is None else g.damping
-        kt = contact.tangential_stiffness if contact.tangential_stiffness is not None else kg
-        bt = contact.tangential_damping if contact.tangential_damping is not None else bg
-        body_weight = float(np.linalg.norm(model.gravity)) * max(model.inertial[g.body, 0], 1e-12)
-        for p in extreme_points(g):
-            x = g.placement[:3, :3] @ p + g.placement[:3, 3]
-            J = point_jacobian(model, q, g.body, x)
-            lam = np.linalg.eigvalsh(J @ Minv @ J.T).max()
-            if lam <= 0:
-                continue
-            m = 1.0 / lam
-            for kk, bb in ((kg, bg), (kt, bt)):
-                k_lin, b_lin, _ = contact.linearised(kk, bb, body_weight)
-                h = stable_step(k_lin, b_lin, m)
-                if h < worst[0]:
-                    worst = (h, m, g.name, kk, bb)
-    weight = float(np.linalg.norm(model.gravity))
+        kn = contact.stiffness if g.stiffness is None else g.stiffness
+        bn = contact.damping if g.damping is None else g.damping
+        kn, bn, _ = contact.linearised(kn, bn, weight * max(model.inertial[g.body, 0], 1e-12))
+        kt = kn if contact.tangential_stiffness is None else contact.tangential_stiffness
+        bt = bn if contact.tangential_damping is None else contact.tangential_damping
+        pts = g.placement[:3, :3] @ extreme_points(g).T + g.placement[:3, 3:4]  # (3, m) body frame
+        height = (poses[g.body][:3, :3] @ pts).T @ down
+        Js = [point_jacobian(model, q, g.body, pts[:, i]) for i in np.argsort(-height)[:4]]
+        dofs = np.flatnonzero(np.any(np.abs(np.vstack(Js)) > 0, axis=0))
+        if not dofs.size:
+            continue
+        stiff = np.diag([kn, kt, kt])  # isotropic enough: the normal and both tangents
+        damp = np.diag([bn, bt, bt])
+        K = sum(J[:, dofs].T @ stiff @ J[:, dofs] for J in Js)
+        C = sum(J[:, dofs].T @ damp @ J[:, dofs] for J in Js)
+        sub = Minv[np.ix_(dofs, dofs)]
+        h = semi_implicit_stable_step(sub @ K, sub @ C)
+        mass = min(1.0 / np.linalg.eigvalsh(J @ Minv @ J.T).max() for J in Js)
+        if h < worst[0]:
+            worst = (h, mass, g.name, kn, bn)
     resting = {}
     for i, name in enumerate(model.body_names):
         if model.joint_types[i] == "free" and any(g.body == i for g in model.geometries):
             resting[name] = contact.linearised(contact.stiffness, contact.damping, weight * model.inertial[i, 0])[2]
     advice = ContactAdvice(worst[3], worst[4], worst[1], worst[2], worst[0], resting)
-    advice.initial_penetration = deep_pairs(model, contact, q, resting)
+    advice.initial_penetration = deep_pairs(model, q, resting)
     return advice
 
 
-def deep_pairs(model: Model, contact: SoftContact, q, resting: dict) -> list[tuple[str, str, float]]:
+def deep_pairs(model: Model, q, resting: dict) -> list[tuple[str, str, float]]:
     """Geometry pairs that start deeper than 10x the deepest resting penetration (at least 1 mm)."""
     from .detection import detect_contacts
 

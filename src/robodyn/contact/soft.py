@@ -28,8 +28,8 @@ class SoftContact:
     up to `margin` (m) of separation; `record` keeps every contact of every step in the result.
     """
 
-    stiffness: float = 1e5
-    damping: float = 300.0
+    stiffness: float = 5e4
+    damping: float = 100.0
     model: str = "spring-damper"
     exponent: float = 1.5
     friction: str = "stiction"

@@ -392,6 +392,45 @@ class Model:
         pair = (self._attachment(a)[0], self._attachment(b)[0])
         return self.replace(contact_exclusions=self.contact_exclusions + (pair,))
 
+    def combined(self, other: "Model", prefix: str = "") -> "Model":
+        """One scene of this model and `other` side by side: other's bodies, joints, frames and
+        geometries follow this model's (names prefixed by `prefix`), its world frame is this
+        world. Named configurations of this model continue with other's initial configuration;
+        gravity is this model's."""
+        nb = self.nbodies
+        shift = lambda idx: np.where(np.asarray(idx) >= 0, np.asarray(idx) + nb, -1)  # noqa: E731
+        name = lambda n: prefix + n  # noqa: E731
+        keep = [k for k, (f, b) in enumerate(zip(other.frame_names, other.frame_bodies)) if f != other.root_name]
+        geometries = tuple(dataclasses.replace(g, name=name(g.name), body=int(shift(g.body))) for g in other.geometries)
+        tail = other.initial_configuration()
+        named = {k: np.concatenate([v, tail]) for k, v in self.named_configurations.items()}
+        if "initial" not in named:
+            named["initial"] = np.concatenate([self.initial_configuration(), tail])
+        cat = lambda a, b: np.concatenate([a, b])  # noqa: E731
+        return Model(
+            name=f"{self.name}+{other.name}",
+            body_names=self.body_names + tuple(map(name, other.body_names)),
+            joint_names=self.joint_names + tuple(map(name, other.joint_names)),
+            joint_types=self.joint_types + other.joint_types,
+            parents=cat(self.parents, shift(other.parents)),
+            joint_axes=cat(self.joint_axes, other.joint_axes).reshape(-1, 3),
+            joint_placements=cat(self.joint_placements, other.joint_placements).reshape(-1, 4, 4),
+            body_offsets=cat(self.body_offsets, other.body_offsets).reshape(-1, 4, 4),
+            inertial=cat(self.inertial, other.inertial).reshape(-1, 10),
+            lower=cat(self.lower, other.lower), upper=cat(self.upper, other.upper),
+            velocity_limit=cat(self.velocity_limit, other.velocity_limit),
+            effort_limit=cat(self.effort_limit, other.effort_limit),
+            viscous=cat(self.viscous, other.viscous), coulomb=cat(self.coulomb, other.coulomb),
+            armature=cat(self.armature, other.armature), gravity=self.gravity,
+            frame_names=self.frame_names + tuple(name(other.frame_names[k]) for k in keep),
+            frame_bodies=cat(self.frame_bodies, shift(other.frame_bodies[keep])).astype(np.int64),
+            frame_placements=cat(self.frame_placements, other.frame_placements[keep]).reshape(-1, 4, 4),
+            geometries=self.geometries + geometries,
+            contact_exclusions=self.contact_exclusions + tuple((int(shift(a)), int(shift(b)))
+                                                               for a, b in other.contact_exclusions),
+            root_name=self.root_name, named_configurations=named, source=self.source,
+        )
+
     def geometry_id(self, name: str) -> int:
         names = [g.name for g in self.geometries]
         if name in names:
