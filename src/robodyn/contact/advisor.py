@@ -122,7 +122,7 @@ def advise(model: Model, contact: SoftContact, q=None) -> ContactAdvice:
         C = sum(J[:, dofs].T @ damp @ J[:, dofs] for J in Js)
         sub = Minv[np.ix_(dofs, dofs)]
         h = semi_implicit_stable_step(sub @ K, sub @ C)
-        mass = min(1.0 / np.linalg.eigvalsh(J @ Minv @ J.T).max() for J in Js)
+        mass = min(1.0 / max(np.linalg.eigvalsh(J @ Minv @ J.T).max(), 1e-300) for J in Js)
         if h < worst[0]:
             worst = (h, mass, g.name, kn, bn)
     resting = {}

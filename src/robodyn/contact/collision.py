@@ -24,6 +24,12 @@ over 15 axes (Gottschalk et al., OBBTree), face contacts clipped as the intersec
 incident face with the reference face (vertices of each inside the other and edge crossings,
 labelled by the two edges that meet there, as Box2D's feature pairs), reduced to four points;
 exact distance of separated boxes from all vertex-box and edge-edge pairs.
+
+Exact (to rounding): all separated distances and witness points; penetration of the plane,
+sphere and capsule pairs, sphere-box, and capsule-box while the segment stays outside the box.
+Approximate: box-box penetration (face axes win over edge axes unless 5 % better, so the depth
+may be up to ~5 % deeper than the least penetration), capsule-box once the segment enters the
+box (deepest point depth along the segment, not the least translation).
 """
 
 from __future__ import annotations
@@ -704,9 +710,12 @@ def _box_box(sa, Ra, pa, sb, Rb, pb, margin, out, row):
         return count
     if not use_edge:
         if use_b:
-            return _face_contacts(Rb, pb, sb, fb, -fb_sg, Ra, pa, sa, True, margin, out, row)
-        return _face_contacts(Ra, pa, sa, fa, fa_sg, Rb, pb, sb, False, margin, out, row)
-    # edge-edge: the supporting edges of A along +n and of B along -n
+            count = _face_contacts(Rb, pb, sb, fb, -fb_sg, Ra, pa, sa, True, margin, out, row)
+        else:
+            count = _face_contacts(Ra, pa, sa, fa, fa_sg, Rb, pb, sb, False, margin, out, row)
+        if count > 0 or ee < 0:
+            return count
+    # edge-edge (also when a face axis gave an empty clip): the supporting edges of A along +n and of B along -n
     i, j = ee // 3, ee % 3
     n = ee_n
     ia, ib = (i + 1) % 3, (i + 2) % 3
@@ -887,27 +896,25 @@ def broad_phase(boxes, nbox, is_static, order, pairs):
     updated in place. is_static: bool (nbox,), static-static pairs are skipped. Writes pairs
     (i, j), i < j, of overlapping boxes (closed intervals on all 3 axes) into pairs (cap, 2)
     int64 and returns their number, or -number when it exceeds the capacity (only the first
-    cap were written: grow pairs and call again). Infinite boxes (planes) sort first and sweep
+    cap were written: grow pairs and call again); rows past the count are scratch. Infinite boxes (planes) sort first and sweep
     against everything."""
     _sort_order(boxes, nbox, order)
     cap = pairs.shape[0]
     count = 0
     for a in range(nbox):
         i = order[a]
-        xmax = boxes[i, 3]
+        xmax, y0, y1, z0, z1 = boxes[i, 3], boxes[i, 1], boxes[i, 4], boxes[i, 2], boxes[i, 5]
         si = is_static[i]
         for b in range(a + 1, nbox):
             j = order[b]
             if boxes[j, 0] > xmax:
                 break
-            if si and is_static[j]:
-                continue
-            if boxes[i, 1] > boxes[j, 4] or boxes[j, 1] > boxes[i, 4]:
-                continue
-            if boxes[i, 2] > boxes[j, 5] or boxes[j, 2] > boxes[i, 5]:
-                continue
+            # branch-free: write the pair at the next row always and advance only on overlap
+            # (the test's outcome is unpredictable among x-neighbours)
+            ov = ((y0 <= boxes[j, 4]) & (boxes[j, 1] <= y1) & (z0 <= boxes[j, 5]) & (boxes[j, 2] <= z1)
+                  & ~(si & is_static[j]))
             if count < cap:
                 pairs[count, 0] = min(i, j)
                 pairs[count, 1] = max(i, j)
-            count += 1
+            count += 1 if ov else 0
     return count if count <= cap else -count

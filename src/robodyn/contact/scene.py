@@ -32,10 +32,10 @@ def kernel_size(g) -> tuple[float, float, float]:
     return (0.0, 0.0, 0.0)
 
 
-def collision_geometries(model: Model) -> list[int]:
-    """Indices of the geometries that take part in contact (meshes are left out, with a warning)."""
+def collision_geometries(model: Model, warn: bool = False) -> list[int]:
+    """Indices of the geometries that take part in contact (meshes are left out, with a warning when `warn`)."""
     meshes = [g.name for g in model.geometries if g.kind == "mesh"]
-    if meshes:
+    if meshes and warn:
         warnings.warn(f"model {model.name!r}: {len(meshes)} mesh geometries take no part in contact "
                       f"(primitives only): {', '.join(meshes[:5])}{' ...' if len(meshes) > 5 else ''}", stacklevel=3)
     return [k for k, g in enumerate(model.geometries) if g.kind != "mesh"]
@@ -56,10 +56,11 @@ def excluded_bodies(model: Model) -> np.ndarray:
     return ex
 
 
-def pack_scene(model: Model, law: np.ndarray | None, record: bool = True) -> tuple[ContactScene, list[int]]:
+def pack_scene(model: Model, law: np.ndarray | None, record: bool = True,
+               warn: bool = False) -> tuple[ContactScene, list[int]]:
     """The ContactScene of `model` under the law (None: contact off), and the model geometry index
-    of each packed geometry."""
-    ids = collision_geometries(model) if law is not None else []
+    of each packed geometry (meshes left out, with a warning when `warn`)."""
+    ids = collision_geometries(model, warn) if law is not None else []
     ng = len(ids)
     gi = np.zeros((ng, 2), dtype=np.int64)
     gf = np.zeros((ng, st.GF))
