@@ -76,6 +76,21 @@ class Controller:
             raise DataError(f"the controller's model has nv = {cmodel.nv}, the plant nv = {nv}")
         return cmodel._buffers
 
+    def controlled_dofs(self, plant: Model) -> int:
+        """How many of the plant's first joints this controller drives: its model's (model-based
+        laws), its gains' (PID with per-joint gains), else all. They must be 1-DoF joints, and a
+        model-based law's joints must be the plant's first joints, by name."""
+        own = getattr(self, "model", None)
+        n = own.nv if own is not None else (len(self.kp) if len(self.kp) > 1 else plant.nv)
+        first = plant.joint_names[:n]
+        if n > plant.nv or any(plant.joint_types[i] == "free" for i in range(min(n, plant.njoints))):
+            raise DataError(f"controller {self.name!r} drives {n} joints; the plant {plant.name!r} needs {n} 1-DoF "
+                            f"joints first (it has {plant.nv} velocity coordinates, joints {list(first)[:4]} ...)")
+        if own is not None and tuple(first) != own.joint_names:
+            raise DataError(f"controller {self.name!r}: its model's joints {list(own.joint_names)[:3]}... are not the "
+                            f"plant's first joints {list(first)[:3]}...")
+        return n
+
     def control_law(self, nv: int, period: float, control_every: int = 1, plant: Model | None = None):
         """The compiled law's data (robodyn.simulation.stepper.ControlLaw) for nv joints, control period (s)."""
         from ..simulation.stepper import ControlLaw
@@ -84,7 +99,7 @@ class Controller:
         gains = self.gain_matrix(nv)
         ilimit = self.per_joint(getattr(self, "integral_limit", np.inf), nv, "integral_limit")
         return ControlLaw(self.code, gains, ilimit, cmf, cmi, JOINT_FRICTION | JOINT_ARMATURE,
-                          int(control_every), float(period))
+                          int(control_every), float(period), nv, nv)
 
     def torque(self, q, v, q_d, v_d, a_d, period: float = 1e-3, torque_limit=np.inf, plant: Model | None = None) -> Array:
         """The torque (nv,) of this controller's compiled law, the one the simulator runs."""

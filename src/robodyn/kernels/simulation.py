@@ -168,7 +168,7 @@ def control_stage(plant, law, k, q, v, inputs, ws):
     if k % law.control_every != 0:
         return True
     c = k // law.control_every
-    nq, nv = q.shape[0], v.shape[0]
+    nq, nv = law.nq, v.shape[0]  # the controller sees the first law.nq / law.nv coordinates
     tau = ws.tau
     if law.code == CTRL_EXTERNAL:
         for j in range(nv):
@@ -176,9 +176,11 @@ def control_stage(plant, law, k, q, v, inputs, ws):
     else:
         for j in range(nq):
             ws.qm[j] = q[j] + inputs.noise[c, 0, j]
-        for j in range(nv):
+        for j in range(law.nv):
             ws.vm[j] = v[j] + inputs.noise[c, 1, j]
-        control_torque(law, ws.qm, ws.vm, inputs.ref[c], ws.integ, plant.tau_limit, tau, ws)
+        control_torque(law, ws.qm[:nq], ws.vm[: law.nv], inputs.ref[c], ws.integ, plant.tau_limit, tau[: law.nv], ws)
+        for j in range(law.nv, nv):
+            tau[j] = 0.0
     for j in range(nv):
         tau[j] = min(max(tau[j], -plant.tau_limit[j]), plant.tau_limit[j])
     return finite_row(tau)

@@ -84,7 +84,7 @@ def panda_with_capsules(radius: float = 0.06, friction: float = 0.8) -> Model:
     no self-contact (robot bodies are excluded pairwise)."""
     from . import panda
 
-    model = panda()
+    model = panda().replace(geometries=())  # the URDF's collision meshes are replaced by primitives
     for body, (a, b) in _PANDA_CAPSULES.items():
         T, length = _capsule_between(a, b)
         model = model.with_geometry(body, "capsule", (radius, length), T, name=f"{body}_capsule", friction=friction)

@@ -114,14 +114,26 @@ class Trajectory:
     # ------------------------------------------------------------------ metrics
     @property
     def error(self) -> Array:
-        """Tracking error q_des - q (N, nv); NaN when the configuration is not joint-sized (free joints)."""
-        if self.q.shape[1] != self.q_des.shape[1]:
-            return np.full(self.q_des.shape, np.nan)
-        return self.q_des - self.q
+        """Tracking error q_des - q (N, nv); NaN for the coordinates no controller tracks (free joints,
+        bodies of a scene after the robot's joints)."""
+        if self.q.shape[1] == self.q_des.shape[1]:
+            return self.q_des - self.q
+        e = np.full(self.q_des.shape, np.nan)
+        tracked = np.any(np.isfinite(self.q_des), axis=0)
+        n = int(np.argmin(tracked)) if not tracked.all() else len(tracked)  # leading joint-sized coordinates
+        e[:, :n] = self.q_des[:, :n] - self.q[:, :n]
+        return e
 
     def _tracked(self) -> Array:
+        """Rows of the error where every tracked coordinate is finite, tracked columns only (NaN elsewhere)."""
         e = self.error
-        return e[np.all(np.isfinite(e), axis=1)]
+        cols = np.any(np.isfinite(e), axis=0)
+        out = np.full((0, e.shape[1]), np.nan)
+        if cols.any():
+            rows = np.all(np.isfinite(e[:, cols]), axis=1)
+            out = np.full((int(rows.sum()), e.shape[1]), np.nan)
+            out[:, cols] = e[rows][:, cols]
+        return out
 
     def rms_error(self) -> Array:
         """RMS tracking error per joint over the samples with a reference (NaN without one)."""

@@ -95,17 +95,21 @@ def _plant_buffers(model: Model, dt: float, implicit: bool, friction: bool, arma
     return mf, mi, terms
 
 
-def _references(reference: Reference | None, q0: Array, nv: int, times: Array) -> Array:
-    """(n, 3, nv) = (q_d, v_d, a_d) at the control instants (q_d = q0 held without a reference;
-    NaN for models whose configuration is not joint-sized, which have no joint-space reference)."""
+def _references(reference: Reference | None, q0: Array, nv: int, times: Array, controlled: int | None = None) -> Array:
+    """(n, 3, nv) = (q_d, v_d, a_d) at the control instants for the first `controlled` joints
+    (default all; q_d = q0 held without a reference); NaN for the coordinates no controller
+    tracks and for models whose configuration is not joint-sized."""
+    n = nv if controlled is None else controlled
     ref = np.zeros((len(times), 3, nv))
+    ref[:, 0, n:] = np.nan
     if reference is None:
-        ref[:, 0, :] = q0 if len(q0) == nv else np.nan
+        ref[:, 0, :n] = q0[:n] if len(q0) == nv or n < nv else np.nan
         return ref
     q, v, a = reference.evaluate(times)
-    if q.shape[1] != nv:
-        raise DataError(f"reference has {q.shape[1]} joints, the model {nv} velocity coordinates")
-    ref[:, 0], ref[:, 1], ref[:, 2] = q, v, a
+    if q.shape[1] != n:
+        raise DataError(f"reference has {q.shape[1]} joints, the controller drives {n} of the model's {nv} "
+                        "velocity coordinates")
+    ref[:, 0, :n], ref[:, 1, :n], ref[:, 2, :n] = q, v, a
     return ref
 
 
@@ -121,17 +125,15 @@ def _failure(model: Model, status: Array, dt: float) -> str:
 def _controller(model: Model, controller, pmf, pmi, tau_limit, control_every: int, dt: float):
     """(ControlLaw, built-in?, name) of a controller: built-in ones run compiled, others from Python."""
     builtin = isinstance(controller, Controller) and controller.code != _k.CTRL_EXTERNAL
-    if builtin and model.has_free_joint:
-        raise DataError(f"the built-in controllers work in joint space; the plant {model.name!r} has a free joint "
-                        "(pass a Python controller)")
     if builtin:
-        law = controller.control_law(model.nv, control_every * dt, control_every, model)
+        n = controller.controlled_dofs(model)
+        law = controller.control_law(n, control_every * dt, control_every, model)
         controller.reset()
         return law, True, controller.name
     if controller is not None and not callable(controller):
         raise DataError(f"controller must be a robodyn controller or a callable, got {type(controller).__name__}")
     law = sp.ControlLaw(_k.CTRL_EXTERNAL, np.zeros((3, model.nv)), np.full(model.nv, np.inf), pmf, pmi, 0,
-                        control_every, control_every * dt)
+                        control_every, control_every * dt, model.nq, model.nv)
     name = getattr(controller, "name", getattr(controller, "__name__", "python")) if controller else "none"
     return law, False, name
 
@@ -171,7 +173,7 @@ def _contact_setup(model: Model, contact, integrator: str, dt: float, q0: Array,
     if integrator == "rk4":
         raise DataError("contact runs with the semi-implicit Euler integrators ('semi-implicit-euler', "
                         "'implicit-damping'); rk4 is for free space")
-    scene, ids = pack_scene(model, contact.law_array(), record and contact.record)
+    scene, ids = pack_scene(model, contact.law_array(), record and contact.record, warn=True)
     bad = unsupported_pairs(model, scene, ids)
     if bad:
         raise DataError(f"model {model.name!r}: no collision test for the geometry pairs {', '.join(bad[:4])}"
@@ -210,7 +212,9 @@ def simulate(model: Model, controller: Controller | Callable | None = None, q0=N
     ctrl_times = np.arange(n_ctrl) * control_every * dt
     if reference is not None and not isinstance(reference, Reference):
         raise DataError(f"reference must be a robodyn Reference, got {type(reference).__name__}")
-    ref = _references(reference, q0, model.nv, ctrl_times)
+    controlled = controller.controlled_dofs(model) if isinstance(controller, Controller) and \
+        controller.code != _k.CTRL_EXTERNAL else None
+    ref = _references(reference, q0, model.nv, ctrl_times, controlled)
     if isinstance(noise, dict):
         noise = SensorNoise(**noise)
     width = max(model.nq, model.nv)
@@ -265,7 +269,7 @@ def simulate(model: Model, controller: Controller | Callable | None = None, q0=N
     last = done
     DES = np.empty((last + 1, 3, model.nv))
     DES[:last] = ref[np.arange(last) // control_every]  # what the controller was given at each step
-    DES[last] = _references(reference, q0, model.nv, np.array([last * dt]))[0]  # so the final error counts too
+    DES[last] = _references(reference, q0, model.nv, np.array([last * dt]), controlled)[0]  # so the final error counts too
     contacts = None
     if scene.active:
         contacts = ContactRecord.from_log(record.contacts[: record.ncontacts[0]], dt,

@@ -13,8 +13,9 @@ Array = np.ndarray
 
 Plant = namedtuple("Plant", "mf mi terms lower upper tau_limit limit_mode integrator dt")
 Plant.__doc__ = "The simulated model's buffers, joint terms, limits and the integrator (kernel codes)."
-ControlLaw = namedtuple("ControlLaw", "code gains ilimit cmf cmi cterms control_every hdt")
-ControlLaw.__doc__ = "A built-in controller: kernel code, (3, nv) Kp/Ki/Kd, its model's buffers, its period."
+ControlLaw = namedtuple("ControlLaw", "code gains ilimit cmf cmi cterms control_every hdt nq nv")
+ControlLaw.__doc__ = ("A built-in controller: kernel code, (3, nv) Kp/Ki/Kd, its model's buffers, its period, the "
+                      "coordinates it controls (the plant's first nq / nv).")
 Inputs = namedtuple("Inputs", "ref noise tau_external")
 Inputs.__doc__ = "Per control step: reference (n, 3, nv), sensor noise (n, 2, max(nq, nv)); an external torque (nv,)."
 Workspace = namedtuple("Workspace", "w m6 r6 fe cq sq tau aux qm vm integ k1 k2 k3 k4 v2 v3 v4 qs vsum contact")
