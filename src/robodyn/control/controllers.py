@@ -77,19 +77,19 @@ class Controller:
         return cmodel._buffers
 
     def controlled_dofs(self, plant: Model) -> int:
-        """How many of the plant's first joints this controller drives: its model's (model-based
-        laws), its gains' (PID with per-joint gains), else all. They must be 1-DoF joints, and a
-        model-based law's joints must be the plant's first joints, by name."""
+        """How many of the plant's first coordinates this controller drives: the 1-DoF joints before
+        the plant's first free joint (a robot beside free bodies in a scene: all of them without
+        one). A model-based law's model must have exactly those joints, by name."""
+        lead = next((i for i, t in enumerate(plant.joint_types) if t == "free"), plant.njoints)
+        if lead == 0:
+            raise DataError(f"controller {self.name!r} works in joint space; the plant {plant.name!r} starts with a "
+                            "free joint (pass a Python controller)")
         own = getattr(self, "model", None)
-        n = own.nv if own is not None else (len(self.kp) if len(self.kp) > 1 else plant.nv)
-        first = plant.joint_names[:n]
-        if n > plant.nv or any(plant.joint_types[i] == "free" for i in range(min(n, plant.njoints))):
-            raise DataError(f"controller {self.name!r} drives {n} joints; the plant {plant.name!r} needs {n} 1-DoF "
-                            f"joints first (it has {plant.nv} velocity coordinates, joints {list(first)[:4]} ...)")
-        if own is not None and tuple(first) != own.joint_names:
+        if own is not None and own.joint_names != plant.joint_names[:lead]:
             raise DataError(f"controller {self.name!r}: its model's joints {list(own.joint_names)[:3]}... are not the "
-                            f"plant's first joints {list(first)[:3]}...")
-        return n
+                            f"plant's joints before its first free joint {list(plant.joint_names[:lead])[:3]}...")
+        self.gain_matrix(lead)  # gains of the wrong size name themselves
+        return lead
 
     def control_law(self, nv: int, period: float, control_every: int = 1, plant: Model | None = None):
         """The compiled law's data (robodyn.simulation.stepper.ControlLaw) for nv joints, control period (s)."""

@@ -26,7 +26,7 @@ from ..contact import stage as contact_stage
 from ..model.joints import FREE
 from ..model.layout import BI, HI, I_CODE, I_IQ, I_IV
 from .dynamics import aba, finite_row, rnea, runtime_false, runtime_one
-from .spatial import jit, kernel, mul_mv, quaternion_rotation
+from .spatial import jit, kernel, mul_mtv, mul_mv, quaternion_rotation
 from .trig import sincos_block
 
 # integrators
@@ -77,6 +77,46 @@ def integrate_configuration(mi, q, v, h, out):
         out[iq + 4] = s * ey - x * ez + y * es + z * ex
         out[iq + 5] = s * ez + x * ey - y * ex + z * es
         out[iq + 6] = s * es - x * ex - y * ey - z * ez
+
+
+@jit
+def semi_implicit_update(mi, q, v, qdd, dt, qn, vn):
+    """Semi-implicit Euler: v+ = v + dt qdd, q+ = q (+) dt v+ for 1-DoF joints. A free joint steps
+    its origin's world velocity, v_w+ = v_w + dt a_w with a_w the classical acceleration of the origin
+    (R (a + w x v)), and its body angular velocity, w+ = w + dt dw; then p+ = p + dt v_w+ and
+    R+ = R exp(dt w+). (Stepping the body-frame linear velocity directly would turn it with an
+    explicit rotation each step and add energy to a spinning body.)"""
+    for i in range(mi[0]):
+        b = HI + BI * i
+        iq, iv = mi[b + I_IQ], mi[b + I_IV]
+        if mi[b + I_CODE] != FREE:
+            vn[iv] = v[iv] + dt * qdd[iv]
+            qn[iq] = q[iq] + dt * vn[iv]
+            continue
+        x, y, z, s = q[iq + 3], q[iq + 4], q[iq + 5], q[iq + 6]
+        n = 1.0 / math.sqrt(x * x + y * y + z * z + s * s)
+        R = quaternion_rotation(x * n, y * n, z * n, s * n)
+        vb, w = (v[iv], v[iv + 1], v[iv + 2]), (v[iv + 3], v[iv + 4], v[iv + 5])
+        ab = (qdd[iv] + w[1] * vb[2] - w[2] * vb[1], qdd[iv + 1] + w[2] * vb[0] - w[0] * vb[2],
+              qdd[iv + 2] + w[0] * vb[1] - w[1] * vb[0])
+        vw, aw = mul_mv(R, vb), mul_mv(R, ab)
+        vw = (vw[0] + dt * aw[0], vw[1] + dt * aw[1], vw[2] + dt * aw[2])
+        for r in range(3):
+            vn[iv + 3 + r] = v[iv + 3 + r] + dt * qdd[iv + 3 + r]
+            qn[iq + r] = q[iq + r] + dt * vw[r]
+        # orientation: q * exp(dt w+ / 2), then the new body-frame linear velocity
+        wx, wy, wz = dt * vn[iv + 3], dt * vn[iv + 4], dt * vn[iv + 5]
+        th = math.sqrt(wx * wx + wy * wy + wz * wz)
+        half_sin = 0.5 - th * th / 48.0 if th < 1e-8 else math.sin(0.5 * th) / th
+        ex, ey, ez, es = wx * half_sin, wy * half_sin, wz * half_sin, math.cos(0.5 * th)
+        x, y, z, s = x * n, y * n, z * n, s * n
+        qx = s * ex + x * es + y * ez - z * ey
+        qy = s * ey - x * ez + y * es + z * ex
+        qz = s * ez + x * ey - y * ex + z * es
+        qw = s * es - x * ex - y * ey - z * ez
+        qn[iq + 3], qn[iq + 4], qn[iq + 5], qn[iq + 6] = qx, qy, qz, qw
+        vb = mul_mtv(quaternion_rotation(qx, qy, qz, qw), vw)
+        vn[iv], vn[iv + 1], vn[iv + 2] = vb[0], vb[1], vb[2]
 
 
 @jit
@@ -210,9 +250,7 @@ def step_semi_implicit(plant, scene, k, q, v, qn, vn, ws, record):
         contact_stage.log_contacts(scene, ws.contact, k, record.contacts, record.ncontacts)
         use_fext = ws.contact.nbody_force[0] > 0
     acceleration_stage(plant, q, v, ws.tau, ws.contact.fext, use_fext, ws.k1, ws)
-    for j in range(v.shape[0]):
-        vn[j] = v[j] + dt * ws.k1[j]
-    integrate_configuration(plant.mi, q, vn, dt, qn)
+    semi_implicit_update(plant.mi, q, v, ws.k1, dt, qn, vn)
     return STATUS_OK
 
 

@@ -259,7 +259,7 @@ def simulate(model: Model, controller: Controller | Callable | None = None, q0=N
             if status[0] == _k.STATUS_CAPACITY:
                 ws, record = _grow(ws, record)
             elif status[0] != _k.STATUS_OK:
-                failure = _failure(model, status, dt)
+                failure = _failure(model, status, dt) + _contact_culprit(model, record, geometry_ids)
             if progress is not None:
                 progress(done / nsteps)
     except KeyboardInterrupt:
@@ -287,6 +287,19 @@ def simulate(model: Model, controller: Controller | Callable | None = None, q0=N
     if failure is not None:
         raise SimulationError(failure + f"; the {last + 1} samples simulated so far are in .result", traj)
     return traj
+
+
+def _contact_culprit(model: Model, record: sp.Record, geometry_ids: list[int]) -> str:
+    """'; last contact ...' naming the deepest contact of the last step logged (empty without contacts)."""
+    n = int(record.ncontacts[0])
+    if n == 0:
+        return ""
+    log = record.contacts[:n]
+    last = log[log[:, 0] == log[-1, 0]]
+    row = last[np.argmin(last[:, 10])]
+    a, b = (model.geometries[geometry_ids[int(g)]].name for g in row[1:3])
+    return (f"; deepest contact at step {int(row[0])}: contact {a!r} - {b!r}, gap {row[10]:.3g} m, "
+            f"force {np.linalg.norm(row[11:14]):.3g} N")
 
 
 def _grow(ws: sp.Workspace, record: sp.Record) -> tuple[sp.Workspace, sp.Record]:
