@@ -11,9 +11,8 @@ The smallest effective mass at those points, 1 / lambda_max(J M^-1 J^T), is repo
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import math
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -43,7 +42,7 @@ def extreme_points(g) -> np.ndarray:
 
 def semi_implicit_stable_step(Minv_K: np.ndarray, Minv_C: np.ndarray, upper: float = 1.0) -> float:
     """Largest h (s) with spectral radius <= 1 of semi-implicit Euler's step on x'' = -A x - B x'
-    (A = M^-1 K, B = M^-1 C), by bisection (relative 1e-3)."""
+    (A = M^-1 K, B = M^-1 C), by bisection (relative 1e-2)."""
     n = Minv_K.shape[0]
     eye = np.eye(n)
 
@@ -54,7 +53,7 @@ def semi_implicit_stable_step(Minv_K: np.ndarray, Minv_C: np.ndarray, upper: flo
     lo, hi = 0.0, upper
     if stable(hi):
         return math.inf
-    while hi - lo > 1e-3 * hi:
+    while hi - lo > 1e-2 * hi:
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if stable(mid) else (lo, mid)
     return lo
@@ -101,9 +100,15 @@ def advise(model: Model, contact: SoftContact, q=None) -> ContactAdvice:
     down = model.gravity / max(np.linalg.norm(model.gravity), 1e-12)
     weight = float(np.linalg.norm(model.gravity))
     worst = (math.inf, math.inf, "", contact.stiffness, contact.damping)  # (dt, mass, name, k, b)
+    seen = {}  # free bodies alike in shape, inertia and contact values give the same answer
     for k in collision_geometries(model):
         g = model.geometries[k]
         if g.body < 0 or g.kind == "plane":
+            continue
+        alone = model.joint_types[g.body] == "free" and model.parents[g.body] < 0 and \
+            sum(h.body == g.body for h in model.geometries) == 1
+        key = (g.kind, g.size, g.placement.tobytes(), model.inertial[g.body].tobytes(), g.stiffness, g.damping)
+        if alone and key in seen:
             continue
         kn = contact.stiffness if g.stiffness is None else g.stiffness
         bn = contact.damping if g.damping is None else g.damping
@@ -123,6 +128,8 @@ def advise(model: Model, contact: SoftContact, q=None) -> ContactAdvice:
         sub = Minv[np.ix_(dofs, dofs)]
         h = semi_implicit_stable_step(sub @ K, sub @ C)
         mass = min(1.0 / max(np.linalg.eigvalsh(J @ Minv @ J.T).max(), 1e-300) for J in Js)
+        if alone:
+            seen[key] = h
         if h < worst[0]:
             worst = (h, mass, g.name, kn, bn)
     resting = {}

@@ -42,10 +42,11 @@ def detect_contacts(model: Model, q=None, margin: float = 0.0) -> Contacts:
     work = contact_work(model.nbodies, ng, max(4 * ng, 4), max(4 * ng, 4))
     mf, mi = model._buffers
     cq, sq = np.empty(model.nq), np.empty(model.nq)
-    while ng and st.detect_once(mf, mi, scene, Q[0], np.zeros(model.nv), work, cq, sq) == st.STATUS_CAPACITY:
+    while ng and st.detect_once(mf, mi, scene, Q[0], np.zeros(model.nv), work.kin, work.broad, work.found, cq,
+                                sq) == st.STATUS_CAPACITY:
         work = grown(work)
-    n = int(work.ncon[0]) if ng else 0
-    c = work.contacts[:n]
+    n = int(work.found.ncon[0]) if ng else 0
+    c = work.found.contacts[:n]
     idx = np.asarray(ids, dtype=np.int64)
-    geometry = idx[work.cgeom[:n]] if n else np.zeros((0, 2), dtype=np.int64)
+    geometry = idx[work.found.cgeom[:n]] if n else np.zeros((0, 2), dtype=np.int64)
     return Contacts(geometry, c[:, 7].astype(np.int64), c[:, :3].copy(), c[:, 3:6].copy(), c[:, 6].copy())

@@ -10,13 +10,10 @@ import numpy as np
 from ..model.model import Model
 from . import collision as col
 from . import stage as st
+from .stage import ContactWork, contact_work, grown  # noqa: F401  (the buffers live beside their kernels)
 
 ContactScene = namedtuple("ContactScene", "active record gi gf is_static excluded law")
 ContactScene.__doc__ = "Static contact data of one simulation (see robodyn.contact.stage)."
-ContactWork = namedtuple("ContactWork", "pose twist fext gpose boxes order pairs contacts cgeom cforce cslip ncon "
-                                        "prev_key prev_slip nprev nbody_force")
-ContactWork.__doc__ = "Per-step contact buffers (see robodyn.contact.stage)."
-
 SHAPES = {"plane": col.PLANE, "sphere": col.SPHERE, "capsule": col.CAPSULE, "cylinder": col.CYLINDER, "box": col.BOX}
 SHAPE_NAMES = {code: name for name, code in SHAPES.items()}
 
@@ -79,20 +76,6 @@ def pack_scene(model: Model, law: np.ndarray | None, record: bool = True,
     law_arr = np.zeros(st.LAW) if law is None else np.asarray(law, dtype=float)
     scene = ContactScene(bool(ng > 0), bool(record), gi, gf, static, excluded_bodies(model), law_arr)
     return scene, ids
-
-
-def contact_work(nb: int, ng: int, contacts: int = 64, pairs: int = 256) -> ContactWork:
-    return ContactWork(**st.empty_arrays(nb, ng, contacts, pairs))
-
-
-def grown(work: ContactWork) -> ContactWork:
-    """A copy with twice the contact and pair capacity, keeping the stiction memory."""
-    nb, ng = work.pose.shape[0], work.gpose.shape[0]
-    new = contact_work(nb, ng, 2 * work.contacts.shape[0], 2 * work.pairs.shape[0])
-    m = int(work.nprev[0])
-    new.prev_key[:m], new.prev_slip[:m], new.nprev[0] = work.prev_key[:m], work.prev_slip[:m], m
-    new.order[:] = work.order
-    return new
 
 
 def unsupported_pairs(model: Model, scene: ContactScene, ids: list[int]) -> list[str]:

@@ -27,6 +27,7 @@ geometries that both set one combine in series (k_a k_b / (k_a + k_b)).
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
 import numpy as np
 
@@ -35,9 +36,10 @@ from ..kernels.spatial import (
     cross,
     dot,
     jit,
-    kernel,
+    jit_inline,
     joint_axis,
     joint_transform,
+    kernel,
     mat3,
     motion_to_parent,
     mul_mm,
@@ -94,10 +96,11 @@ def body_states(mf, mi, q, v, cq, sq, pose, twist):
         store3(twist[i], 3, add(wp, wj))
 
 
-@jit
-def geometry_poses(scene, pose, gpose, boxes):
+@jit_inline
+def geometry_poses(scene, kin):
     """World pose [R (9), p (3)] and bounding box of every geometry."""
     gi, gf, margin = scene.gi, scene.gf, scene.law[L_MARGIN]
+    pose, gpose, boxes = kin.pose, kin.gpose, kin.boxes
     for g in range(gi.shape[0]):
         Rl, pl = mat3(gf[g], G_R), vec3(gf[g], G_P)
         body = gi[g, 0]
@@ -109,30 +112,31 @@ def geometry_poses(scene, pose, gpose, boxes):
         col.aabb(gi[g, 1], vec3(gf[g], G_SIZE), Rl, pl, margin, boxes, g)
 
 
-@jit
-def detect(scene, cws):
+@jit_inline
+def detect(scene, kin, broad, found):
     """Contacts of this step from the geometry poses: broad phase, exclusions, narrow phase.
-    Fills cws.contacts, cws.cgeom and cws.ncon[0]; returns STATUS_CAPACITY when a buffer is full."""
-    gi, gf, gpose = scene.gi, scene.gf, cws.gpose
+    Fills found.contacts, found.cgeom and found.ncon[0]; returns STATUS_CAPACITY when a buffer is full."""
+    gi, gf, gpose = scene.gi, scene.gf, kin.gpose
     ng = gi.shape[0]
-    npairs = col.broad_phase(cws.boxes, ng, scene.is_static, cws.order, cws.pairs)
+    pairs, contacts, cgeom = broad.pairs, found.contacts, found.cgeom
+    npairs = col.broad_phase(kin.boxes, ng, scene.is_static, broad.order, pairs)
     if npairs < 0:
         return STATUS_CAPACITY
-    n, cap = 0, cws.contacts.shape[0]
+    n, cap = 0, contacts.shape[0]
     margin = scene.law[L_MARGIN]
     for c in range(npairs):
-        ga, gb = cws.pairs[c, 0], cws.pairs[c, 1]
+        ga, gb = pairs[c, 0], pairs[c, 1]
         if scene.excluded[gi[ga, 0] + 1, gi[gb, 0] + 1]:
             continue
         if n + col.MAX_PAIR_CONTACTS > cap:
             return STATUS_CAPACITY
-        found = col.collide(gi[ga, 1], vec3(gf[ga], G_SIZE), mat3(gpose[ga], 0), vec3(gpose[ga], 9),
+        count = col.collide(gi[ga, 1], vec3(gf[ga], G_SIZE), mat3(gpose[ga], 0), vec3(gpose[ga], 9),
                             gi[gb, 1], vec3(gf[gb], G_SIZE), mat3(gpose[gb], 0), vec3(gpose[gb], 9),
-                            margin, cws.contacts, n)
-        for r in range(n, n + max(found, 0)):
-            cws.cgeom[r, 0], cws.cgeom[r, 1] = ga, gb
-        n += max(found, 0)
-    cws.ncon[0] = n
+                            margin, contacts, n)
+        for r in range(n, n + max(count, 0)):
+            cgeom[r, 0], cgeom[r, 1] = ga, gb
+        n += max(count, 0)
+    found.ncon[0] = n
     return STATUS_OK
 
 
@@ -171,15 +175,38 @@ def add_wrench(pose, fext, body, x, f):
 
 
 @jit
-def previous_slip(cws, c, ga, gb, feature):
-    """Index in last step's contacts of the same (geometry pair, feature), or -1; searched from c."""
-    m = cws.nprev[0]
-    for t in range(m):
-        r = (c + t) % m
-        key = cws.prev_key[r]
-        if key[0] == ga and key[1] == gb and key[2] == feature:
+def key_slot(table, ga, gb, feature):
+    """First slot of (geometry pair, feature) in the open-addressing table (size a power of two)."""
+    h = (ga * 1000003 + gb) * 8191 + int(feature)
+    h = (h ^ (h >> 17)) * 0x45D9F3B
+    return (h ^ (h >> 15)) & (table.shape[0] - 1)
+
+
+@jit
+def previous_slip(table, prev_key, ga, gb, feature):
+    """Index in last step's contacts (keys prev_key) of the same (geometry pair, feature), or -1.
+    (Arrays, not the workspace tuple, are passed: a tuple of arrays costs a reference count each.)"""
+    mask = table.shape[0] - 1
+    h = key_slot(table, ga, gb, feature)
+    while table[h] >= 0:
+        r = table[h]
+        if prev_key[r, 0] == ga and prev_key[r, 1] == gb and prev_key[r, 2] == feature:
             return r
+        h = (h + 1) & mask
     return -1
+
+
+@jit
+def rebuild_table(table, prev_key, n):
+    """Index last step's n contacts (keys prev_key[:n]) by key."""
+    mask = table.shape[0] - 1
+    table[:] = -1
+    for r in range(n):
+        key = prev_key[r]
+        h = key_slot(table, int(key[0]), int(key[1]), key[2])
+        while table[h] >= 0:
+            h = (h + 1) & mask
+        table[h] = r
 
 
 @jit
@@ -210,105 +237,140 @@ def friction_force(law, mu, fn, vt, slip0, kt, bt, dt):
     return f, slip
 
 
-@jit
-def soft_forces(scene, cws, dt):
-    """Soft contact forces of this step's contacts: cws.cforce (force on geometry b, world),
-    cws.cslip, and the body wrenches cws.fext; last step's slip states are then replaced."""
+@jit_inline
+def soft_forces(scene, kin, found, memory, forces, dt):
+    """Soft contact forces of this step's contacts: found.cforce (force on geometry b, world),
+    found.cslip, and the body wrenches forces.fext; last step's slip states are then replaced."""
     gi, gf, law = scene.gi, scene.gf, scene.law
-    fext = cws.fext
+    pose, twist = kin.pose, kin.twist
+    contacts, cgeom, cforce, cslip, n = found.contacts, found.cgeom, found.cforce, found.cslip, found.ncon[0]
+    table, prev_key, prev_slip = memory.table, memory.prev_key, memory.prev_slip
+    fext = forces.fext
     fext[:] = 0.0
     loaded = 0
-    for c in range(cws.ncon[0]):
-        row = cws.contacts[c]
-        ga, gb = cws.cgeom[c, 0], cws.cgeom[c, 1]
+    stiction = law[L_FRICTION] == STICTION
+    for c in range(n):
+        row = contacts[c]
+        ga, gb = cgeom[c, 0], cgeom[c, 1]
         ba, bb = gi[ga, 0], gi[gb, 0]
-        x, n = vec3(row, 0), vec3(row, 3)
-        vr = sub(point_velocity(cws.twist, bb, x), point_velocity(cws.twist, ba, x))
-        vn = dot(vr, n)
-        vt = sub(vr, scale(n, vn))
+        x, nrm = vec3(row, 0), vec3(row, 3)
+        vr = sub(point_velocity(twist, bb, x), point_velocity(twist, ba, x))
+        vn = dot(vr, nrm)
+        vt = sub(vr, scale(nrm, vn))
         k = pair_value(gf[ga, G_K], gf[gb, G_K], law[L_K])
         b = pair_value(gf[ga, G_B], gf[gb, G_B], law[L_B])
         fn = normal_force(law, k, b, -row[6], -vn)
         slip0 = (0.0, 0.0, 0.0)
-        if law[L_FRICTION] == STICTION:
-            r = previous_slip(cws, c, ga, gb, row[7])
+        if stiction:
+            r = previous_slip(table, prev_key, ga, gb, row[7])
             if r >= 0:
-                s = vec3(cws.prev_slip[r], 0)
-                s_t = sub(s, scale(n, dot(s, n)))  # into the current tangent plane, length kept
+                s = vec3(prev_slip[r], 0)
+                s_t = sub(s, scale(nrm, dot(s, nrm)))  # into the current tangent plane, length kept
                 ls, lt = math.sqrt(dot(s, s)), math.sqrt(dot(s_t, s_t))
                 slip0 = scale(s_t, ls / lt) if lt > 0.0 else s_t
         kt = k if math.isnan(law[L_KT]) else law[L_KT]
         bt = b if math.isnan(law[L_BT]) else law[L_BT]
         mu = max(gf[ga, G_MU], gf[gb, G_MU])
         ft, slip = friction_force(law, mu, fn, vt, slip0, kt, bt, dt)
-        f = add(scale(n, fn), ft)
-        store3(cws.cforce[c], 0, f)
-        store3(cws.cslip[c], 0, slip)
+        f = add(scale(nrm, fn), ft)
+        store3(cforce[c], 0, f)
+        store3(cslip[c], 0, slip)
         if fn > 0.0:
             loaded += 1
-            add_wrench(cws.pose, fext, bb, x, f)
-            add_wrench(cws.pose, fext, ba, x, scale(f, -1.0))
-    for c in range(cws.ncon[0]):
-        cws.prev_key[c, 0], cws.prev_key[c, 1], cws.prev_key[c, 2] = cws.cgeom[c, 0], cws.cgeom[c, 1], cws.contacts[c, 7]
+            add_wrench(pose, fext, bb, x, f)
+            add_wrench(pose, fext, ba, x, scale(f, -1.0))
+    for c in range(n):
+        prev_key[c, 0], prev_key[c, 1], prev_key[c, 2] = cgeom[c, 0], cgeom[c, 1], contacts[c, 7]
         for r in range(3):
-            cws.prev_slip[c, r] = cws.cslip[c, r]
-    cws.nprev[0] = cws.ncon[0]
-    cws.nbody_force[0] = loaded
+            prev_slip[c, r] = cslip[c, r]
+    memory.nprev[0] = n
+    if stiction:
+        rebuild_table(table, prev_key, n)
+    forces.nbody_force[0] = loaded
 
 
-@jit
-def contact_forces(mf, mi, scene, q, v, dt, cws, cq, sq):
-    """Stages 1, 2 and 4 for state (q, v): contacts and their soft forces as body wrenches cws.fext.
+@jit_inline
+def contact_forces(mf, mi, scene, q, v, dt, kin, broad, found, memory, forces, cq, sq):
+    """Stages 1, 2 and 4 for state (q, v): contacts and their soft forces as body wrenches forces.fext.
     Returns STATUS_CAPACITY (nothing changed) when a buffer is too small, else STATUS_OK."""
     sincos_block(q, cq, sq)
-    body_states(mf, mi, q, v, cq, sq, cws.pose, cws.twist)
-    geometry_poses(scene, cws.pose, cws.gpose, cws.boxes)
-    status = detect(scene, cws)
+    body_states(mf, mi, q, v, cq, sq, kin.pose, kin.twist)
+    geometry_poses(scene, kin)
+    status = detect(scene, kin, broad, found)
     if status != STATUS_OK:
         return status
-    soft_forces(scene, cws, dt)
+    soft_forces(scene, kin, found, memory, forces, dt)
     return STATUS_OK
 
 
 @kernel
-def detect_once(mf, mi, scene, q, v, cws, cq, sq):
+def detect_once(mf, mi, scene, q, v, kin, broad, found, cq, sq):
     """Contacts at one state (q, v), without forces: STATUS_OK or STATUS_CAPACITY."""
     sincos_block(q, cq, sq)
-    body_states(mf, mi, q, v, cq, sq, cws.pose, cws.twist)
-    geometry_poses(scene, cws.pose, cws.gpose, cws.boxes)
-    return detect(scene, cws)
+    body_states(mf, mi, q, v, cq, sq, kin.pose, kin.twist)
+    geometry_poses(scene, kin)
+    return detect(scene, kin, broad, found)
 
 
-@jit
-def log_room(cws, log, nlog):
+@jit_inline
+def log_room(found, log, nlog):
     """True when the log has room for as many contacts as this step can produce."""
-    return nlog[0] + cws.contacts.shape[0] <= log.shape[0]
+    return nlog[0] + found.contacts.shape[0] <= log.shape[0]
 
 
-@jit
-def log_contacts(scene, cws, k, log, nlog):
+@jit_inline
+def log_contacts(found, k, log, nlog):
     """Append this step's contacts to the log (rows of LOGW)."""
     m = nlog[0]
-    for c in range(cws.ncon[0]):
-        row, out = cws.contacts[c], log[m]
-        out[LOG_STEP], out[LOG_GA], out[LOG_GB], out[LOG_FEATURE] = k, cws.cgeom[c, 0], cws.cgeom[c, 1], row[7]
+    contacts, cgeom, cforce = found.contacts, found.cgeom, found.cforce
+    for c in range(found.ncon[0]):
+        row, out = contacts[c], log[m]
+        out[LOG_STEP], out[LOG_GA], out[LOG_GB], out[LOG_FEATURE] = k, cgeom[c, 0], cgeom[c, 1], row[7]
         for r in range(3):
             out[LOG_POINT + r] = row[r]
             out[LOG_NORMAL + r] = row[3 + r]
-            out[LOG_FORCE + r] = cws.cforce[c, r]
+            out[LOG_FORCE + r] = cforce[c, r]
         out[LOG_GAP] = row[6]
         m += 1
     nlog[0] = m
 
 
-def empty_arrays(nb: int, ng: int, contacts: int, pairs: int):
-    """Fresh workspace arrays (dict) for nb bodies, ng geometries and the given capacities."""
-    nb = max(nb, 1)
-    return dict(
-        pose=np.zeros((nb, 12)), twist=np.zeros((nb, 6)), fext=np.zeros((nb, 6)),
-        gpose=np.zeros((max(ng, 1), 12)), boxes=np.zeros((max(ng, 1), 6)), order=np.arange(max(ng, 1), dtype=np.int64),
-        pairs=np.zeros((pairs, 2), dtype=np.int64), contacts=np.zeros((contacts, col.CONTACT_WIDTH)),
-        cgeom=np.zeros((contacts, 2), dtype=np.int64), cforce=np.zeros((contacts, 3)), cslip=np.zeros((contacts, 3)),
-        ncon=np.zeros(1, dtype=np.int64), prev_key=np.zeros((contacts, 3)), prev_slip=np.zeros((contacts, 3)),
-        nprev=np.zeros(1, dtype=np.int64), nbody_force=np.zeros(1, dtype=np.int64),
+Kinematics = namedtuple("Kinematics", "pose twist gpose boxes")
+Kinematics.__doc__ = "World poses (nb, 12) and velocities (nb, 6) of bodies; geometry poses (ng, 12) and boxes (ng, 6)."
+Broad = namedtuple("Broad", "order pairs")
+Broad.__doc__ = "The broad phase's sorted order (ng,) and candidate pairs (capacity, 2)."
+Found = namedtuple("Found", "contacts cgeom cforce cslip ncon")
+Found.__doc__ = "This step's contacts (capacity, 8), geometry pairs, forces on b (world), slip states, count."
+Memory = namedtuple("Memory", "prev_key prev_slip nprev table")
+Memory.__doc__ = "Last step's keys (geometry a, b, feature), slip states, count and their hash table."
+Forces = namedtuple("Forces", "fext nbody_force")
+Forces.__doc__ = "Body wrenches (nb, 6) in kernel frames and how many contacts carry load."
+ContactWork = namedtuple("ContactWork", "kin broad found memory forces")
+ContactWork.__doc__ = ("Per-step contact buffers, in small groups: a compiled call that takes a tuple of arrays "
+                       "pays a reference count per array, so each stage takes only the groups it uses.")
+
+
+def contact_work(nb: int, ng: int, contacts: int = 64, pairs: int = 256) -> ContactWork:
+    """Fresh buffers for nb bodies, ng geometries and the given capacities."""
+    nb, ngeo = max(nb, 1), max(ng, 1)
+    table = np.full(1 << max(3, int(np.ceil(np.log2(4 * contacts)))), -1, dtype=np.int64)
+    return ContactWork(
+        Kinematics(np.zeros((nb, 12)), np.zeros((nb, 6)), np.zeros((ngeo, 12)), np.zeros((ngeo, 6))),
+        Broad(np.arange(ngeo, dtype=np.int64), np.zeros((pairs, 2), dtype=np.int64)),
+        Found(np.zeros((contacts, col.CONTACT_WIDTH)), np.zeros((contacts, 2), dtype=np.int64), np.zeros((contacts, 3)),
+              np.zeros((contacts, 3)), np.zeros(1, dtype=np.int64)),
+        Memory(np.zeros((contacts, 3)), np.zeros((contacts, 3)), np.zeros(1, dtype=np.int64), table),
+        Forces(np.zeros((nb, 6)), np.zeros(1, dtype=np.int64)),
     )
+
+
+def grown(work: ContactWork) -> ContactWork:
+    """A copy with twice the contact and pair capacity, keeping the stiction memory."""
+    nb, ng = work.kin.pose.shape[0], work.kin.gpose.shape[0]
+    new = contact_work(nb, ng, 2 * work.found.contacts.shape[0], 2 * work.broad.pairs.shape[0])
+    m = int(work.memory.nprev[0])
+    new.memory.prev_key[:m], new.memory.prev_slip[:m] = work.memory.prev_key[:m], work.memory.prev_slip[:m]
+    new.memory.nprev[0] = m
+    new.broad.order[:] = work.broad.order
+    rebuild_table(new.memory.table, new.memory.prev_key, m)
+    return new

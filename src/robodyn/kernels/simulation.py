@@ -14,19 +14,19 @@ Each physics step k runs:
 Stages 1, 2 and 4 run only for models with contact. A new force enters in the force stage and
 nowhere else; the integrator knows nothing of where forces come from. The workspace, the
 plant, the control law and the record are named tuples of arrays (see `robodyn.simulation.stepper`).
+Stages that take them are inlined (jit_inline): passing a tuple of arrays to a compiled call costs
+a reference count per array, which per contact or per step adds up to microseconds.
 """
 
 from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from ..contact import stage as contact_stage
 from ..model.joints import FREE
 from ..model.layout import BI, HI, I_CODE, I_IQ, I_IV
 from .dynamics import aba, finite_row, rnea, runtime_false, runtime_one
-from .spatial import jit, kernel, mul_mtv, mul_mv, quaternion_rotation
+from .spatial import jit, jit_inline, kernel, mul_mtv, mul_mv, quaternion_rotation
 from .trig import sincos_block
 
 # integrators
@@ -161,8 +161,8 @@ def pid_law(gains, ilimit, tau_limit, q, v, ref, integ, hdt, tau):
         tau[j] = gains[0, j] * e + gains[1, j] * integ[j] + gains[2, j] * (vd[j] - v[j])
 
 
-@jit
-def control_torque(law, q, v, ref, integ, tau_limit, tau, ws):
+@jit_inline
+def control_torque(law, q, v, ref, integ, tau_limit, tau, aux, dyn):
     """The built-in controller's torque into tau (PID integral `integ` updated).
 
     The controller's model (law.cmf, law.cmi) gives M, C qd and g through its inverse dynamics,
@@ -170,7 +170,7 @@ def control_torque(law, q, v, ref, integ, tau_limit, tau, ws):
     """
     nv = v.shape[0]
     qd, vd, ad = ref[0], ref[1], ref[2]
-    gains, aux, cq, sq = law.gains, ws.aux, ws.cq, ws.sq
+    gains, cq, sq, fe, w = law.gains, dyn.cq, dyn.sq, dyn.fe, dyn.w
     cmf, cmi, cterms = law.cmf, law.cmi, law.cterms
     no_fext, unit, no_terms = runtime_false(cmi), runtime_one(cmi), cterms & 0  # see runtime_false
     code = law.code
@@ -178,17 +178,17 @@ def control_torque(law, q, v, ref, integ, tau_limit, tau, ws):
         for j in range(nv):
             aux[j] = ad[j] + gains[2, j] * (vd[j] - v[j]) + gains[0, j] * (qd[j] - q[j])
         sincos_block(q, cq, sq)
-        rnea(cmf, cmi, q, cq, sq, v, aux[:nv], ws.fe, no_fext, unit, cterms, tau, ws.w)
+        rnea(cmf, cmi, q, cq, sq, v, aux[:nv], fe, no_fext, unit, cterms, tau, w)
     elif code == CTRL_PD_GRAVITY or code == CTRL_FEEDFORWARD_PD:
         if code == CTRL_PD_GRAVITY:  # g(q)
             zero = aux[nv:]
             for j in range(nv):
                 zero[j] = 0.0
             sincos_block(q, cq, sq)
-            rnea(cmf, cmi, q, cq, sq, zero, zero, ws.fe, no_fext, unit, no_terms, tau, ws.w)
+            rnea(cmf, cmi, q, cq, sq, zero, zero, fe, no_fext, unit, no_terms, tau, w)
         else:  # inverse dynamics of the reference
             sincos_block(qd, cq, sq)
-            rnea(cmf, cmi, qd, cq, sq, vd, ad, ws.fe, no_fext, unit, cterms, tau, ws.w)
+            rnea(cmf, cmi, qd, cq, sq, vd, ad, fe, no_fext, unit, cterms, tau, w)
         for j in range(nv):
             tau[j] += gains[0, j] * (qd[j] - q[j]) + gains[2, j] * (vd[j] - v[j])
     else:
@@ -198,86 +198,80 @@ def control_torque(law, q, v, ref, integ, tau_limit, tau, ws):
 @kernel
 def controller_output(law, q, v, ref, integ, tau_limit, tau, ws):
     """One call of a built-in controller from Python (the same law as in the compiled loop)."""
-    control_torque(law, q, v, ref, integ, tau_limit, tau, ws)
+    control_torque(law, q, v, ref, integ, tau_limit, tau, ws.ctrl.aux, ws.dyn)
 
 
-@jit
-def control_stage(plant, law, k, q, v, inputs, ws):
+@jit_inline
+def control_stage(law, k, q, v, inputs, tau_limit, ctrl, dyn):
     """At control instants, the controller's torque from the measured state (state + sensor noise),
-    saturated, into ws.tau (held between instants). False when the torque is not finite."""
+    saturated, into ctrl.tau (held between instants). False when the torque is not finite."""
     if k % law.control_every != 0:
         return True
     c = k // law.control_every
     nq, nv = law.nq, v.shape[0]  # the controller sees the first law.nq / law.nv coordinates
-    tau = ws.tau
+    tau = ctrl.tau
     if law.code == CTRL_EXTERNAL:
         for j in range(nv):
             tau[j] = inputs.tau_external[j]
     else:
+        qm, vm, noise = ctrl.qm, ctrl.vm, inputs.noise
         for j in range(nq):
-            ws.qm[j] = q[j] + inputs.noise[c, 0, j]
+            qm[j] = q[j] + noise[c, 0, j]
         for j in range(law.nv):
-            ws.vm[j] = v[j] + inputs.noise[c, 1, j]
-        control_torque(law, ws.qm[:nq], ws.vm[: law.nv], inputs.ref[c], ws.integ, plant.tau_limit, tau[: law.nv], ws)
+            vm[j] = v[j] + noise[c, 1, j]
+        control_torque(law, qm[:nq], vm[: law.nv], inputs.ref[c], ctrl.integ, tau_limit, tau[: law.nv], ctrl.aux, dyn)
         for j in range(law.nv, nv):
             tau[j] = 0.0
     for j in range(nv):
-        tau[j] = min(max(tau[j], -plant.tau_limit[j]), plant.tau_limit[j])
+        tau[j] = min(max(tau[j], -tau_limit[j]), tau_limit[j])
     return finite_row(tau)
 
 
-# ---------------------------------------------------------------- stages 1, 2, 4, 5 for one state
+# ---------------------------------------------------------------- stage 5: acceleration
 @jit
-def acceleration_stage(plant, q, v, tau, fext, use_fext, qdd, ws):
+def accelerations(mf, mi, terms, q, v, tau, fext, use_fext, qdd, dyn):
     """qdd = forward dynamics of the plant at (q, v) under tau and body wrenches fext (kernel frames)."""
-    sincos_block(q, ws.cq, ws.sq)
-    aba(plant.mf, plant.mi, q, ws.cq, ws.sq, v, tau, fext, use_fext, plant.terms, qdd, ws.w, ws.m6, ws.r6)
+    sincos_block(q, dyn.cq, dyn.sq)
+    aba(mf, mi, q, dyn.cq, dyn.sq, v, tau, fext, use_fext, terms, qdd, dyn.w, dyn.m6, dyn.r6)
 
 
 # ---------------------------------------------------------------- one step
 @jit
-def step_semi_implicit(plant, scene, k, q, v, qn, vn, ws, record):
-    """Stages 1-6 with semi-implicit Euler: v+ = v + dt qdd(q, v), q+ = q (+) dt v+.
-    Returns a status code (STATUS_OK or STATUS_CAPACITY)."""
-    dt = plant.dt
-    use_fext = runtime_false(plant.mi)
-    if scene.active:
-        if not contact_stage.log_room(ws.contact, record.contacts, record.ncontacts):
-            return STATUS_CAPACITY
-        status = contact_stage.contact_forces(plant.mf, plant.mi, scene, q, v, dt, ws.contact, ws.cq, ws.sq)
-        if status != STATUS_OK:
-            return status
-        contact_stage.log_contacts(scene, ws.contact, k, record.contacts, record.ncontacts)
-        use_fext = ws.contact.nbody_force[0] > 0
-    acceleration_stage(plant, q, v, ws.tau, ws.contact.fext, use_fext, ws.k1, ws)
-    semi_implicit_update(plant.mi, q, v, ws.k1, dt, qn, vn)
-    return STATUS_OK
+def contact_step(mf, mi, dt, scene, k, q, v, dyn, contact, log, nlog):
+    """Stages 1, 2 and 4 for a model with contact: contacts, soft forces as wrenches
+    (contact.forces.fext), the log. STATUS_OK, or STATUS_CAPACITY when a buffer is too small."""
+    kin, broad, found, memory, forces = contact
+    if scene.record and not contact_stage.log_room(found, log, nlog):
+        return STATUS_CAPACITY
+    status = contact_stage.contact_forces(mf, mi, scene, q, v, dt, kin, broad, found, memory, forces, dyn.cq, dyn.sq)
+    if status == STATUS_OK and scene.record:
+        contact_stage.log_contacts(found, k, log, nlog)
+    return status
 
 
-@jit
-def step_rk4(plant, q, v, qn, vn, ws):
+@jit_inline
+def step_rk4(plant, q, v, qn, vn, tau, fe, stages, dyn):
     """Classic fourth-order Runge-Kutta with the torque held over the step (free space)."""
-    dt, nv = plant.dt, v.shape[0]
-    no = runtime_false(plant.mi)
-    fe, tau, qs = ws.contact.fext, ws.tau, ws.qs
-    k1, k2, k3, k4, v2, v3, v4 = ws.k1, ws.k2, ws.k3, ws.k4, ws.v2, ws.v3, ws.v4
-    acceleration_stage(plant, q, v, tau, fe, no, k1, ws)
+    dt, nv, mf, mi, terms = plant.dt, v.shape[0], plant.mf, plant.mi, plant.terms
+    no = runtime_false(mi)
+    k1, k2, k3, k4, v2, v3, v4, qs, vsum = stages
+    accelerations(mf, mi, terms, q, v, tau, fe, no, k1, dyn)
     for j in range(nv):
         v2[j] = v[j] + 0.5 * dt * k1[j]
-    integrate_configuration(plant.mi, q, v, 0.5 * dt, qs)
-    acceleration_stage(plant, qs, v2, tau, fe, no, k2, ws)
+    integrate_configuration(mi, q, v, 0.5 * dt, qs)
+    accelerations(mf, mi, terms, qs, v2, tau, fe, no, k2, dyn)
     for j in range(nv):
         v3[j] = v[j] + 0.5 * dt * k2[j]
-    integrate_configuration(plant.mi, q, v2, 0.5 * dt, qs)
-    acceleration_stage(plant, qs, v3, tau, fe, no, k3, ws)
+    integrate_configuration(mi, q, v2, 0.5 * dt, qs)
+    accelerations(mf, mi, terms, qs, v3, tau, fe, no, k3, dyn)
     for j in range(nv):
         v4[j] = v[j] + dt * k3[j]
-    integrate_configuration(plant.mi, q, v3, dt, qs)
-    acceleration_stage(plant, qs, v4, tau, fe, no, k4, ws)
+    integrate_configuration(mi, q, v3, dt, qs)
+    accelerations(mf, mi, terms, qs, v4, tau, fe, no, k4, dyn)
     for j in range(nv):
         vn[j] = v[j] + dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
-        ws.vsum[j] = (v[j] + 2.0 * v2[j] + 2.0 * v3[j] + v4[j]) / 6.0
-    integrate_configuration(plant.mi, q, ws.vsum, dt, qn)
+        vsum[j] = (v[j] + 2.0 * v2[j] + 2.0 * v3[j] + v4[j]) / 6.0
+    integrate_configuration(mi, q, vsum, dt, qn)
 
 
 @jit
@@ -296,25 +290,38 @@ def simulate_chunk(plant, law, scene, inputs, step0, nsteps, ws, record, status)
     status (3,) = [code, step, index] of the first problem (code -1 when the chunk ran to the end;
     index: the velocity coordinate, the joint at its limit, or -1). Returns the steps taken.
     """
-    Q, V = record.Q, record.V
+    Q, V, TAU, A = record.Q, record.V, record.TAU, record.A
+    dyn, ctrl, stages, contact = ws
+    tau, qdd, fe, loaded = ctrl.tau, stages.k1, contact.forces.fext, contact.forces.nbody_force
+    mf, mi, terms, dt, tau_limit = plant.mf, plant.mi, plant.terms, plant.dt, plant.tau_limit
+    no = runtime_false(mi)
     status[0] = STATUS_OK
     for k in range(step0, step0 + nsteps):
         q, v, qn, vn = Q[k], V[k], Q[k + 1], V[k + 1]
-        if not control_stage(plant, law, k, q, v, inputs, ws):
+        # stage 3: control (the held torque of a Python controller is copied in)
+        if law.code == CTRL_EXTERNAL:
+            for j in range(v.shape[0]):
+                tau[j] = min(max(inputs.tau_external[j], -tau_limit[j]), tau_limit[j])
+        elif not control_stage(law, k, q, v, inputs, tau_limit, ctrl, dyn):
             status[0], status[1], status[2] = STATUS_NONFINITE, k, -1
             return k - step0
         if plant.integrator == RK4:
-            step_rk4(plant, q, v, qn, vn, ws)
+            step_rk4(plant, q, v, qn, vn, tau, fe, stages, dyn)
         else:
-            code = step_semi_implicit(plant, scene, k, q, v, qn, vn, ws, record)
-            if code != STATUS_OK:
-                status[0], status[1], status[2] = code, k, -1
-                return k - step0
+            use_fext = no
+            if scene.active:  # stages 1, 2, 4
+                code = contact_step(mf, mi, dt, scene, k, q, v, dyn, contact, record.contacts, record.ncontacts)
+                if code != STATUS_OK:
+                    status[0], status[1], status[2] = code, k, -1
+                    return k - step0
+                use_fext = loaded[0] > 0
+            accelerations(mf, mi, terms, q, v, tau, fe, use_fext, qdd, dyn)  # stage 5
+            semi_implicit_update(mi, q, v, qdd, dt, qn, vn)  # stage 6
         for j in range(v.shape[0]):
-            record.TAU[k, j] = ws.tau[j]
-            record.A[k, j] = ws.k1[j]
+            TAU[k, j] = tau[j]
+            A[k, j] = qdd[j]
         if plant.limit_mode != LIMITS_IGNORE:
-            joint = apply_limits(plant.mi, plant.lower, plant.upper, qn, vn, plant.limit_mode)
+            joint = apply_limits(mi, plant.lower, plant.upper, qn, vn, plant.limit_mode)
             if joint >= 0:
                 status[0], status[1], status[2] = STATUS_LIMIT, k + 1, joint
                 return k + 1 - step0

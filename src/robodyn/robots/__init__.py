@@ -201,7 +201,8 @@ BUILTIN = {"panda": panda, "ur5": ur5, "puma560": puma560, "planar2": planar2}
 
 
 def load(name_or_path: str | Path, **options) -> Model:
-    """A built-in robot by name (panda, ur5, puma560, planar2, chainN, e.g. chain30) or a URDF path.
+    """A built-in robot by name (panda, ur5, puma560, planar2, chainN, e.g. chain30), a scene
+    (box_on_plane, box_stack, box_pile, panda_push), or a URDF or MJCF path.
 
     Options go to the loader: URDF options (floating_base, lock, ...) for the URDF robots and
     paths, the generator's arguments for the others.
@@ -216,9 +217,41 @@ def load(name_or_path: str | Path, **options) -> Model:
             raise ModelError(f"robot {key!r} does not take options {sorted(options)}: {e}") from None
     if key.startswith("chain") and key[5:].isdigit():
         return chain(int(key[5:]), **options)
+    if key in SCENES:
+        return scene(key, **options)
     path = Path(key)
     if path.suffix.lower() in (".urdf", ".xml") or path.exists():
+        if _is_mjcf(path):
+            from ..io.mjcf import load_mjcf
+
+            return load_mjcf(path, **options)
         from ..io.urdf import load_urdf
 
         return load_urdf(path, **options)
-    raise ModelError(suggest(key, list(BUILTIN) + ["chain<n>"], "robot") + " (or give a URDF path)")
+    raise ModelError(suggest(key, list(BUILTIN) + list(SCENES) + ["chain<n>"], "robot or scene")
+                     + " (or give a URDF or MJCF path)")
+
+
+#: scenes for contact: the package's MJCF files and the scenes built in code (robots.scenes)
+SCENES = ("box_on_plane", "box_stack", "box_pile", "panda_push")
+
+
+def scene(name: str, **options) -> Model:
+    """A built-in contact scene by name (see SCENES)."""
+    if name == "panda_push":
+        from .scenes import panda_push
+
+        return panda_push(**options)
+    from ..io.mjcf import load_mjcf
+
+    return load_mjcf(str(_DATA / "scenes" / f"{name}.xml"), **options)
+
+
+def _is_mjcf(path: Path) -> bool:
+    """True for an existing file whose root element is <mujoco> (read from its first 4 kB)."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(4096)
+    except OSError:
+        return False
+    return b"<mujoco" in head

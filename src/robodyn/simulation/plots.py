@@ -47,13 +47,13 @@ def plot_contacts(traj, out_dir: Path, prefix: str = "") -> list[Path]:
     c = traj.contacts
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(7.0, 3.2))
-    nsteps = len(traj.t)
+    nsteps = len(traj.t) - 1  # the last sample is the final state: no step, no contacts
     pairs = {tuple(p) for p in c.geometry.tolist()}
     for a, b in sorted(pairs)[:12]:
         rows = (c.geometry[:, 0] == a) & (c.geometry[:, 1] == b)
         total = np.zeros(nsteps)
         np.add.at(total, c.step[rows], c.normal_force[rows])
-        ax.plot(traj.t, total, lw=1.0, label=f"{c.geometry_names[a]} - {c.geometry_names[b]}")
+        ax.plot(traj.t[:nsteps], total, lw=1.0, label=f"{c.geometry_names[a]} - {c.geometry_names[b]}")
     ax.set_xlabel("t (s)", fontsize=8)
     ax.set_ylabel("normal force (N)", fontsize=8)
     if pairs:

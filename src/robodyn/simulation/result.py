@@ -39,9 +39,9 @@ class ContactRecord:
     def from_log(cls, log: Array, dt: float, geometry_names=(), geometry_bodies=(), body_names=()) -> "ContactRecord":
         """From the compiled log's rows (robodyn.contact.stage LOG_* columns)."""
         step = log[:, 0].astype(np.int64)
-        return cls(step, step * dt, log[:, 1:3].astype(np.int64), log[:, 3].astype(np.int64), log[:, 4:7].copy(),
-                   log[:, 7:10].copy(), log[:, 10].copy(), log[:, 11:14].copy(), tuple(geometry_names),
-                   tuple(geometry_bodies), tuple(body_names))
+        return cls(step, step * dt, log[:, 1:3].astype(np.int64), log[:, 3].astype(np.int64), log[:, 4:7],
+                   log[:, 7:10], log[:, 10], log[:, 11:14], tuple(geometry_names), tuple(geometry_bodies),
+                   tuple(body_names))  # float columns are views of the run's log
 
     def __len__(self) -> int:
         return len(self.step)

@@ -25,17 +25,17 @@ in `traj.contacts`. Contact runs with the semi-implicit Euler integrators.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 import warnings
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
 
 from .._inputs import per_joint, positive
-from ..control.controllers import Controller
 from ..contact.scene import grown, pack_scene, unsupported_pairs
 from ..contact.soft import SoftContact
 from ..contact.stage import LOGW
+from ..control.controllers import Controller
 from ..control.references import Reference
 from ..errors import DataError, SimulationError
 from ..kernels import simulation as _k
@@ -238,7 +238,7 @@ def simulate(model: Model, controller: Controller | Callable | None = None, q0=N
     TAU = np.full((nsteps + 1, model.nv), np.nan)
     Q[0], V[0] = q0, v0
     log_rows = 4096 if scene.active and scene.record else 1
-    record = sp.Record(Q, V, A, TAU, np.zeros((log_rows, LOGW)), np.zeros(1, dtype=np.int64))
+    record = sp.Record(Q, V, A, TAU, np.empty((log_rows, LOGW)), np.zeros(1, dtype=np.int64))
     status = np.full(3, -1, dtype=np.int64)
 
     done, failure, interrupted = 0, None, False
@@ -257,7 +257,7 @@ def simulate(model: Model, controller: Controller | Callable | None = None, q0=N
             taken = _k.simulate_chunk(plant, law, scene, inputs, done, n, ws, record, status)
             done += taken
             if status[0] == _k.STATUS_CAPACITY:
-                ws, record = _grow(ws, record)
+                ws, record = _grow(ws, record, done, nsteps, scene.record)
             elif status[0] != _k.STATUS_OK:
                 failure = _failure(model, status, dt) + _contact_culprit(model, record, geometry_ids)
             if progress is not None:
@@ -302,10 +302,14 @@ def _contact_culprit(model: Model, record: sp.Record, geometry_ids: list[int]) -
             f"force {np.linalg.norm(row[11:14]):.3g} N")
 
 
-def _grow(ws: sp.Workspace, record: sp.Record) -> tuple[sp.Workspace, sp.Record]:
-    """Larger contact buffers (the step that found them too small is then run again)."""
-    if record.ncontacts[0] + ws.contact.contacts.shape[0] > record.contacts.shape[0]:
-        log = np.zeros((2 * record.contacts.shape[0] + ws.contact.contacts.shape[0], record.contacts.shape[1]))
-        log[: record.ncontacts[0]] = record.contacts[: record.ncontacts[0]]
+def _grow(ws: sp.Workspace, record: sp.Record, done: int, nsteps: int,
+          logging: bool) -> tuple[sp.Workspace, sp.Record]:
+    """Larger contact buffers (the step that found them too small is then run again). The log grows
+    to what the contacts so far predict for the whole run (at least twice its size)."""
+    rows, cap = int(record.ncontacts[0]), ws.contact.found.contacts.shape[0]
+    if logging and rows + cap > record.contacts.shape[0]:
+        predicted = int(1.1 * rows / max(done, 1) * nsteps) + cap
+        log = np.empty((max(2 * record.contacts.shape[0], predicted), record.contacts.shape[1]))
+        log[:rows] = record.contacts[:rows]
         return ws, record._replace(contacts=log)
     return sp.with_contact(ws, grown(ws.contact)), record

@@ -6,7 +6,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from ..contact.scene import ContactWork, contact_work
+from ..contact.stage import ContactWork, contact_work
 from ..kernels.dynamics import A_BODY, W_BODY
 
 Array = np.ndarray
@@ -18,8 +18,15 @@ ControlLaw.__doc__ = ("A built-in controller: kernel code, (3, nv) Kp/Ki/Kd, its
                       "coordinates it controls (the plant's first nq / nv).")
 Inputs = namedtuple("Inputs", "ref noise tau_external")
 Inputs.__doc__ = "Per control step: reference (n, 3, nv), sensor noise (n, 2, max(nq, nv)); an external torque (nv,)."
-Workspace = namedtuple("Workspace", "w m6 r6 fe cq sq tau aux qm vm integ k1 k2 k3 k4 v2 v3 v4 qs vsum contact")
-Workspace.__doc__ = "Every buffer a step writes: dynamics scratch, torque, PID integral, integrator stages, contacts."
+Dynamics = namedtuple("Dynamics", "w m6 r6 fe cq sq")
+Dynamics.__doc__ = "Scratch of ABA and RNEA: per-body workspace, 6x6 solve, a zero wrench, cos and sin of q."
+Control = namedtuple("Control", "tau aux qm vm integ")
+Control.__doc__ = "The held torque (nv,), the law's scratch, the measured state, the PID integral."
+Stages = namedtuple("Stages", "k1 k2 k3 k4 v2 v3 v4 qs vsum")
+Stages.__doc__ = "The integrator's accelerations and intermediate states (k1: the step's acceleration)."
+Workspace = namedtuple("Workspace", "dyn ctrl stages contact")
+Workspace.__doc__ = ("Every buffer a step writes, in groups (a compiled call pays a reference count per array of a "
+                     "tuple it takes, so stages take only their groups).")
 Record = namedtuple("Record", "Q V A TAU contacts ncontacts")
 Record.__doc__ = "What a run writes: states (N+1, nq/nv), accelerations and torques, the contact log and its length."
 
@@ -27,12 +34,12 @@ Record.__doc__ = "What a run writes: states (N+1, nq/nv), accelerations and torq
 def workspace(nq: int, nv: int, nb_plant: int, nb_control: int, contact: ContactWork | None = None,
               ngeom: int = 0) -> Workspace:
     nb = max(nb_plant, nb_control, 1)
-    e = lambda n: np.zeros(n)  # noqa: E731
+    e = np.zeros
     if contact is None:
         contact = contact_work(nb_plant, ngeom, 1, 1)
-    return Workspace(np.zeros((nb, max(A_BODY, W_BODY))), np.zeros((6, 6)), np.zeros(12), np.zeros((1, 6)),
-                     e(nq), e(nq), e(nv), e(2 * nv), e(nq), e(nv), e(nv), e(nv), e(nv), e(nv), e(nv), e(nv), e(nv),
-                     e(nv), e(nq), e(nv), contact)
+    return Workspace(Dynamics(e((nb, max(A_BODY, W_BODY))), e((6, 6)), e(12), e((1, 6)), e(nq), e(nq)),
+                     Control(e(nv), e(2 * nv), e(nq), e(nv), e(nv)),
+                     Stages(e(nv), e(nv), e(nv), e(nv), e(nv), e(nv), e(nv), e(nq), e(nv)), contact)
 
 
 def with_contact(ws: Workspace, contact: ContactWork) -> Workspace:
