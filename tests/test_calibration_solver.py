@@ -82,7 +82,9 @@ def _in_model_truth(model, measure, Q, seed):
     identifiability analysis removes left at zero (they have no effect; the others would absorb
     them), so that the estimates can be compared with the truth parameter by parameter."""
     em = error_model(model, measure=measure, tool_reference=TOOL)
-    ref = dict(base_guess=np.eye(4), tool_guess=em.tool_reference, loss="linear")  # p = 0 is em's reference
+    # p = 0 is em's reference; every identifiable parameter estimated (no model selection): these
+    # tests check the full model's estimates and standard deviations
+    ref = dict(base_guess=np.eye(4), tool_guess=em.tool_reference, loss="linear", selection="none")
     first = calibrate(model, SimulatedRobot(model, em.nominal()).measure(Q, measure, NOISE, rng=seed), em, **ref)
     kept = first.estimated
     mag = np.where(np.array(em.units) == "m", 1e-3, np.radians(0.1))

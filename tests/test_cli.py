@@ -116,3 +116,20 @@ def test_progress_bar_redraws_at_a_bounded_rate_and_ends_the_line():
     elapsed = time.perf_counter() - start
     assert out.getvalue().count("\r") <= 2 + elapsed / 0.1  # not one redraw per call
     assert out.getvalue().endswith("\n") and "100.0%" in out.getvalue()
+
+
+def test_info_loader_flags_for_mimic_joints_and_inertias(capsys):
+    """A URDF with a mimic gripper joint and a non-physical head inertia: each refusal names the flag."""
+    from pathlib import Path
+
+    path = str(Path(__file__).parent / "data" / "calibration" / "torso_arm.urdf")
+    assert cli.main(["info", path]) == 2
+    assert "finger_r_joint" in (err := capsys.readouterr().err) and "--mimic independent or --mimic fixed" in err
+    assert cli.main(["info", path, "--mimic", "fixed"]) == 2
+    assert "'head'" in (err := capsys.readouterr().err) and "--no-inertia-check" in err
+    assert cli.main(["info", path, "--mimic", "fixed", "--no-inertia-check"]) == 0
+    out = capsys.readouterr().out
+    assert "nq = 9" in out and "finger_r_joint" not in out.split("frames")[0]
+    assert cli.main(["info", path, "--mimic", "independent", "--no-inertia-check"]) == 0
+    assert "nq = 10" in capsys.readouterr().out
+    assert cli.main(["info", "puma560", "--mimic", "fixed", "--no-inertia-check"]) == 0  # no URDF: nothing to do

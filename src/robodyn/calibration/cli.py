@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import argparse
 
+from .measurements import LIMIT_TOLERANCE
+
 
 def cmd_calibration_poses(args) -> int:
     from .workflow import plan_poses
@@ -18,7 +20,7 @@ def cmd_calibration_poses(args) -> int:
                            criterion=args.criterion, n_candidates=args.candidates, rng=args.seed,
                            error_model=args.error_model, tool_reference=args.tool,
                            limit_margin=args.limit_margin,
-                           singularity_margin=args.singularity_margin or None)
+                           singularity_margin=args.singularity_margin or None, mimic=args.mimic)
     print(selection.summary())
     print(f"wrote {len(selection.q)} poses to {args.out}")
     return 0
@@ -31,7 +33,8 @@ def cmd_calibrate(args) -> int:
                           holdout=args.holdout, validation_csv=args.validation, seed=args.seed,
                           error_model=args.error_model, loss=args.loss, fixed=tuple(args.fix or ()),
                           free=tuple(args.free or ()), orientation_weight=args.orientation_weight,
-                          tool_guess=args.tool)
+                          tool_guess=args.tool, mimic=args.mimic, limit_tolerance=args.limit_tolerance,
+                          selection=args.selection, folds=args.folds)
     print(run.summary())
     return 0
 
@@ -46,6 +49,10 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--tool", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
                    help="nominal target position on the link, m (default: estimated from the data / the link origin)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--mimic", default="independent", choices=["error", "independent", "fixed"],
+                   help="URDF mimic joints: joints of their own (default; off the measured chain they are "
+                        "ignored), locked at zero, or refused. Inertias are never checked: calibration needs "
+                        "kinematics only")
 
 
 def register(subparsers) -> None:
@@ -79,4 +86,12 @@ def register(subparsers) -> None:
     p.add_argument("--validation", default=None, metavar="CSV", help="separate held-out measurements")
     p.add_argument("--orientation-weight", type=float, default=1.0,
                    help="m/rad: position noise / orientation noise of the device (default 1)")
+    p.add_argument("--limit-tolerance", type=float, default=LIMIT_TOLERANCE, metavar="RAD_OR_M",
+                   help="joint readings up to this far beyond a URDF limit are accepted with a warning "
+                        f"(rad or m, default {LIMIT_TOLERANCE:g}); further beyond they are refused")
+    p.add_argument("--selection", default="cv", choices=["cv", "cv-1se", "bic", "none"],
+                   help="how many joint parameters to keep, from the calibration data only: nested models "
+                        "scored by k-fold cross-validation (cv: smallest CV error, default; cv-1se: the "
+                        "smallest within one standard error), BIC, or none (the full model)")
+    p.add_argument("--folds", type=int, default=5, help="cross-validation folds for --selection (default 5)")
     p.set_defaults(func=cmd_calibrate)

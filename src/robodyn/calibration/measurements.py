@@ -2,7 +2,9 @@
 
 CSV format (a header row, one measurement per row; lines starting with '#' are comments):
 
-    q_<joint> ...   one column per joint of the model, rad (or m for prismatic joints)
+    q_<joint> ...   one column per joint on the chain from the base to the measured frame, rad
+                    (or m for prismatic joints); joints off that chain (head, gripper, wheels)
+                    do not move the target: their columns may be absent and are ignored
     x, y, z         target position in metres in the measuring device's frame
     qx, qy, qz, qw  target orientation as a unit quaternion (scalar last)   } full pose only,
     rx, ry, rz      or as a rotation vector in rad                         } one of the two
@@ -18,12 +20,17 @@ Residual of measurement k (what the solver minimises), weighted by sqrt(weight_k
 
 lambda, the orientation weight, is the ratio of position noise to orientation noise (default 1 m:
 an orientation residual of 1 mrad counts like a position residual of 1 mm).
+
+Joint limits: a reading beyond its limit by at most ``limit_tolerance`` (default 5 mrad or 5 mm;
+real encoders read slightly past URDF limits) is accepted with a CalibrationWarning naming the
+column and the amount; beyond it the reading is refused (wrong units or columns).
 """
 
 from __future__ import annotations
 
 import csv
 import io
+import warnings
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -33,11 +40,17 @@ from .._files import atomic_write_text
 from ..errors import DataError, nearest_names
 from ..model.model import Model
 from ..model.spatial import matrix_to_quaternion, quaternion_to_matrix, skew, so3_exp, so3_log
+from .error_models import chain_path, default_frame
 
 Array = np.ndarray
 
 METADATA_COLUMNS = ("id", "index", "pose", "name", "label", "time", "timestamp", "comment", "note")
 QUATERNION = ("qx", "qy", "qz", "qw")
+LIMIT_TOLERANCE = 5e-3  # rad or m: readings this far beyond a joint limit are accepted with a warning
+
+
+class CalibrationWarning(UserWarning):
+    """Something in the calibration data that deserves attention but does not stop the fit."""
 ROTVEC = ("rx", "ry", "rz")
 
 
@@ -55,6 +68,9 @@ class Measurements:
     frame: str | None = None
     source: str = ""
     labels: tuple[str, ...] = ()
+    ignored_joints: tuple[str, ...] = ()  # joints off the chain to the measured frame (their values unused)
+    notes: tuple[str, ...] = ()  # warnings about the data (readings slightly beyond joint limits)
+    limit_tolerance: float = LIMIT_TOLERANCE  # rad or m, the tolerance the joint values were checked with
 
     def __post_init__(self):
         n = np.shape(self.q)[0] if np.ndim(self.q) == 2 else -1
@@ -131,35 +147,58 @@ class Measurements:
 
 # ---------------------------------------------------------------------- construction and checks
 def measurements(model: Model, q, position, orientation=None, weight=None, frame: str | None = None,
-                 check: bool = True) -> Measurements:
+                 check: bool = True, limit_tolerance: float = LIMIT_TOLERANCE) -> Measurements:
     """Measurements from arrays: q (N, nq), position (N, 3) m, orientation (N, 3, 3) rotation
-    matrices or (N, 4) quaternions (x, y, z, w), weight (N,). Checked against `model` by default."""
+    matrices or (N, 4) quaternions (x, y, z, w), weight (N,). Checked against `model` by default
+    (values of joints off the chain to `frame` are not used and not checked)."""
     q = np.atleast_2d(np.asarray(q, dtype=float))
     position = np.atleast_2d(np.asarray(position, dtype=float))
     if orientation is not None:
         orientation = np.asarray(orientation, dtype=float)
         if orientation.ndim == 2 and orientation.shape[1] == 4:
             orientation = quaternion_to_matrix(orientation / np.linalg.norm(orientation, axis=1, keepdims=True))
-    m = Measurements(q, position, orientation, weight, tuple(model.joint_names), frame)
+    m = Measurements(q, position, orientation, weight, tuple(model.joint_names), frame,
+                     ignored_joints=_off_chain(model, frame), limit_tolerance=float(limit_tolerance))
     if check:
-        check_measurements(model, m)
+        m = replace(m, notes=check_measurements(model, m, limit_tolerance))
     return m
 
 
-def check_measurements(model: Model, m: Measurements, limit_tolerance: float = 1e-4) -> None:
+def chain_joints(model: Model, frame: str | None) -> list[int]:
+    """Body (= joint) indices on the chain from the base to `frame` (default: the chain's last link)."""
+    return chain_path(model, frame or default_frame(model))
+
+
+def _off_chain(model: Model, frame: str | None) -> tuple[str, ...]:
+    on = set(chain_joints(model, frame))
+    return tuple(model.joint_names[i] for i in range(model.nbodies) if i not in on)
+
+
+def check_measurements(model: Model, m: Measurements, limit_tolerance: float = LIMIT_TOLERANCE,
+                       frame: str | None = None, warn: bool = True) -> tuple[str, ...]:
     """Raise DataError for a joint count mismatch, NaN values, non-positive weights or joint
-    values outside the model's limits (naming the measurement, the column and the value)."""
+    values beyond the model's limits by more than `limit_tolerance` (rad or m), naming the
+    measurement, the column and the value. Only the joints on the chain to `frame` (default
+    m.frame, else the chain's last link) are checked. Returns notes on readings beyond a limit by
+    less than the tolerance (also issued as CalibrationWarning when `warn`)."""
     if m.q.shape[1] != model.nq:
         raise DataError(f"measurements have {m.q.shape[1]} joint values per row but model {model.name!r} has "
                         f"nq = {model.nq} ({', '.join(model.joint_names)})")
     if len(m) == 0:
         raise DataError(f"no measurements{' in ' + m.source if m.source else ''}")
-    names = [f"q_{j}" for j in model.joint_names]
-    for arr, cols in ((m.q, names), (m.position, ["x", "y", "z"])):
-        bad = np.argwhere(~np.isfinite(arr))
-        if len(bad):
-            k, j = bad[0]
-            raise DataError(f"{m.labels[k]}: {cols[j]} is {arr[k, j]} (not a finite number); remove or fix the row")
+    if not (np.isfinite(limit_tolerance) and limit_tolerance >= 0):
+        raise DataError(f"limit_tolerance must be a non-negative number (rad or m), got {limit_tolerance!r}")
+    bodies = chain_joints(model, frame or m.frame)
+    cols = [int(model.q_index[i]) for i in bodies]
+    names = [f"q_{model.joint_names[i]}" for i in bodies]
+    bad = np.argwhere(~np.isfinite(m.q[:, cols]))
+    if len(bad):
+        k, j = bad[0]
+        raise DataError(f"{m.labels[k]}: {names[j]} is {m.q[k, cols[j]]} (not a finite number); remove or fix the row")
+    bad = np.argwhere(~np.isfinite(m.position))
+    if len(bad):
+        k, j = bad[0]
+        raise DataError(f"{m.labels[k]}: {'xyz'[j]} is {m.position[k, j]} (not a finite number); remove or fix the row")
     if m.orientation is not None:
         bad = np.argwhere(~np.all(np.isfinite(m.orientation), axis=(1, 2)))
         if len(bad):
@@ -171,20 +210,40 @@ def check_measurements(model: Model, m: Measurements, limit_tolerance: float = 1
     bad = np.flatnonzero(~(np.isfinite(m.weight) & (m.weight > 0)))
     if len(bad):
         raise DataError(f"{m.labels[bad[0]]}: weight {m.weight[bad[0]]} must be a positive number")
-    lo, hi = model.lower - limit_tolerance, model.upper + limit_tolerance
-    outside = (m.q < lo) | (m.q > hi)
-    if np.any(outside):
-        k, j = np.argwhere(outside)[0]
-        hint = ""
-        revolute = model.joint_types[j] in ("revolute", "continuous")
-        col = m.q[:, j]
-        scaled = np.radians(col)
-        if revolute and np.max(np.abs(col)) > 2 * np.pi + 0.1 and np.all((scaled >= lo[j]) & (scaled <= hi[j])):
-            hint = " (the values look like degrees; give joint values in radians)"
-        n_out = int(outside[:, j].sum())
-        raise DataError(f"{m.labels[k]}: {names[j]} = {m.q[k, j]:.6g} is outside the joint limits "
-                        f"[{model.lower[j]:.6g}, {model.upper[j]:.6g}] of {model.joint_names[j]!r}"
-                        f"{hint}; {n_out} row(s) out of limits in this column")
+    notes = []
+    for i, c, name in zip(bodies, cols, names):
+        notes += _check_limits(model, m, i, c, name, limit_tolerance)
+    if warn:
+        for note in notes:
+            warnings.warn(note, CalibrationWarning, stacklevel=3)
+    return tuple(notes)
+
+
+def _check_limits(model: Model, m: Measurements, i: int, c: int, name: str, tol: float) -> list[str]:
+    """Notes on column c's readings beyond joint i's limits by at most tol; DataError beyond."""
+    lo, hi, col = model.lower[c], model.upper[c], m.q[:, c]
+    beyond = np.maximum(lo - col, col - hi)  # > 0 outside the limits
+    outside = beyond > 1e-12
+    if not outside.any():
+        return []
+    prismatic = model.joint_types[i] == "prismatic"
+    unit, scale, small = ("m", 1e3, "mm") if prismatic else ("rad", 1e3, "mrad")
+    n_out, worst = int(outside.sum()), int(np.argmax(beyond))
+    amount = f"{scale * beyond[worst]:.4g} {small}"
+    limits = f"[{lo:.6g}, {hi:.6g}] of {model.joint_names[i]!r}"
+    if beyond[worst] <= tol:
+        return [f"{n_out} reading(s) of {name} lie beyond the joint limits {limits} by up to {amount} "
+                f"({m.labels[worst]}: {col[worst]:.6g}); accepted, within the limit tolerance "
+                f"{scale * tol:.4g} {small}"]
+    first = int(np.flatnonzero(beyond > tol)[0])
+    hint = ""
+    scaled = np.radians(col)
+    if not prismatic and np.max(np.abs(col)) > 2 * np.pi + 0.1 and np.all((scaled >= lo - tol) & (scaled <= hi + tol)):
+        hint = " (the values look like degrees; give joint values in radians)"
+    raise DataError(f"{m.labels[first]}: {name} = {col[first]:.6g} is outside the joint limits {limits}{hint}; "
+                    f"{n_out} row(s) out of limits in this column, up to {amount} beyond, more than the limit "
+                    f"tolerance {tol:.4g} {unit} (wrong units or columns? a larger limit_tolerance / "
+                    "--limit-tolerance accepts it)")
 
 
 def check_units(m: Measurements, predicted_positions: Array) -> None:
@@ -224,21 +283,25 @@ def _num(text: str, label: str, column: str) -> float:
 
 
 def read_measurements(path, model: Model, measure: str | None = None, frame: str | None = None,
-                      check: bool = True) -> Measurements:
+                      check: bool = True, limit_tolerance: float = LIMIT_TOLERANCE) -> Measurements:
     """Measurements from a CSV file with the columns of the module docstring.
 
     measure: "position" (orientation columns, if any, are ignored), "pose" (orientation columns
-    required) or None (pose when the file has orientation columns). Checked against `model`.
+    required) or None (pose when the file has orientation columns). frame: the link carrying the
+    target (default: the chain's last link); only joints on the chain to it need columns.
+    Checked against `model` (limit_tolerance in rad or m, see the module docstring).
     """
     path = Path(path)
     if not path.is_file():
         raise DataError(f"measurement file not found: {str(path)!r}")
     text = path.read_text(encoding="utf-8-sig")
-    return parse_measurements(text, model, measure, frame, source=str(path), check=check)
+    return parse_measurements(text, model, measure, frame, source=str(path), check=check,
+                              limit_tolerance=limit_tolerance)
 
 
 def parse_measurements(text: str, model: Model, measure: str | None = None, frame: str | None = None,
-                       source: str = "<text>", check: bool = True) -> Measurements:
+                       source: str = "<text>", check: bool = True,
+                       limit_tolerance: float = LIMIT_TOLERANCE) -> Measurements:
     """Measurements from CSV text (see :func:`read_measurements`)."""
     if measure not in (None, "position", "pose"):
         raise DataError(f"measure must be 'position' or 'pose', got {measure!r}")
@@ -261,10 +324,15 @@ def parse_measurements(text: str, model: Model, measure: str | None = None, fram
     known = set(joint_cols) | set("xyz") | set(QUATERNION) | set(ROTVEC) | {"weight"} | set(METADATA_COLUMNS)
     unknown = [h for h in header if h not in known]
     found = f"; the file has unknown columns {unknown}" if unknown else ""
-    missing = [c for c in joint_cols if c not in header]
+    chain = chain_joints(model, frame)
+    on_chain = [model.joint_names[i] for i in chain]
+    missing = [f"q_{j}" for j in on_chain if f"q_{j}" not in header]
     if missing:
-        raise DataError(f"{source}:{head_line}: missing joint columns {missing} for model {model.name!r} "
-                        f"(expected q_<joint> for each of {', '.join(model.joint_names)}){found}")
+        where = f"frame {frame!r}" if frame else f"its last link (frame {default_frame(model)!r})"
+        raise DataError(f"{source}:{head_line}: missing joint columns {missing} for model {model.name!r}: "
+                        f"these joints move the target (the chain from the base to {where} is "
+                        f"{', '.join(on_chain)}){found}")
+    ignored = _off_chain(model, frame)
     miss_xyz = [c for c in "xyz" if c not in header]
     if miss_xyz:
         raise DataError(f"{source}:{head_line}: missing position columns {miss_xyz} (x, y, z in metres){found}")
@@ -292,7 +360,7 @@ def parse_measurements(text: str, model: Model, measure: str | None = None, fram
     if not body:
         raise DataError(f"{source}: no measurement rows after the header")
     n = len(body)
-    Q = np.empty((n, model.nq))
+    Q = np.tile(np.clip(model.neutral_configuration(), model.lower, model.upper), (n, 1))  # off-chain: unused
     P = np.empty((n, 3))
     rot = np.empty((n, 4 if orient == "quaternion" else 3)) if orient else None
     W = np.ones(n)
@@ -303,8 +371,9 @@ def parse_measurements(text: str, model: Model, measure: str | None = None, fram
         labels.append(label)
         if len(row) != len(header):
             raise DataError(f"{label}: {len(row)} fields but the header has {len(header)} columns")
-        for j, c in enumerate(joint_cols):
-            Q[r, j] = _num(row[col[c]], label, c)
+        for i in chain:
+            c = f"q_{model.joint_names[i]}"
+            Q[r, model.q_index[i]] = _num(row[col[c]], label, c)
         for j, c in enumerate("xyz"):
             P[r, j] = _num(row[col[c]], label, c)
         if orient:
@@ -333,9 +402,10 @@ def parse_measurements(text: str, model: Model, measure: str | None = None, fram
                 raise DataError(f"{labels[k]}: rotation vector (rx, ry, rz) is longer than pi rad; give it in "
                                 "radians")
             R = so3_exp(rot)
-    m = Measurements(Q, P, R, W, tuple(model.joint_names), frame, source, tuple(labels))
+    m = Measurements(Q, P, R, W, tuple(model.joint_names), frame, source, tuple(labels), ignored,
+                     limit_tolerance=float(limit_tolerance))
     if check:
-        check_measurements(model, m)
+        m = replace(m, notes=check_measurements(model, m, limit_tolerance))
     return m
 
 

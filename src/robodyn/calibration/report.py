@@ -146,3 +146,38 @@ def write_residual_plot(path, result) -> Path:
     """Histogram of the calibration residuals (per measurement) before and after the fit."""
     return write_error_plot(path, result.errors_before, result.errors_after,
                             f"residuals on the {len(result.measurements)} calibration measurements")
+
+
+def report_markdown(result, validation: CalibrationReport | None = None) -> str:
+    """report.md of a CalibrationResult: errors, model selection (each candidate), parameters, notes."""
+    from ..info import markdown_table
+
+    st = result.residual_stats()
+    b, a = st["before"], st["after"]
+    lines = [f"# Kinematic calibration of {result.error_model.model.name}", "",
+             f"{len(result.measurements)} {result.measure} measurements of frame `{result.frame}` "
+             f"({result.error_model.kind} error model); {int(result.estimated.sum())} parameters estimated.", "",
+             f"Training RMS position error: {1e3 * b['rms_position_m']:.4f} mm before, "
+             f"{1e3 * a['rms_position_m']:.4f} mm after."]
+    if validation is not None:
+        lines += ["", f"Held out ({validation.label}): RMS position error {1e3 * validation.before.rms_position:.4f} mm "
+                      f"before, {1e3 * validation.after.rms_position:.4f} mm after."]
+    sel = result.selection
+    if sel is not None:
+        lines += ["", "## Model selection", "", sel.explanation() + ".", "",
+                  "Candidates are nested: base and tool, then joint parameters added in excitation order "
+                  "(pivoted QR of the identification Jacobian). Errors are RMS residual norms over the "
+                  "calibration measurements (training) and over their cross-validation folds (CV).", "",
+                  markdown_table(list(sel.HEADERS), sel.rows()), "", "Plot: `selection.png`."]
+        if sel.dropped:
+            lines += ["", "Left at nominal: " + ", ".join(f"`{n}`" for n in sel.dropped) + "."]
+    rows = [[d["name"], f"{1e3 * d['value']:+.4f}", f"{1e3 * d['std']:.4f}", "mm" if d["unit"] == "m" else "mrad"]
+            for d in result.parameter_table()]
+    lines += ["", "## Parameters", "", markdown_table(["parameter", "estimate", "std", "unit"], rows)]
+    if result.identifiability.removed:
+        lines += ["", "## Unidentifiable", "",
+                  markdown_table(["parameter", "why"], [[r.name, r.reason] for r in result.identifiability.removed])]
+    notes = result._data_notes()
+    if notes:
+        lines += ["", "## Data", ""] + [f"- {n}" for n in notes]
+    return "\n".join(lines) + "\n"

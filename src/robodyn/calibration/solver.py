@@ -14,7 +14,9 @@ Pipeline of :func:`calibrate`:
    Measurements whose leave-one-out residual is beyond the 99.999 % level of sigma^2 chi2(d) are
    outliers; they are left out of a final plain least-squares fit, repeated until the set of
    outliers settles (on clean data nothing is flagged and the result equals the plain fit);
-5. standard deviations from the Jacobian at the solution and the residual variance (with a
+5. model selection on the measurements of that fit (:mod:`.selection`): nested error models in
+   excitation order scored by K-fold cross-validation; the chosen one is refitted;
+6. standard deviations from the Jacobian at the solution and the residual variance (with a
    robust loss kept to the end: the loss's weights), and parameter correlations.
 """
 
@@ -33,11 +35,12 @@ from .._files import atomic_write_text
 from ..errors import DataError, ModelError
 from ..model.model import Model
 from ..model.spatial import transform
-from .error_models import ErrorModel, Kinematics
+from .error_models import ErrorModel, Kinematics, chain_path
 from .error_models import error_model as _make_error_model
 from .identifiability import Identifiability, analyse
 from .measurements import Measurements, check_measurements, check_units, residuals
 from .report import CalibrationReport, PoseErrors, pose_errors
+from .selection import ModelSelection, check_rule, excitation_order, select_model
 
 Array = np.ndarray
 
@@ -188,8 +191,15 @@ class _Problem:
         return self._eval(x)[1]
 
     def solve(self, x0, loss="linear", f_scale=1.0, bounds=(-np.inf, np.inf), x_scale=1.0, max_nfev=200, tol=1e-12):
-        return least_squares(self.fun, x0, jac=self.jac, bounds=bounds, method="trf", loss=loss, f_scale=f_scale,
-                             x_scale=x_scale, ftol=tol, xtol=tol, gtol=tol, max_nfev=max_nfev)
+        """least_squares from x0, solved for the step from x0: TRF's first trust radius is |x0 / x_scale|,
+        which for a start a hair from zero (a registration correction of 1e-15) would stall it at x0."""
+        x0 = np.asarray(x0, dtype=float)
+        lo, hi = (np.broadcast_to(np.asarray(b, dtype=float), x0.shape) - x0 for b in bounds)
+        sol = least_squares(lambda d: self.fun(x0 + d), np.zeros_like(x0), jac=lambda d: self.jac(x0 + d),
+                            bounds=(lo, hi), method="trf", loss=loss, f_scale=f_scale, x_scale=x_scale,
+                            ftol=tol, xtol=tol, gtol=tol, max_nfev=max_nfev)
+        sol.x = x0 + sol.x
+        return sol
 
 
 def _bounds(em: ErrorModel, sel: Array, bounds) -> tuple[Array, Array]:
@@ -232,6 +242,9 @@ class CalibrationResult:
     outliers: tuple[int, ...] = ()
     orientation_weight: float = 1.0
     outliers_removed: bool = False  # the outliers were left out of the final fit
+    selection: ModelSelection | None = None  # how many parameters were kept and why (None: all)
+    notes: tuple[str, ...] = ()  # notes on the data (readings slightly beyond joint limits)
+    ignored_joints: tuple[str, ...] = ()  # joints off the chain to the frame (not calibrated)
 
     # ------------------------------------------------------------------ robots
     @property
@@ -343,7 +356,19 @@ class CalibrationResult:
             out.append(table(["removed", "why"], [[r.name, r.reason] for r in ident.removed], align="ll"))
         if ident.correlations:
             out.append("correlations above 0.9: " + "; ".join(f"{x} ~ {y} {r:+.3f}" for x, y, r in ident.correlations))
+        if self.selection is not None:
+            out.append(self.selection.explanation())
+            if self.selection.dropped:
+                out.append("left at nominal by model selection: " + ", ".join(self.selection.dropped))
+        out += self._data_notes()
         return "\n".join(out)
+
+    def _data_notes(self) -> list[str]:
+        out = [f"note: {n}" for n in self.notes]
+        if self.ignored_joints:
+            out.append(f"joints off the chain to {self.frame!r} ignored (they do not move it, not calibrated): "
+                       + ", ".join(self.ignored_joints))
+        return out
 
     def to_dict(self) -> dict:
         em = self.error_model
@@ -384,6 +409,9 @@ class CalibrationResult:
                           "position_error_m": float(self.errors_after.position[i])} for i in self.outliers],
             "outliers_removed": self.outliers_removed,
             "measurements": {"n": len(self.measurements), "source": self.measurements.source},
+            "model_selection": None if self.selection is None else self.selection.to_dict(),
+            "ignored_joints": list(self.ignored_joints),
+            "notes": list(self.notes),
         }
         table = em.dh_table(self.parameters)
         if table is not None:
@@ -399,17 +427,21 @@ class CalibrationResult:
         return atomic_write_text(path, json.dumps(_jsonable(d), indent=2) + "\n")
 
     def write(self, out_dir, validation: CalibrationReport | None = None) -> list[Path]:
-        """out_dir/model.urdf (the calibrated robot), calibration.json, residuals.png and, with a
-        held-out `validation` report, validation.png (the report also goes into the JSON)."""
-        from .report import write_residual_plot
+        """out_dir/model.urdf (the calibrated robot), calibration.json, report.md, residuals.png,
+        selection.png (with model selection) and, with a held-out `validation` report,
+        validation.png (the report also goes into the JSON and report.md)."""
+        from .report import report_markdown, write_residual_plot
 
         out = Path(out_dir)
         files = [out / "model.urdf", out / "calibration.json"]
         self.calibrated_model().to_urdf(files[0])
         self.write_json(files[1], validation)
         files.append(write_residual_plot(out / "residuals.png", self))
+        if self.selection is not None:
+            files.append(self.selection.plot(out / "selection.png"))
         if validation is not None:
             files.append(validation.plot(out / "validation.png"))
+        files.append(atomic_write_text(out / "report.md", report_markdown(self, validation)))
         return files
 
 
@@ -433,7 +465,8 @@ def calibrate(model: Model, measurements: Measurements, error_model: str | Error
               base_guess: Array | None = None, tool_guess: Array | None = None, loss: str = "cauchy",
               f_scale: float | None = None, orientation_weight: float = 1.0, length_scale: float | None = None,
               rank_tolerance: float = 1e-7, max_evaluations: int = 200, unit_check: bool = True,
-              reject_outliers: bool = True) -> CalibrationResult:
+              reject_outliers: bool = True, selection: str = "cv", folds: int = 5, seed: int = 0,
+              limit_tolerance: float | None = None) -> CalibrationResult:
     """Calibrate `model` from `measurements` (position or pose, see :mod:`.measurements`).
 
     error_model: "joint", "dh", "auto" (see :func:`robodyn.calibration.error_model`) or an ErrorModel.
@@ -446,13 +479,18 @@ def calibrate(model: Model, measurements: Measurements, error_model: str | Error
     reject_outliers the measurements the robust fit flags as outliers are left out of a final
     least-squares fit (on clean data nothing is flagged and the result is the plain fit).
     orientation_weight (m/rad): weight of orientation residuals (position noise / orientation noise).
-    Raises DataError for bad measurements (naming the row and column) or too few of them.
+    selection: how many joint parameters to keep, from the calibration data only (see
+    :mod:`.selection`): "cv" (default: of nested models in excitation order, the one of smallest
+    `folds`-fold cross-validated error, folds shuffled with `seed`), "cv-1se", "bic" or "none"
+    (every identifiable parameter); the dropped ones stay at nominal. limit_tolerance (rad or m): readings this far beyond a joint limit are accepted with a
+    note (default: the tolerance the measurements were checked with). Only the joints on the
+    chain to the frame are used. Raises DataError for bad measurements (naming the row and column) or too few of them.
     """
     if loss not in LOSSES:
         raise ModelError(f"loss must be one of {', '.join(LOSSES)}, got {loss!r}")
     if not (np.isfinite(orientation_weight) and orientation_weight > 0):
         raise ModelError(f"orientation_weight must be positive (m/rad), got {orientation_weight!r}")
-    check_measurements(model, measurements)
+    check_rule(selection, folds)
     m = measurements
     if isinstance(error_model, ErrorModel):
         em = error_model
@@ -465,6 +503,10 @@ def calibrate(model: Model, measurements: Measurements, error_model: str | Error
         em = _make_error_model(model, frame or m.frame, m.kind, error_model, length_scale=length_scale)
     if frame is not None and frame != em.frame:
         raise ModelError(f"frame {frame!r} differs from the error model's frame {em.frame!r}")
+    tol = m.limit_tolerance if limit_tolerance is None else float(limit_tolerance)
+    notes = check_measurements(model, m, tol, frame=em.frame, warn=False)
+    on_chain = set(chain_path(model, em.frame))
+    ignored = tuple(model.joint_names[i] for i in range(model.nbodies) if i not in on_chain)
     if unit_check:
         check_units(m, em.with_reference(np.eye(4), tool_guess if tool_guess is not None else np.eye(4))
                     .predict(np.zeros(em.n), m.q)[:, :3, 3])
@@ -538,6 +580,11 @@ def calibrate(model: Model, measurements: Measurements, error_model: str | Error
             if np.array_equal(again, outliers):
                 break
             outliers = again
+    chosen = None
+    if selection != "none":
+        sel, fit, sol, chosen = _select(em, fit, sol, sel, owners, bounds, orientation_weight, max_evaluations,
+                                        selection, folds, seed, d)
+        prob = _Problem(em, m, p_reg, sel, orientation_weight)
     p = fit.full(sol.x)
     r, J = fit._eval(sol.x)
     w = _robust_weights(final_loss, r, fs)
@@ -561,4 +608,32 @@ def calibrate(model: Model, measurements: Measurements, error_model: str | Error
     fixed_names = tuple(n for n, f in zip(em.names, mask) if not f)
     return CalibrationResult(em, m, p, std, estimated, cov, ident, fixed_names, p_reg, res_before, res_after, conv,
                              loss, fs, sigma, tuple(int(k) for k in outliers), float(orientation_weight),
-                             bool(loss != "linear" and reject_outliers))
+                             bool(loss != "linear" and reject_outliers), chosen, notes, ignored)
+
+
+def _select(em: ErrorModel, fit: "_Problem", sol, sel: Array, owners: Array, bounds, orientation_weight: float,
+            max_evaluations: int, rule: str, folds: int, seed: int, d: int):
+    """Model selection on the measurements of the final fit `fit` (solution `sol` over `sel`):
+    (selected parameter indices, their problem, its solution, the ModelSelection)."""
+    data, p_ref = fit.m, fit.full(sol.x)
+    p_ref[sel] = fit.p0[sel]  # the registration values of the candidates' parameters
+
+    def fit_subset(local: Array, x0: Array | None):
+        idx = sel[local]
+        prob = _Problem(em, data, p_ref, idx, orientation_weight)
+        lo, hi = _bounds(em, idx, bounds)
+        start = np.clip(p_ref[idx] if x0 is None else x0, lo, hi)
+        out = prob.solve(start, bounds=(lo, hi), x_scale=em.column_scale()[idx], max_nfev=max_evaluations)
+        r, J = prob._eval(out.x)
+        return out.x, r, J
+
+    always = owners[sel]
+    order = excitation_order(fit.jac(sol.x), em.column_scale()[sel], always)
+    names = tuple(em.names[j] for j in sel)
+    chosen, local = select_model(fit_subset, names, order, np.flatnonzero(always), len(data), d, rule, folds, seed)
+    new = sel[local]
+    prob = _Problem(em, data, p_ref, new, orientation_weight)
+    lo, hi = _bounds(em, new, bounds)
+    x0 = np.clip(fit.full(sol.x)[new], lo, hi)
+    out = prob.solve(x0, bounds=(lo, hi), x_scale=em.column_scale()[new], max_nfev=max_evaluations)
+    return new, prob, out, chosen

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from ..model.model import Model
-from .measurements import Measurements, read_measurements
+from .measurements import LIMIT_TOLERANCE, Measurements, read_measurements
 from .poses import PoseSelection, select_poses
 from .report import CalibrationReport, validate
 from .solver import CalibrationResult, calibrate
@@ -17,8 +17,11 @@ from .solver import CalibrationResult, calibrate
 Array = np.ndarray
 
 
-def load_robot(robot: str | Model) -> Model:
-    """A built-in robot by name or a URDF path (inertias unchecked: calibration needs kinematics only)."""
+def load_robot(robot: str | Model, mimic: str = "independent") -> Model:
+    """A built-in robot by name or a URDF path. Inertias are never checked (calibration needs
+    kinematics only). mimic: how the URDF's mimic joints load, "independent" (default: joints
+    of their own; off the measured chain they are ignored, on it they need readings), "fixed"
+    (locked at zero) or "error"."""
     from ..robots import BUILTIN, load
 
     if isinstance(robot, Model):
@@ -26,12 +29,12 @@ def load_robot(robot: str | Model) -> Model:
     key = str(robot)
     if key in BUILTIN or (key.startswith("chain") and key[5:].isdigit()):
         return load(key)
-    return load(key, check_inertia=False)
+    return load(key, check_inertia=False, mimic=mimic)
 
 
-def plan_poses(robot: str | Model, n: int, out_csv=None, **options) -> PoseSelection:
+def plan_poses(robot: str | Model, n: int, out_csv=None, *, mimic: str = "independent", **options) -> PoseSelection:
     """Select n calibration poses (options as :func:`select_poses`) and write them to out_csv."""
-    selection = select_poses(load_robot(robot), n, **options)
+    selection = select_poses(load_robot(robot, mimic), n, **options)
     if out_csv is not None:
         selection.to_csv(out_csv)
     return selection
@@ -55,18 +58,22 @@ class CalibrationRun:
 
 def calibrate_files(robot: str | Model, measurements_csv, out_dir, *, measure: str | None = None,
                     frame: str | None = None, holdout: float = 0.0, validation_csv=None, seed: int = 0,
+                    mimic: str = "independent", limit_tolerance: float = LIMIT_TOLERANCE,
                     **options) -> CalibrationRun:
     """Calibrate `robot` from a measurement CSV and write the outputs to out_dir.
 
     measure: "position", "pose" or None (pose when the file has orientation columns). holdout:
     fraction of the measurements held out (random, seeded) to report errors before/after;
-    validation_csv: a separate file of held-out measurements. Other options go to :func:`calibrate`.
+    validation_csv: a separate file of held-out measurements. mimic: see :func:`load_robot`.
+    limit_tolerance (rad or m): joint readings this far beyond a limit are accepted with a
+    warning. Other options go to :func:`calibrate` (model selection uses the calibration
+    measurements only, never the held-out ones).
     """
-    model = load_robot(robot)
-    data: Measurements = read_measurements(measurements_csv, model, measure, frame)
+    model = load_robot(robot, mimic)
+    data: Measurements = read_measurements(measurements_csv, model, measure, frame, limit_tolerance=limit_tolerance)
     held = None
     if validation_csv is not None:
-        held = read_measurements(validation_csv, model, data.kind, frame)
+        held = read_measurements(validation_csv, model, data.kind, frame, limit_tolerance=limit_tolerance)
     elif holdout:
         data, held = data.split(holdout, seed)
     result = calibrate(model, data, frame=frame, **options)
