@@ -525,6 +525,13 @@ class Model:
 
         return write_urdf(self, path)
 
+    def to_mjcf(self, path=None, **options) -> str:
+        """MJCF text of this model (written atomically to `path` when given); options as
+        :func:`robodyn.io.mjcf_writer.write_mjcf`."""
+        from ..io.mjcf_writer import write_mjcf
+
+        return write_mjcf(self, path, **options)
+
     # ------------------------------------------------------------------ display
     def summary(self) -> str:
         from ..info import model_summary
