@@ -1,0 +1,208 @@
+"""Benchmark: steps per second of robodyn's soft contact against MuJoCo on contact scenes, same run.
+
+    python benchmarks/contact.py [--repeat 5] [--quick]
+
+Scenes: the package MJCF scenes box_on_plane, box_stack and box_pile (robodyn loads them with
+Model.from_mjcf, MuJoCo with MjModel.from_xml_path, its time step set to 2 ms), and the Panda
+(capsule links, box hand) over a ground plane with a 1 kg box in front of it
+(robots.scenes.panda_push(), exported to MuJoCo with Model.to_mjcf). Both sides passive: no
+controller, no actuators; the Panda starts at its "home" configuration and falls under gravity
+onto the box and the ground (joint limits on both sides: robodyn clamps, MuJoCo solves limit
+constraints).
+
+dt = 2 ms on both sides. robodyn: simulate(model, None, q0, None, duration, 2e-3,
+contact=SoftContact(stiffness=K, damping=B, record=False)), semi-implicit Euler, K and B chosen so
+that the contact advisor's stable step is above 2 ms (printed). MuJoCo: its defaults (Newton
+solver, Euler integrator, pyramidal cone, condim 3) as the reference; a second line with only the
+cone changed to elliptic (robodyn's Coulomb cone |f_t| <= mu f_n is round, as MuJoCo's elliptic
+one). MuJoCo's loop: the fastest of a Python loop over mj_step, mj_step(nstep=n) (a C loop) and
+mujoco.rollout (a C loop that also records the state every step, as robodyn's run records q, v, a
+and tau); all three are printed.
+
+Steady state: robodyn's call also runs setup (packing the scene, the stability advisor, output
+arrays): its median time for a 1-step run is subtracted and printed. Medians of `repeat` runs.
+Contact counts and the sanity figures come from one more run per side (robodyn with the contact
+log on: contacts per step as detected, and those carrying force).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(__file__))
+import mujoco  # noqa: E402
+import mujoco.rollout  # noqa: E402
+from _common import machine  # noqa: E402
+
+import robodyn  # noqa: E402
+from robodyn.contact import SoftContact, advise  # noqa: E402
+from robodyn.info import markdown_table  # noqa: E402
+from robodyn.io.mjcf_writer import mujoco_qpos  # noqa: E402
+from robodyn.robots import scenes  # noqa: E402
+
+DT = 2e-3
+K, B = 1e4, 50.0  # N/m, N s/m per contact: the advisor's stable step is 2.27 ms on every scene here
+SCENE_DIR = Path(robodyn.__file__).parent / "robots" / "data" / "scenes"
+
+
+def _timed(fn, repeat: int) -> float:
+    fn()  # warm-up (compilation, caches)
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def scene_list(quick: bool):
+    """(name, robodyn model, q0, MuJoCo model, qpos0, simulated seconds, sanity(positions) -> (label, value))."""
+    out = []
+    for name, duration in (("box_on_plane", 5.0), ("box_stack", 5.0), ("box_pile", 5.0)):
+        path = SCENE_DIR / f"{name}.xml"
+        model = robodyn.Model.from_mjcf(path)
+        m = mujoco.MjModel.from_xml_path(str(path))
+        out.append((name, model, model.initial_configuration(), m, m.qpos0.copy(), duration))
+    push = scenes.panda_push()
+    q0 = push.named_configurations["home"]
+    m = mujoco.MjModel.from_xml_string(push.to_mjcf())
+    out.append(("panda_push (passive, from home)", push, q0, m, mujoco_qpos(push, q0), 3.0))
+    if quick:
+        out = [(n, rd, q, mm, qp, d / 5) for n, rd, q, mm, qp, d in out]
+    for _, _, _, mm, _, _ in out:
+        mm.opt.timestep = DT
+    return out
+
+
+SANITY = {
+    "box_on_plane": ("box z (m), start 0.05", lambda pos: f"{pos['box'][2]:.5f}"),
+    "box_stack": ("top box z (m), start 0.45", lambda pos: f"{pos['box4'][2]:.5f}"),
+    "box_pile": ("box z max / mean (m)", lambda pos: "{:.4f} / {:.4f}".format(
+        max(p[2] for k, p in pos.items() if k.startswith("box")),
+        np.mean([p[2] for k, p in pos.items() if k.startswith("box")]))),
+    "panda_push (passive, from home)": ("box x, z; hand (link7) z (m)", lambda pos: "{:.4f}, {:.4f}; {:.4f}".format(
+        pos["box"][0], pos["box"][2], pos["panda_link7"][2])),
+}
+
+
+def robodyn_side(model, q0, duration, repeat):
+    n = int(round(duration / DT))
+    law = SoftContact(stiffness=K, damping=B, record=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the advisor must not warn: 2 ms is stable
+        run = lambda steps: robodyn.simulate(model, None, q0, None, steps * DT, DT, contact=law)  # noqa: E731
+        t_full = _timed(lambda: run(n), repeat)
+        t_setup = _timed(lambda: run(1), repeat)
+    rate = n / max(t_full - t_setup, 1e-12)
+    traj = robodyn.simulate(model, None, q0, None, duration, DT, contact=SoftContact(stiffness=K, damping=B))
+    c = traj.contacts
+    last = c.step.max() if len(c) else -1
+    final = c.step == last
+    loaded = c.normal_force > 0
+    poses = robodyn.forward_kinematics(model, traj.q[-1]).bodies
+    pos = {name: poses[i][:3, 3] for i, name in enumerate(model.body_names)}
+    return dict(rate=rate, whole=n / t_full, setup=t_setup, contacts=len(c) / n, loaded=loaded.sum() / n,
+                penetration=float(np.max(-c.gap[final & loaded], initial=0.0)),
+                max_penetration=float(np.max(-c.gap[loaded], initial=0.0)), pos=pos, final_t=traj.t[-1])
+
+
+def mujoco_loops(m, qpos0, n, repeat):
+    """steps/s of the three loops over the same n steps from qpos0."""
+    d = mujoco.MjData(m)
+
+    def reset():
+        mujoco.mj_resetData(m, d)
+        d.qpos[:] = qpos0
+
+    def python_loop():
+        reset()
+        step = mujoco.mj_step
+        for _ in range(n):
+            step(m, d)
+
+    def c_loop():
+        reset()
+        mujoco.mj_step(m, d, nstep=n)
+
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    reset()
+    state0 = np.empty(mujoco.mj_stateSize(m, spec))
+    mujoco.mj_getState(m, d, state0, spec)
+    states = np.empty((1, n, state0.size))
+
+    def rollout():
+        mujoco.rollout.rollout(m, d, state0[None], nstep=n, state=states)
+
+    return {"Python loop over mj_step": n / _timed(python_loop, repeat), "mj_step(nstep=n)": n / _timed(c_loop, repeat),
+            "mujoco.rollout": n / _timed(rollout, repeat)}
+
+
+def mujoco_stats(m, qpos0, n):
+    d = mujoco.MjData(m)
+    d.qpos[:] = qpos0
+    ncon = 0
+    deepest = 0.0
+    for _ in range(n):
+        mujoco.mj_step(m, d)
+        ncon += d.ncon
+        if d.ncon:
+            deepest = max(deepest, float(-d.contact.dist[: d.ncon].min()))
+    mujoco.mj_forward(m, d)
+    final = float(-d.contact.dist[: d.ncon].min()) if d.ncon else 0.0
+    pos = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b): d.xpos[b].copy() for b in range(1, m.nbody)}
+    return dict(contacts=ncon / n, penetration=max(final, 0.0), max_penetration=deepest, pos=pos)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--quick", action="store_true", help="a fifth of the simulated time (a smoke run)")
+    args = parser.parse_args()
+    speed, loops, contact_rows, sanity_rows = [], [], [], []
+    for name, model, q0, m, qpos0, duration in scene_list(args.quick):
+        n = int(round(duration / DT))
+        advice = advise(model, SoftContact(stiffness=K, damping=B), q0)
+        rd = robodyn_side(model, q0, duration, args.repeat)
+        mj = mujoco_loops(m, qpos0, n, args.repeat)
+        best = max(mj, key=mj.get)
+        m.opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+        mj_elliptic = mujoco_loops(m, qpos0, n, args.repeat)[best]
+        st_elliptic = mujoco_stats(m, qpos0, n)
+        m.opt.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
+        st = mujoco_stats(m, qpos0, n)
+        speed.append([name, f"{model.nbodies} / {model.nv}", f"{duration:g}", f"{advice.stable_dt * 1e3:.2f}",
+                      f"{rd['rate']:,.0f}", f"{rd['setup'] * 1e3:.0f}", f"{mj[best]:,.0f}", f"{rd['rate'] / mj[best]:.2f}",
+                      f"{mj_elliptic:,.0f}", f"{rd['rate'] / mj_elliptic:.2f}"])
+        loops.append([name] + [f"{mj[k]:,.0f}" for k in mj] + [best])
+        contact_rows.append([name, f"{rd['contacts']:.2f}", f"{rd['loaded']:.2f}", f"{st['contacts']:.2f}",
+                             f"{st_elliptic['contacts']:.2f}", f"{rd['penetration'] * 1e3:.3f}",
+                             f"{st['penetration'] * 1e3:.3f}", f"{rd['max_penetration'] * 1e3:.2f}",
+                             f"{st['max_penetration'] * 1e3:.2f}"])
+        label, fmt = SANITY[name]
+        sanity_rows.append([name, label, fmt(rd["pos"]), fmt(st["pos"]), fmt(st_elliptic["pos"])])
+    print(f"machine: {machine()}")
+    print(f"dt = {DT * 1e3:g} ms; robodyn soft contact k = {K:g} N/m, b = {B:g} N s/m per contact (spring-damper, "
+          f"stiction friction), semi-implicit Euler; median of {args.repeat} runs, one thread\n")
+    print(markdown_table(["scene", "bodies / nv", "simulated s", "advisor stable dt ms", "robodyn steps/s",
+                          "robodyn setup ms", "MuJoCo default steps/s", "ratio rd/MuJoCo", "MuJoCo elliptic steps/s",
+                          "ratio rd/elliptic"], speed))
+    print("\nMuJoCo (defaults) steps/s by loop; the fastest is the reference above\n")
+    print(markdown_table(["scene", "Python loop over mj_step", "mj_step(nstep=n)", "mujoco.rollout", "fastest"], loops))
+    print("\nContacts per step (robodyn: detected / carrying force; MuJoCo: d.ncon) and penetration (mm)\n")
+    print(markdown_table(["scene", "robodyn contacts", "robodyn loaded", "MuJoCo contacts", "MuJoCo elliptic contacts",
+                          "robodyn final depth", "MuJoCo final depth", "robodyn max depth", "MuJoCo max depth"],
+                         contact_rows))
+    print("\nSanity at the end of the run\n")
+    print(markdown_table(["scene", "figure", "robodyn", "MuJoCo default", "MuJoCo elliptic"], sanity_rows))
+
+
+if __name__ == "__main__":
+    main()
