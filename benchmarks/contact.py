@@ -11,8 +11,10 @@ onto the box and the ground (joint limits on both sides: robodyn clamps, MuJoCo 
 constraints).
 
 dt = 2 ms on both sides. robodyn: simulate(model, None, q0, None, duration, 2e-3,
-contact=SoftContact(stiffness=K, damping=B, record=False)), semi-implicit Euler, K and B chosen so
-that the contact advisor's stable step is above 2 ms (printed). MuJoCo: its defaults (Newton
+contact=SoftContact(stiffness=k, damping=0.5 sqrt(k), record=False)), semi-implicit Euler, with the
+stiffest k whose contact advisor's stable step is at least 2 ms (printed). A second table runs a
+stiff law (k = 1e5 N/m, b = 100 N s/m) at 0.95 of its advisor's step and compares simulated
+seconds per wall-clock second with MuJoCo's at 2 ms. MuJoCo: its defaults (Newton
 solver, Euler integrator, pyramidal cone, condim 3) as the reference; a second line with only the
 cone changed to elliptic (robodyn's Coulomb cone |f_t| <= mu f_n is round, as MuJoCo's elliptic
 one). MuJoCo's loop: the fastest of a Python loop over mj_step, mj_step(nstep=n) (a C loop) and
@@ -49,7 +51,18 @@ from robodyn.io.mjcf_writer import mujoco_qpos  # noqa: E402
 from robodyn.robots import scenes  # noqa: E402
 
 DT = 2e-3
-K, B = 1e4, 50.0  # N/m, N s/m per contact: the advisor's stable step is 2.27 ms on every scene here
+STIFF = (1e5, 100.0)  # N/m, N s/m: a stiff law (sub-mm penetration) run at the step its advisor allows
+
+
+def stable_law(model, q0, dt: float = DT) -> SoftContact:
+    """The stiffest law k (damping 0.5 sqrt(k) N s/m) whose advisor's stable step is at least dt."""
+    k = 1e5
+    while k > 100.0:
+        law = SoftContact(stiffness=k, damping=0.5 * np.sqrt(k), record=False)
+        if advise(model, law, q0).stable_dt >= dt:
+            return law
+        k /= 1.25
+    raise RuntimeError("no stiffness above 100 N/m is stable at this step")
 SCENE_DIR = Path(robodyn.__file__).parent / "robots" / "data" / "scenes"
 
 
@@ -93,16 +106,16 @@ SANITY = {
 }
 
 
-def robodyn_side(model, q0, duration, repeat):
-    n = int(round(duration / DT))
-    law = SoftContact(stiffness=K, damping=B, record=False)
+def robodyn_side(model, q0, duration, repeat, law, dt=DT):
+    n = int(round(duration / dt))
     with warnings.catch_warnings():
-        warnings.simplefilter("error")  # the advisor must not warn: 2 ms is stable
-        run = lambda steps: robodyn.simulate(model, None, q0, None, steps * DT, DT, contact=law)  # noqa: E731
+        warnings.simplefilter("error")  # the advisor must not warn: dt is stable
+        run = lambda steps: robodyn.simulate(model, None, q0, None, steps * dt, dt, contact=law)  # noqa: E731
         t_full = _timed(lambda: run(n), repeat)
         t_setup = _timed(lambda: run(1), repeat)
     rate = n / max(t_full - t_setup, 1e-12)
-    traj = robodyn.simulate(model, None, q0, None, duration, DT, contact=SoftContact(stiffness=K, damping=B))
+    traj = robodyn.simulate(model, None, q0, None, duration, dt, contact=SoftContact(
+        stiffness=law.stiffness, damping=law.damping))
     c = traj.contacts
     last = c.step.max() if len(c) else -1
     final = c.step == last
@@ -166,11 +179,15 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--quick", action="store_true", help="a fifth of the simulated time (a smoke run)")
     args = parser.parse_args()
-    speed, loops, contact_rows, sanity_rows = [], [], [], []
+    speed, loops, contact_rows, sanity_rows, stiff_rows = [], [], [], [], []
     for name, model, q0, m, qpos0, duration in scene_list(args.quick):
         n = int(round(duration / DT))
-        advice = advise(model, SoftContact(stiffness=K, damping=B), q0)
-        rd = robodyn_side(model, q0, duration, args.repeat)
+        law = stable_law(model, q0)
+        advice = advise(model, law, q0)
+        rd = robodyn_side(model, q0, duration, args.repeat, law)
+        stiff = SoftContact(stiffness=STIFF[0], damping=STIFF[1], record=False)
+        dt_stiff = float(f"{0.95 * advise(model, stiff, q0).stable_dt:.2g}")  # just inside the stable step
+        rd_stiff = robodyn_side(model, q0, duration, args.repeat, stiff, dt_stiff)
         mj = mujoco_loops(m, qpos0, n, args.repeat)
         best = max(mj, key=mj.get)
         m.opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
@@ -178,7 +195,12 @@ def main() -> None:
         st_elliptic = mujoco_stats(m, qpos0, n)
         m.opt.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
         st = mujoco_stats(m, qpos0, n)
-        speed.append([name, f"{model.nbodies} / {model.nv}", f"{duration:g}", f"{advice.stable_dt * 1e3:.2f}",
+        stiff_rows.append([name, f"{dt_stiff * 1e3:.3f}", f"{rd_stiff['rate']:,.0f}",
+                           f"{rd_stiff['rate'] * dt_stiff:.1f}", f"{mj[best] * DT:.1f}",
+                           f"{rd_stiff['rate'] * dt_stiff / (mj[best] * DT):.2f}",
+                           f"{rd_stiff['max_penetration'] * 1e3:.2f}", f"{st['max_penetration'] * 1e3:.2f}"])
+        speed.append([name, f"{model.nbodies} / {model.nv}", f"{duration:g}", f"{law.stiffness:,.0f} / {law.damping:.0f}",
+                      f"{advice.stable_dt * 1e3:.2f}",
                       f"{rd['rate']:,.0f}", f"{rd['setup'] * 1e3:.0f}", f"{mj[best]:,.0f}", f"{rd['rate'] / mj[best]:.2f}",
                       f"{mj_elliptic:,.0f}", f"{rd['rate'] / mj_elliptic:.2f}"])
         loops.append([name] + [f"{mj[k]:,.0f}" for k in mj] + [best])
@@ -189,11 +211,16 @@ def main() -> None:
         label, fmt = SANITY[name]
         sanity_rows.append([name, label, fmt(rd["pos"]), fmt(st["pos"]), fmt(st_elliptic["pos"])])
     print(f"machine: {machine()}")
-    print(f"dt = {DT * 1e3:g} ms; robodyn soft contact k = {K:g} N/m, b = {B:g} N s/m per contact (spring-damper, "
-          f"stiction friction), semi-implicit Euler; median of {args.repeat} runs, one thread\n")
-    print(markdown_table(["scene", "bodies / nv", "simulated s", "advisor stable dt ms", "robodyn steps/s",
+    print(f"dt = {DT * 1e3:g} ms; robodyn soft contact (spring-damper, stiction friction) with the stiffest k whose "
+          f"advisor allows 2 ms, b = 0.5 sqrt(k); semi-implicit Euler; median of {args.repeat} runs, one thread\n")
+    print(markdown_table(["scene", "bodies / nv", "simulated s", "robodyn k N/m / b N s/m", "advisor stable dt ms",
+                          "robodyn steps/s",
                           "robodyn setup ms", "MuJoCo default steps/s", "ratio rd/MuJoCo", "MuJoCo elliptic steps/s",
                           "ratio rd/elliptic"], speed))
+    print(f"\nStiff soft contact (k = {STIFF[0]:g} N/m, b = {STIFF[1]:g} N s/m) at the step its advisor allows, "
+          "against MuJoCo at 2 ms: simulated seconds per wall-clock second\n")
+    print(markdown_table(["scene", "robodyn dt ms", "robodyn steps/s", "robodyn sim s / s", "MuJoCo sim s / s",
+                          "ratio", "robodyn max depth mm", "MuJoCo max depth mm"], stiff_rows))
     print("\nMuJoCo (defaults) steps/s by loop; the fastest is the reference above\n")
     print(markdown_table(["scene", "Python loop over mj_step", "mj_step(nstep=n)", "mujoco.rollout", "fastest"], loops))
     print("\nContacts per step (robodyn: detected / carrying force; MuJoCo: d.ncon) and penetration (mm)\n")

@@ -158,6 +158,21 @@ def test_advisor_limit_separates_stable_from_unstable_steps():
     assert stable_step(4e4, 0.0, 1.0) == pytest.approx(2 / np.sqrt(4e4))
 
 
+def test_advisor_sees_a_resting_stack_as_one_system():
+    """Five boxes stacked: the yaw and rocking modes of the chain are faster than any box alone."""
+    stack = robodyn.load("box_stack")
+    contact = robodyn.SoftContact(stiffness=2e4, damping=50.0)
+    limit = advise(stack, contact).stable_dt
+    alone = advise(free_box().combined(ground()), contact).stable_dt
+    assert limit < 0.5 * alone
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        calm = robodyn.simulate(stack, None, None, None, 3.0, 0.9 * limit, contact=contact)
+        shaky = robodyn.simulate(stack, None, None, None, 3.0, 1.3 * limit, contact=contact)
+    assert np.abs(calm.v[-1]).max() < 1e-6
+    assert np.abs(shaky.v[-1]).max() > 1e-2
+
+
 def test_contact_jacobian_gives_the_relative_velocity_at_the_contact():
     rng = np.random.default_rng(3)
     scene = panda_push()

@@ -6,7 +6,10 @@ k, damping b, linearised for Hunt-Crossley) at its up to four lowest extreme poi
 (a box's bottom corners, a capsule's ends, a sphere's centre) and finds the largest dt for which
 semi-implicit Euler on M x'' + C x' + K x = 0 (K = sum k J^T J, C = sum b J^T J over those points,
 J the point Jacobians (3, nv)) has spectral radius <= 1, by bisection on the iteration matrix.
-The smallest effective mass at those points, 1 / lambda_max(J M^-1 J^T), is reported with it.
+In a scene with several moving bodies one may rest on others: a chain of bodies on springs has a
+fastest mode up to 4 times stiffer per unit mass, so M^-1 is scaled by STACKING there. The contacts
+the model already has at q are assembled for the whole model as well (exact for a resting stack),
+and the smaller step wins. The smallest effective mass, 1 / lambda_max(J M^-1 J^T), is reported.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from .scene import collision_geometries
 from .soft import SoftContact
 
 SAFETY = 1.0  # fraction of the stable step beyond which simulate warns
+STACKING = 4.0  # M^-1 scale for bodies that may rest on other moving bodies: a chain's fastest mode
 
 
 def extreme_points(g) -> np.ndarray:
@@ -101,9 +105,12 @@ def advise(model: Model, contact: SoftContact, q=None) -> ContactAdvice:
     weight = float(np.linalg.norm(model.gravity))
     worst = (math.inf, math.inf, "", contact.stiffness, contact.damping)  # (dt, mass, name, k, b)
     seen = {}  # free bodies alike in shape, inertia and contact values give the same answer
+    movable = {model.geometries[k].body for k in collision_geometries(model) if model.geometries[k].body >= 0}
+    stacking = len(movable) > 1  # a body may come to rest on other moving bodies
+    h_contact, in_contact, touching = in_contact_step(model, contact, q, Minv, weight)
     for k in collision_geometries(model):
         g = model.geometries[k]
-        if g.body < 0 or g.kind == "plane":
+        if g.body < 0 or g.kind == "plane" or k in touching:
             continue
         alone = model.joint_types[g.body] == "free" and model.parents[g.body] < 0 and \
             sum(h.body == g.body for h in model.geometries) == 1
@@ -125,7 +132,7 @@ def advise(model: Model, contact: SoftContact, q=None) -> ContactAdvice:
         damp = np.diag([bn, bt, bt])
         K = sum(J[:, dofs].T @ stiff @ J[:, dofs] for J in Js)
         C = sum(J[:, dofs].T @ damp @ J[:, dofs] for J in Js)
-        sub = Minv[np.ix_(dofs, dofs)]
+        sub = Minv[np.ix_(dofs, dofs)] * (STACKING if stacking else 1.0)
         h = semi_implicit_stable_step(sub @ K, sub @ C)
         mass = min(1.0 / max(np.linalg.eigvalsh(J @ Minv @ J.T).max(), 1e-300) for J in Js)
         if alone:
@@ -136,9 +143,43 @@ def advise(model: Model, contact: SoftContact, q=None) -> ContactAdvice:
     for i, name in enumerate(model.body_names):
         if model.joint_types[i] == "free" and any(g.body == i for g in model.geometries):
             resting[name] = contact.linearised(contact.stiffness, contact.damping, weight * model.inertial[i, 0])[2]
+    if h_contact < worst[0]:
+        worst = (h_contact, worst[1], in_contact, contact.stiffness, contact.damping)
     advice = ContactAdvice(worst[3], worst[4], worst[1], worst[2], worst[0], resting)
     advice.initial_penetration = deep_pairs(model, q, resting)
     return advice
+
+
+def in_contact_step(model: Model, contact: SoftContact, q, Minv: np.ndarray,
+                    weight: float) -> tuple[float, str, set[int]]:
+    """Stable step of the whole model with springs at the contacts it has at q (within 1 mm), a
+    geometry in contact, and the geometries in contact: exact for a scene at rest (a stack couples
+    its bodies)."""
+    from .detection import detect_contacts
+
+    found = detect_contacts(model, q, margin=1e-3)
+    if not len(found) or not model.nv:
+        return math.inf, "", set()
+    K, C = np.zeros((model.nv, model.nv)), np.zeros((model.nv, model.nv))
+    heavy = weight * max(model.inertial[:, 0].max(), 1e-12)
+    kn, bn, _ = contact.linearised(contact.stiffness, contact.damping, heavy)
+    kt = kn if contact.tangential_stiffness is None else contact.tangential_stiffness
+    bt = bn if contact.tangential_damping is None else contact.tangential_damping
+    poses = forward_kinematics(model, q).bodies
+    for (a, b), x in zip(found.geometry, found.point):
+        J = np.zeros((3, model.nv))
+        for sign, g in ((1.0, b), (-1.0, a)):
+            body = model.geometries[g].body
+            if body >= 0:
+                T = poses[body]
+                J += sign * point_jacobian(model, q, body, T[:3, :3].T @ (x - T[:3, 3]))
+        K += max(kn, kt) * J.T @ J
+        C += max(bn, bt) * J.T @ J
+    dofs = np.flatnonzero(np.any(K != 0, axis=0))
+    sub = Minv[np.ix_(dofs, dofs)]
+    h = semi_implicit_stable_step(sub @ K[np.ix_(dofs, dofs)], sub @ C[np.ix_(dofs, dofs)])
+    moving = [g for g in found.geometry.ravel().tolist() if model.geometries[g].body >= 0]
+    return h, model.geometries[moving[0]].name if moving else "", set(found.geometry.ravel().tolist())
 
 
 def deep_pairs(model: Model, q, resting: dict) -> list[tuple[str, str, float]]:

@@ -69,6 +69,8 @@ REGULARIZED, STICTION = 0, 1
 LOG_STEP, LOG_GA, LOG_GB, LOG_FEATURE, LOG_POINT, LOG_NORMAL, LOG_GAP, LOG_FORCE = 0, 1, 2, 3, 4, 7, 10, 11
 LOGW = 14
 STATUS_OK, STATUS_CAPACITY = -1, 3
+#: a contact whose label changed is the same contact when its point moved less than this (m) in a step
+MATCH_DISTANCE = 1e-3
 
 
 @jit
@@ -183,30 +185,60 @@ def key_slot(table, ga, gb, feature):
 
 
 @jit
-def previous_slip(table, prev_key, ga, gb, feature):
-    """Index in last step's contacts (keys prev_key) of the same (geometry pair, feature), or -1.
-    (Arrays, not the workspace tuple, are passed: a tuple of arrays costs a reference count each.)"""
+def previous_slip(table, prev_key, prev_slip, nprev, ga, gb, feature, x):
+    """Index in last step's contacts of the same contact, or -1: the same (geometry pair, feature),
+    else the nearest contact of the same pair within MATCH_DISTANCE of point x (a manifold's
+    labels can change while its points stay, e.g. two equal boxes stacked exactly aligned).
+    prev_slip rows are [slip (3), point (3)]. (Arrays, not the workspace tuple, are passed: a tuple
+    of arrays costs a reference count per array.)"""
     mask = table.shape[0] - 1
     h = key_slot(table, ga, gb, feature)
+    any_of_pair = -1
     while table[h] >= 0:
         r = table[h]
-        if prev_key[r, 0] == ga and prev_key[r, 1] == gb and prev_key[r, 2] == feature:
-            return r
+        if prev_key[r, 0] == ga and prev_key[r, 1] == gb:
+            if prev_key[r, 2] == feature:
+                return r
+            any_of_pair = r
         h = (h + 1) & mask
-    return -1
+    if any_of_pair < 0:  # look the pair up by itself
+        h = key_slot(table, ga, gb, -1.0)
+        while table[h] >= 0:
+            r = table[h]
+            if prev_key[r, 0] == ga and prev_key[r, 1] == gb:
+                any_of_pair = r
+                break
+            h = (h + 1) & mask
+    if any_of_pair < 0:
+        return -1
+    r = any_of_pair
+    while r > 0 and prev_key[r - 1, 0] == ga and prev_key[r - 1, 1] == gb:  # the pair's block starts here
+        r -= 1
+    best, best_d = -1, MATCH_DISTANCE * MATCH_DISTANCE
+    while r < nprev and prev_key[r, 0] == ga and prev_key[r, 1] == gb:
+        d = sub(vec3(prev_slip[r], 3), x)
+        if dot(d, d) < best_d:
+            best, best_d = r, dot(d, d)
+        r += 1
+    return best
 
 
 @jit
 def rebuild_table(table, prev_key, n):
-    """Index last step's n contacts (keys prev_key[:n]) by key."""
+    """Index last step's n contacts (keys prev_key[:n]) by (pair, feature), and each pair's first
+    contact by (pair, -1)."""
     mask = table.shape[0] - 1
     table[:] = -1
     for r in range(n):
-        key = prev_key[r]
-        h = key_slot(table, int(key[0]), int(key[1]), key[2])
-        while table[h] >= 0:
-            h = (h + 1) & mask
-        table[h] = r
+        ga, gb = int(prev_key[r, 0]), int(prev_key[r, 1])
+        first = r == 0 or prev_key[r - 1, 0] != ga or prev_key[r - 1, 1] != gb
+        for feature in (prev_key[r, 2], -1.0):
+            if feature < 0.0 and not first:
+                continue
+            h = key_slot(table, ga, gb, feature)
+            while table[h] >= 0:
+                h = (h + 1) & mask
+            table[h] = r
 
 
 @jit
@@ -262,7 +294,7 @@ def soft_forces(scene, kin, found, memory, forces, dt):
         fn = normal_force(law, k, b, -row[6], -vn)
         slip0 = (0.0, 0.0, 0.0)
         if stiction:
-            r = previous_slip(table, prev_key, ga, gb, row[7])
+            r = previous_slip(table, prev_key, prev_slip, memory.nprev[0], ga, gb, row[7], x)
             if r >= 0:
                 s = vec3(prev_slip[r], 0)
                 s_t = sub(s, scale(nrm, dot(s, nrm)))  # into the current tangent plane, length kept
@@ -283,6 +315,7 @@ def soft_forces(scene, kin, found, memory, forces, dt):
         prev_key[c, 0], prev_key[c, 1], prev_key[c, 2] = cgeom[c, 0], cgeom[c, 1], contacts[c, 7]
         for r in range(3):
             prev_slip[c, r] = cslip[c, r]
+            prev_slip[c, 3 + r] = contacts[c, r]
     memory.nprev[0] = n
     if stiction:
         rebuild_table(table, prev_key, n)
@@ -342,7 +375,7 @@ Broad.__doc__ = "The broad phase's sorted order (ng,) and candidate pairs (capac
 Found = namedtuple("Found", "contacts cgeom cforce cslip ncon")
 Found.__doc__ = "This step's contacts (capacity, 8), geometry pairs, forces on b (world), slip states, count."
 Memory = namedtuple("Memory", "prev_key prev_slip nprev table")
-Memory.__doc__ = "Last step's keys (geometry a, b, feature), slip states, count and their hash table."
+Memory.__doc__ = "Last step's keys (geometry a, b, feature), [slip state, point] rows, count and their hash table."
 Forces = namedtuple("Forces", "fext nbody_force")
 Forces.__doc__ = "Body wrenches (nb, 6) in kernel frames and how many contacts carry load."
 ContactWork = namedtuple("ContactWork", "kin broad found memory forces")
@@ -359,7 +392,7 @@ def contact_work(nb: int, ng: int, contacts: int = 64, pairs: int = 256) -> Cont
         Broad(np.arange(ngeo, dtype=np.int64), np.zeros((pairs, 2), dtype=np.int64)),
         Found(np.zeros((contacts, col.CONTACT_WIDTH)), np.zeros((contacts, 2), dtype=np.int64), np.zeros((contacts, 3)),
               np.zeros((contacts, 3)), np.zeros(1, dtype=np.int64)),
-        Memory(np.zeros((contacts, 3)), np.zeros((contacts, 3)), np.zeros(1, dtype=np.int64), table),
+        Memory(np.zeros((contacts, 3)), np.zeros((contacts, 6)), np.zeros(1, dtype=np.int64), table),
         Forces(np.zeros((nb, 6)), np.zeros(1, dtype=np.int64)),
     )
 
