@@ -126,10 +126,11 @@ def test_passive_scene_never_gains_energy(height, spin, tilt, damping):
     traj = robodyn.simulate(scene, None, q0, v0, 0.8, 2.5e-4, contact=robodyn.SoftContact(stiffness=5e4, damping=damping))
     E = energy(scene, traj)
     # kinetic + potential energy outside contact (the springs hold some in contact) never exceeds the start.
-    # Without damping a bounce may gain what the step's contact switching makes (measured 6e-4 of E at
-    # 0.25 ms from 0.5 m; none at 0.1 ms); with any damping, nothing.
+    # Without damping a bounce may gain what switching the spring on at a step makes: measured up to
+    # 2.7e-3 of E here (w dt = 0.11 for the four corner springs); bounded by (w dt)^2 / 4. With any
+    # damping, nothing.
     free = np.setdiff1d(np.arange(len(traj.t) - 1), traj.contacts.step)
-    tolerance = 1e-3 if damping == 0.0 else 1e-6
+    tolerance = (np.sqrt(4 * 5e4 / 1.0) * 2.5e-4) ** 2 / 4 if damping == 0.0 else 1e-6
     assert np.all(E[free] <= E[0] + tolerance * max(abs(E[0]), 1.0))
 
 
