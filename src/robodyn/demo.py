@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from .calibration.demo import run_calibration_demo
+from .contact.demo import run_contact_demo
 from .control.study import compare_controllers
 from .dynamics import coriolis_matrix, forward_dynamics, gravity_torques, inverse_dynamics, mass_matrix
 from .identification.demo import run_identification_demo
@@ -45,6 +46,9 @@ def run_demo(out_dir: str = "out/demo") -> int:
     print(study.summary())
     files = study.write_plots(Path(out_dir) / "control")
     print(f"plots: {len(files)} PNG files in {Path(out_dir) / 'control'}")
+
+    section("contact: soft contact against analytic cases, the Panda pushing a box")
+    print(run_contact_demo(str(Path(out_dir) / "contact")))
 
     section("identification: excite, record, identify, control with the identified model")
     print(run_identification_demo(model, out_dir))

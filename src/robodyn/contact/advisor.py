@@ -107,7 +107,7 @@ def advise(model: Model, contact: SoftContact, q=None) -> ContactAdvice:
     seen = {}  # free bodies alike in shape, inertia and contact values give the same answer
     movable = {model.geometries[k].body for k in collision_geometries(model) if model.geometries[k].body >= 0}
     stacking = len(movable) > 1  # a body may come to rest on other moving bodies
-    h_contact, in_contact, touching = in_contact_step(model, contact, q, Minv, weight)
+    h_contact, in_contact, touching, m_contact = in_contact_step(model, contact, q, Minv, weight)
     for k in collision_geometries(model):
         g = model.geometries[k]
         if g.body < 0 or g.kind == "plane" or k in touching:
@@ -144,28 +144,29 @@ def advise(model: Model, contact: SoftContact, q=None) -> ContactAdvice:
         if model.joint_types[i] == "free" and any(g.body == i for g in model.geometries):
             resting[name] = contact.linearised(contact.stiffness, contact.damping, weight * model.inertial[i, 0])[2]
     if h_contact < worst[0]:
-        worst = (h_contact, worst[1], in_contact, contact.stiffness, contact.damping)
+        worst = (h_contact, m_contact, in_contact, contact.stiffness, contact.damping)
     advice = ContactAdvice(worst[3], worst[4], worst[1], worst[2], worst[0], resting)
     advice.initial_penetration = deep_pairs(model, q, resting)
     return advice
 
 
 def in_contact_step(model: Model, contact: SoftContact, q, Minv: np.ndarray,
-                    weight: float) -> tuple[float, str, set[int]]:
+                    weight: float) -> tuple[float, str, set[int], float]:
     """Stable step of the whole model with springs at the contacts it has at q (within 1 mm), a
-    geometry in contact, and the geometries in contact: exact for a scene at rest (a stack couples
-    its bodies)."""
+    geometry in contact, the geometries in contact and the smallest effective mass (kg) at those
+    contacts: exact for a scene at rest (a stack couples its bodies)."""
     from .detection import detect_contacts
 
     found = detect_contacts(model, q, margin=1e-3)
     if not len(found) or not model.nv:
-        return math.inf, "", set()
+        return math.inf, "", set(), math.inf
     K, C = np.zeros((model.nv, model.nv)), np.zeros((model.nv, model.nv))
     heavy = weight * max(model.inertial[:, 0].max(), 1e-12)
     kn, bn, _ = contact.linearised(contact.stiffness, contact.damping, heavy)
     kt = kn if contact.tangential_stiffness is None else contact.tangential_stiffness
     bt = bn if contact.tangential_damping is None else contact.tangential_damping
     poses = forward_kinematics(model, q).bodies
+    lightest = math.inf
     for (a, b), x in zip(found.geometry, found.point):
         J = np.zeros((3, model.nv))
         for sign, g in ((1.0, b), (-1.0, a)):
@@ -173,13 +174,14 @@ def in_contact_step(model: Model, contact: SoftContact, q, Minv: np.ndarray,
             if body >= 0:
                 T = poses[body]
                 J += sign * point_jacobian(model, q, body, T[:3, :3].T @ (x - T[:3, 3]))
+        lightest = min(lightest, 1.0 / max(np.linalg.eigvalsh(J @ Minv @ J.T).max(), 1e-300))
         K += max(kn, kt) * J.T @ J
         C += max(bn, bt) * J.T @ J
     dofs = np.flatnonzero(np.any(K != 0, axis=0))
     sub = Minv[np.ix_(dofs, dofs)]
     h = semi_implicit_stable_step(sub @ K[np.ix_(dofs, dofs)], sub @ C[np.ix_(dofs, dofs)])
     moving = [g for g in found.geometry.ravel().tolist() if model.geometries[g].body >= 0]
-    return h, model.geometries[moving[0]].name if moving else "", set(found.geometry.ravel().tolist())
+    return h, model.geometries[moving[0]].name if moving else "", set(found.geometry.ravel().tolist()), lightest
 
 
 def deep_pairs(model: Model, q, resting: dict) -> list[tuple[str, str, float]]:
