@@ -206,16 +206,10 @@ def test_contact_jacobian_gives_the_relative_velocity_at_the_contact():
 
 
 def test_panda_under_computed_torque_pushes_the_box():
-    from robodyn.control import ComputedTorque, via_points
+    from robodyn.control import ComputedTorque
+    from robodyn.robots.scenes import panda_push_motion
 
-    scene, robot = panda_push(), panda_with_capsules()
-    home = robot.named_configurations["home"]
-    high = reach(robot, home, "panda_hand_tcp", (0.38, 0.0, 0.25))
-    low = reach(robot, high, "panda_hand_tcp", (0.38, 0.0, 0.06))
-    pushed = reach(robot, low, "panda_hand_tcp", (0.62, 0.0, 0.06))
-    ref = via_points([home, high, low, pushed, pushed], [0.0, 0.8, 1.4, 2.4, 2.8])
-    q0 = scene.initial_configuration()
-    q0[:7] = home
+    scene, robot, ref, q0 = panda_push_motion()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the advisor's hand estimate is conservative for a pushing hand
         traj = robodyn.simulate(scene, ComputedTorque.from_bandwidth(robot, omega=30.0), q0, None, 2.8, 1e-3,

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..robots.scenes import free_box, ground, panda_push, panda_with_capsules, reach
+from ..robots.scenes import free_box, ground, panda_push_motion
 from ..simulation import simulate
 from .advisor import advise
 from .soft import SoftContact
@@ -52,16 +52,9 @@ def run_contact_demo(out_dir: str) -> str:
     lines.append(f"box at rest on a 15 deg incline, mu = 0.5, stiction: drifts {drift * 1e6:.3g} um in 10 s "
                  "(MuJoCo 4.0.1 default, measured: 970 um/s)")
 
-    scene, robot = panda_push(), panda_with_capsules()
-    home = robot.named_configurations["home"]
-    high = reach(robot, home, "panda_hand_tcp", (0.38, 0.0, 0.25))
-    low = reach(robot, high, "panda_hand_tcp", (0.38, 0.0, 0.06))
-    pushed = reach(robot, low, "panda_hand_tcp", (0.62, 0.0, 0.06))
-    from ..control import ComputedTorque, via_points
+    from ..control import ComputedTorque
 
-    ref = via_points([home, high, low, pushed, pushed], [0.0, 0.8, 1.4, 2.4, 2.8])
-    q0 = scene.initial_configuration()
-    q0[:7] = home
+    scene, robot, ref, q0 = panda_push_motion()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the advisor's estimate for the hand is conservative here
         push = simulate(scene, ComputedTorque.from_bandwidth(robot, omega=30.0), q0, None, 2.8, 1e-3, reference=ref,

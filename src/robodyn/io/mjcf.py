@@ -62,7 +62,7 @@ from ..errors import MJCFError, ModelError, nearest_names
 from ..model.builder import ModelBuilder
 from ..model.inertia import parameters_from_inertia, physical_violations
 from ..model.model import Model
-from ..model.spatial import matrix_to_quaternion, quaternion_to_matrix
+from ..model.spatial import matrix_to_quaternion, quaternion_to_matrix, transform
 from .xmltree import Element, XMLParseError, parse_xml
 
 Array = np.ndarray
@@ -95,15 +95,6 @@ def _z_to_vector(vec: Array) -> Array:
     s = np.linalg.norm(axis)
     axis = np.array([1.0, 0.0, 0.0]) if s < 1e-10 else axis / s
     return _axis_angle_matrix(axis, math.atan2(s, vec[2]))
-
-
-def _transform(R: Array | None = None, p: Array | None = None) -> Array:
-    T = np.eye(4)
-    if R is not None:
-        T[:3, :3] = R
-    if p is not None:
-        T[:3, 3] = p
-    return T
 
 
 def _geom_mass_inertia(kind: str, size: Array, density: float, mass: float | None) -> tuple[float, Array]:
@@ -255,7 +246,7 @@ class _Context:
         return _z_to_vector(v / np.linalg.norm(v))
 
     def pose(self, el: Element, attrs: dict) -> Array:
-        return _transform(self.rotation(el, attrs), self.numbers(el, attrs, "pos", 3, (0.0, 0.0, 0.0)))
+        return transform(self.rotation(el, attrs), self.numbers(el, attrs, "pos", 3, (0.0, 0.0, 0.0)))
 
     # -------------------------------------------------------------- defaults
     def resolved(self, el: Element, childclass: str | None) -> dict:
@@ -589,8 +580,8 @@ class _Loader:
             b.add_link(link, phi if last else None, where=where)
             p = s["pos"]
             lo, hi = s["limits"]
-            b.add_joint(s["name"], s["type"], prev, link, origin=origin @ _transform(None, p), axis=s["axis"],
-                        offset=_transform(None, -p), lower=lo, upper=hi, viscous=s["damping"],
+            b.add_joint(s["name"], s["type"], prev, link, origin=origin @ transform(None, p), axis=s["axis"],
+                        offset=transform(None, -p), lower=lo, upper=hi, viscous=s["damping"],
                         coulomb=s["frictionloss"], armature=s["armature"], where=ctx.where(joints[k]))
             self.joints.append(_JointInfo(s["name"], s["type"], s["ref"]))
             self.nqpos += 1
@@ -683,7 +674,7 @@ class _Loader:
             if half < _EPS:
                 raise ctx.error(el, "fromto points coincide")
             size = np.array([size[0], half, 0.0]) if kind in ("capsule", "cylinder") else np.array([size[0], size[0], half])
-            T = _transform(_z_to_vector(vec / (2 * half)), (fromto[:3] + fromto[3:]) / 2)
+            T = transform(_z_to_vector(vec / (2 * half)), (fromto[:3] + fromto[3:]) / 2)
         else:
             T = ctx.pose(el, attrs)
         need = {"sphere": 1, "capsule": 2, "cylinder": 2, "box": 3, "ellipsoid": 3}.get(kind, 0)
@@ -786,7 +777,7 @@ class _Loader:
             vec = fromto[:3] - fromto[3:]
             n = np.linalg.norm(vec)
             R = _z_to_vector(vec / n) if n > _EPS else np.eye(3)
-            T = _transform(R, (fromto[:3] + fromto[3:]) / 2)
+            T = transform(R, (fromto[:3] + fromto[3:]) / 2)
         else:
             T = self.ctx.pose(el, a)
         self.sites.append((el.get("name"), link, prefix @ T))

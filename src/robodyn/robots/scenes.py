@@ -120,3 +120,20 @@ def panda_push(box_mass: float = 1.0, friction: float = 0.5) -> Model:
     robot = panda_with_capsules()
     scene = robot.combined(free_box("box", mass=box_mass, position=(0.55, 0.0, 0.05), friction=friction))
     return scene.combined(ground(friction=friction))
+
+
+def panda_push_motion(duration: float = 2.8):
+    """The Panda pushing the box of `panda_push`: (scene, robot, reference, q0). The hand goes above
+    the floor behind the box, down to 6 cm, then 0.24 m along +x (the box moves ~0.16 m)."""
+    from ..control import via_points
+
+    scene, robot = panda_push(), panda_with_capsules()
+    home = robot.named_configurations["home"]
+    high = reach(robot, home, "panda_hand_tcp", (0.38, 0.0, 0.25))
+    low = reach(robot, high, "panda_hand_tcp", (0.38, 0.0, 0.06))
+    pushed = reach(robot, low, "panda_hand_tcp", (0.62, 0.0, 0.06))
+    s = duration / 2.8
+    ref = via_points([home, high, low, pushed, pushed], [0.0, 0.8 * s, 1.4 * s, 2.4 * s, 2.8 * s])
+    q0 = scene.initial_configuration()
+    q0[:7] = home
+    return scene, robot, ref, q0
