@@ -458,38 +458,122 @@ def brute_pairs(boxes, static):
     return set(zip(i.tolist(), j.tolist(), strict=True)) if n else set()
 
 
-def run_broad(boxes, static, order, cap=16):
+def run_broad(boxes, static, order, cap=16, work=None):
     pairs = np.zeros((cap, 2), np.int64)
     while True:
-        n = col.broad_phase(boxes, len(boxes), static, order, pairs)
+        if work is None:
+            n = col.broad_phase(boxes, len(boxes), static, order, pairs)
+        else:
+            n = col.broad_phase(boxes, len(boxes), static, order, pairs, work)
         if n >= 0:
             break
         assert -n > len(pairs)
         pairs = np.zeros((-n, 2), np.int64)
+    return checked(pairs, n, order, len(boxes))
+
+
+def checked(pairs, n, order, nbox):
     assert (pairs[:n, 0] < pairs[:n, 1]).all()
     found = set(map(tuple, pairs[:n].tolist()))
     assert len(found) == n, "a pair reported twice"
-    assert sorted(order.tolist()) == list(range(len(boxes)))
+    assert sorted(order.tolist()) == list(range(nbox))
     return found
 
 
-@pytest.mark.parametrize("n", [10, 37, 150, 500])
-def test_broad_phase_equals_brute_force(n):
-    rng = np.random.default_rng(n)
-    centres = rng.uniform(0, 3.0 * n ** (1 / 3), (n, 3))
+def scene(kind, n, rng):
+    """Boxes (n, 6) and static flags: 'sparse' (a cloud with gaps), 'dense' (a packed cloud: the
+    grid), 'row' (spread along y: the sweep along y), 'mixed' (a dense cloud with a few huge boxes
+    and points); with a floor plane, a tilted plane and a wall (x bounded below), some static."""
+    if kind == "row":
+        centres = np.c_[rng.uniform(0, 2, n), np.arange(n) * 0.9, rng.uniform(0, 2, n)]
+    else:
+        side = (3.0 if kind == "sparse" else 0.9) * n ** (1 / 3)
+        centres = rng.uniform(0, side, (n, 3))
     half = rng.uniform(0.05, 0.8, (n, 3))
+    if kind == "mixed":
+        half[rng.uniform(size=n) < 0.03] *= 8.0  # past SPAN_MAX cells: tested against all
+        half[rng.uniform(size=n) < 0.05] = 0.0  # points
     static = rng.uniform(size=n) < 0.2
     boxes = np.c_[centres - half, centres + half]
     boxes[0] = [-np.inf] * 3 + [np.inf, np.inf, 1.0]  # a floor plane (static)
     boxes[1] = [-np.inf] * 3 + [np.inf] * 3  # a tilted plane (dynamic, as on a moving body)
-    static[0], static[1] = True, False
+    boxes[2] = [2.0, -np.inf, -np.inf] + [np.inf] * 3  # a wall, normal -x
+    static[0], static[1], static[2] = True, False, True
+    return boxes, static
+
+
+def moved(rng, boxes, scale=0.05):
+    boxes = boxes.copy()
+    d = rng.normal(scale=scale, size=(len(boxes) - 3, 3))
+    boxes[3:, :3] += d
+    boxes[3:, 3:] += d
+    return boxes
+
+
+@pytest.mark.parametrize("kind", ["sparse", "dense", "row", "mixed"])
+@pytest.mark.parametrize("n", [10, 37, 150, 500, 1000])
+def test_broad_phase_equals_brute_force(kind, n):
+    rng = np.random.default_rng(n + 7919 * len(kind))
+    boxes, static = scene(kind, n, rng)
     order = np.arange(n, dtype=np.int64)
-    assert run_broad(boxes, static, order) == brute_pairs(boxes, static)
-    for _ in range(5):  # small motions: the previous order, nearly sorted
-        d = rng.normal(scale=0.05, size=(n - 2, 3))
-        boxes = boxes.copy()
-        boxes[2:, :3] += d
-        boxes[2:, 3:] += d
-        assert run_broad(boxes, static, order) == brute_pairs(boxes, static)
-    rng.shuffle(order)  # any permutation works, from scratch
-    assert run_broad(boxes, static, order, cap=1) == brute_pairs(boxes, static)
+    work = np.zeros(col.broad_work_size(n), np.int64)
+    assert run_broad(boxes, static, order, work=work) == brute_pairs(boxes, static)
+    for _ in range(5):  # small motions: the previous order, nearly sorted, the work array reused
+        boxes = moved(rng, boxes)
+        assert run_broad(boxes, static, order, work=work) == brute_pairs(boxes, static)
+    rng.shuffle(order)  # any permutation works, from scratch; capacity 1: grow and retry
+    expect = brute_pairs(boxes, static)
+    assert run_broad(boxes, static, order, cap=1) == expect  # work allocated per call
+    assert run_broad(boxes, static, order, cap=1, work=np.zeros(3, np.int64)) == expect  # too short: allocated
+
+
+@pytest.mark.parametrize("kind", ["sparse", "dense", "row", "mixed"])
+def test_each_broad_phase_path_equals_brute_force(kind):
+    """The sweep along each axis and the grid, whichever broad_phase would choose."""
+    rng = np.random.default_rng(3 + len(kind))
+    n = 400
+    boxes, static = scene(kind, n, rng)
+    expect = brute_pairs(boxes, static)
+    work = np.zeros(col.broad_work_size(n), np.int64)
+    for _ in range(3):
+        for axis in range(3):
+            order = rng.permutation(n).astype(np.int64)
+            pairs = np.zeros((30 * n, 2), np.int64)
+            count = col._sweep(boxes, n, static, order, pairs, axis)
+            assert checked(pairs, count, order, n) == expect
+            keys = boxes[order, axis]
+            assert (keys[1:] >= keys[:-1]).all()
+        pairs = np.zeros((30 * n, 2), np.int64)
+        count = col._grid(boxes, n, static, pairs, work)
+        assert checked(pairs, count, np.arange(n), n) == expect
+        boxes = moved(rng, boxes)
+        expect = brute_pairs(boxes, static)
+
+
+def test_broad_phase_chooses_grid_for_piles_and_sweep_for_rows():
+    rng = np.random.default_rng(1)
+    dense, _ = scene("dense", 1000, rng)
+    row, _ = scene("row", 1000, rng)
+    assert col._sweep_axis(dense, 1000)[1] > col.SWEEP_NEIGHBOURS
+    axis, k = col._sweep_axis(row, 1000)
+    assert axis == 1 and k < col.SWEEP_NEIGHBOURS
+    assert col.broad_work_size(col.SWEEP_MAX) == 1 < col.broad_work_size(col.SWEEP_MAX + 1)
+
+
+def test_grid_degenerate_scenes():
+    """Cells that share a packed key (2^21 cells apart), equal points (no cell size: the sweep),
+    only planes, and capacity overflow on the grid path."""
+    rng = np.random.default_rng(2)
+    n = 200
+    centres = rng.uniform(0, 4, (n, 3))
+    centres[n // 2:, 0] += (1 << 21) * col.CELL_SCALE * 1.0  # 2^21 cells away (cell = 1.5 x extent 1)
+    boxes = np.c_[centres - 0.5, centres + 0.5]
+    static = np.zeros(n, bool)
+    for b in (boxes, np.zeros((n, 6)), np.tile([-np.inf] * 3 + [np.inf] * 3, (n, 1))):
+        expect = brute_pairs(b, static)
+        pairs = np.zeros((len(expect) + 1, 2), np.int64)
+        count = col._grid(b, n, static, pairs, np.zeros(col.broad_work_size(n), np.int64))
+        assert count == col._NO_GRID or checked(pairs, count, np.arange(n), n) == expect
+        assert run_broad(b, static, np.arange(n, dtype=np.int64), cap=1) == expect
+    pairs = np.zeros((5, 2), np.int64)
+    assert col._grid(boxes, n, static, pairs, np.zeros(col.broad_work_size(n), np.int64)) == -len(brute_pairs(boxes, static))

@@ -1,5 +1,6 @@
-"""Collision detection for contact: narrow phase between primitive pairs, AABBs and a
-sweep-and-prune broad phase. Allocation-free numba kernels over tuples and caller arrays.
+"""Collision detection for contact: narrow phase between primitive pairs, AABBs and a broad
+phase (sweep and prune for small scenes, a uniform grid for large ones). Allocation-free numba
+kernels over tuples and caller arrays.
 
 Geometry, as the kernels take it: (code, size, R, p)
 
@@ -35,6 +36,8 @@ box (deepest point depth along the segment, not the least translation).
 from __future__ import annotations
 
 import math
+
+import numpy as np
 
 from ..kernels.spatial import add, cross, dot, jit, mul_mtv, mul_mv, scale, sub
 
@@ -844,24 +847,24 @@ def aabb(c, s, R, p, margin, out, row):
 
 
 @jit
-def _heapsort(boxes, n, order):
-    """Sort order[:n] by boxes[order, 0] (in place)."""
+def _heapsort(boxes, n, order, axis):
+    """Sort order[:n] by boxes[order, axis] (in place)."""
     for start in range(n // 2 - 1, -1, -1):
-        _sift(boxes, order, start, n)
+        _sift(boxes, order, start, n, axis)
     for end in range(n - 1, 0, -1):
         order[0], order[end] = order[end], order[0]
-        _sift(boxes, order, 0, end)
+        _sift(boxes, order, 0, end, axis)
 
 
 @jit
-def _sift(boxes, order, root, end):
+def _sift(boxes, order, root, end, axis):
     while True:
         child = 2 * root + 1
         if child >= end:
             return
-        if child + 1 < end and boxes[order[child + 1], 0] > boxes[order[child], 0]:
+        if child + 1 < end and boxes[order[child + 1], axis] > boxes[order[child], axis]:
             child += 1
-        if boxes[order[child], 0] > boxes[order[root], 0]:
+        if boxes[order[child], axis] > boxes[order[root], axis]:
             order[root], order[child] = order[child], order[root]
             root = child
         else:
@@ -869,50 +872,298 @@ def _sift(boxes, order, root, end):
 
 
 @jit
-def _sort_order(boxes, n, order):
-    """Insertion sort of order[:n] by min x (linear when nearly sorted: last step's order);
-    falls back to heapsort after 8 n + 64 moves."""
+def _sort_order(boxes, n, order, axis):
+    """Insertion sort of order[:n] by the min along axis (linear when nearly sorted: last step's
+    order); falls back to heapsort after 8 n + 64 moves."""
     budget = 8 * n + 64
     moves = 0
     for a in range(1, n):
         i = order[a]
-        key = boxes[i, 0]
+        key = boxes[i, axis]
         b = a - 1
-        while b >= 0 and boxes[order[b], 0] > key:
+        while b >= 0 and boxes[order[b], axis] > key:
             order[b + 1] = order[b]
             b -= 1
         moves += a - 1 - b
         order[b + 1] = i
         if moves > budget:
-            _heapsort(boxes, n, order)
+            _heapsort(boxes, n, order, axis)
             return
 
 
-@jit
-def broad_phase(boxes, nbox, is_static, order, pairs):
-    """Candidate pairs by sweep and prune along x over AABB rows boxes[:nbox] ([min, max]).
+#: scenes of at most this many boxes use the sweep and prune, larger ones the uniform grid
+SWEEP_MAX = 48
+#: larger scenes sweep when the best axis promises at most this many neighbours per box, else use the grid
+SWEEP_NEIGHBOURS = 48.0
+#: grid cell edge / median of the boxes' largest extents
+CELL_SCALE = 1.5
+#: a box spanning more cells than this along an axis (or not finite) is tested against every box
+SPAN_MAX = 4
+#: grid entries (box, cell) budgeted per box; boxes past the budget are tested against every box
+ENTRIES_PER_BOX = 16
+_KEY_BITS = 21
+_KEY_MASK = (1 << _KEY_BITS) - 1
+_COORD_LIMIT = float(1 << 50)  # cell coordinates beyond this: the box is tested against every box
+_GOLDEN = -7046029254386353131  # 0x9E3779B97F4A7C15 as a signed 64-bit integer
 
-    order: int64 (nbox,) permutation, last call's sorted order (arange on the first call),
-    updated in place. is_static: bool (nbox,), static-static pairs are skipped. Writes pairs
-    (i, j), i < j, of overlapping boxes (closed intervals on all 3 axes) into pairs (cap, 2)
-    int64 and returns their number, or -number when it exceeds the capacity (only the first
-    cap were written: grow pairs and call again); rows past the count are scratch. Infinite boxes (planes) sort first and sweep
-    against everything."""
-    _sort_order(boxes, nbox, order)
+
+@jit
+def _grid_sizes(n):
+    """(entry budget, largest hash table: a power of two, at least twice the entries) for n boxes."""
+    e = ENTRIES_PER_BOX * n + 64
+    t = 64
+    while t < 2 * e:
+        t *= 2
+    return e, t
+
+
+@jit
+def broad_work_size(nbox):
+    """Length of the int64 work array `broad_phase` needs for nbox boxes (1 when it sweeps)."""
+    if nbox <= SWEEP_MAX:
+        return 1
+    e, t = _grid_sizes(nbox)
+    return 9 * nbox + 2 * e + t + 1
+
+
+@jit
+def broad_phase(boxes, nbox, is_static, order, pairs, work=None):
+    """Candidate pairs of overlapping AABB rows boxes[:nbox] ([min, max], closed intervals on all
+    3 axes): pairs (i, j), i < j, written into pairs (cap, 2) int64; returns their number, or
+    -number when it exceeds the capacity (only the first cap were written: grow pairs and call
+    again); rows past the count are scratch. is_static: bool (nbox,), static-static pairs are
+    skipped. Boxes with infinite sides (planes) pair with every box they overlap.
+
+    order: int64 (nbox,) permutation, last call's order (arange on the first call), updated in
+    place. work: int64 array of broad_work_size(nbox), scratch (None or shorter: allocated per
+    call, so pass one in a loop). Up to SWEEP_MAX boxes: sweep and prune along x (`_sweep`, order
+    kept sorted by min x: insertion sort, linear from last step's order). More: the sweep along
+    the axis of fewest expected neighbours when that is at most SWEEP_NEIGHBOURS per box (spread
+    out scenes: rows, layers), else a uniform grid (`_grid`, time linear in the boxes for boxes of
+    comparable sizes, order untouched)."""
+    if nbox <= SWEEP_MAX:
+        return _sweep(boxes, nbox, is_static, order, pairs, 0)
+    axis, neighbours = _sweep_axis(boxes, nbox)
+    if neighbours <= SWEEP_NEIGHBOURS:
+        return _sweep(boxes, nbox, is_static, order, pairs, axis)
+    if work is None:  # noqa: SIM108 - a branch numba prunes when work is omitted
+        w = np.empty(broad_work_size(nbox), np.int64)
+    else:
+        w = work
+    if w.shape[0] < broad_work_size(nbox):
+        w = np.empty(broad_work_size(nbox), np.int64)
+    count = _grid(boxes, nbox, is_static, pairs, w)
+    if count == _NO_GRID:
+        return _sweep(boxes, nbox, is_static, order, pairs, axis)
+    return count
+
+
+@jit
+def _sweep_axis(boxes, n):
+    """(axis, expected neighbours per box) of the best sweep: for each axis, the finite boxes'
+    count times their mean extent over the spread of their centres plus that extent (the share of
+    boxes whose interval meets a given one's, for centres spread evenly)."""
+    best, best_axis = INF, 0
+    for a in range(3):
+        lo, hi, total, m = INF, -INF, 0.0, 0
+        for i in range(n):
+            e = boxes[i, 3 + a] - boxes[i, a]
+            if e < INF:
+                c = boxes[i, a] + boxes[i, 3 + a]
+                lo, hi = min(lo, c), max(hi, c)
+                total += e
+                m += 1
+        if m == 0:
+            return 0, 0.0
+        mean = total / m
+        k = m * mean / (0.5 * (hi - lo) + mean) if mean > 0.0 else 0.0
+        if k < best:
+            best, best_axis = k, a
+    return best_axis, best
+
+
+@jit
+def _sweep(boxes, nbox, is_static, order, pairs, axis):
+    """broad_phase by sweep and prune along axis: order (a permutation of 0..nbox-1, last call's
+    order) is sorted by the min along axis in place, then each box is tested against those that
+    start before it ends. About n^(2/3) neighbours per box in a cubic pile: for small or spread
+    out scenes. Infinite boxes (planes) sort first and sweep against everything."""
+    _sort_order(boxes, nbox, order, axis)
+    a1, a2 = (axis + 1) % 3, (axis + 2) % 3
     cap = pairs.shape[0]
     count = 0
     for a in range(nbox):
         i = order[a]
-        xmax, y0, y1, z0, z1 = boxes[i, 3], boxes[i, 1], boxes[i, 4], boxes[i, 2], boxes[i, 5]
+        amax, y0, y1, z0, z1 = boxes[i, 3 + axis], boxes[i, a1], boxes[i, 3 + a1], boxes[i, a2], boxes[i, 3 + a2]
         si = is_static[i]
         for b in range(a + 1, nbox):
             j = order[b]
-            if boxes[j, 0] > xmax:
+            if boxes[j, axis] > amax:
                 break
             # branch-free: write the pair at the next row always and advance only on overlap
-            # (the test's outcome is unpredictable among x-neighbours)
-            ov = ((y0 <= boxes[j, 4]) & (boxes[j, 1] <= y1) & (z0 <= boxes[j, 5]) & (boxes[j, 2] <= z1)
+            # (the test's outcome is unpredictable among sweep neighbours)
+            ov = ((y0 <= boxes[j, 3 + a1]) & (boxes[j, a1] <= y1) & (z0 <= boxes[j, 3 + a2]) & (boxes[j, a2] <= z1)
                   & ~(si & is_static[j]))
+            if count < cap:
+                pairs[count, 0] = min(i, j)
+                pairs[count, 1] = max(i, j)
+            count += 1 if ov else 0
+    return count if count <= cap else -count
+
+
+_NO_GRID = -(1 << 62)  # _grid's answer when no cell size exists (every box infinite or a point)
+
+
+@jit
+def _select(a, m, k):
+    """The k-th smallest of a[:m] (0-based; a reordered in place): Hoare's quickselect."""
+    lo, hi = 0, m - 1
+    while lo < hi:
+        mid = (lo + hi) // 2  # median of three as pivot
+        x, y, z = a[lo], a[mid], a[hi]
+        pivot = max(min(x, y), min(max(x, y), z))
+        i, j = lo, hi
+        while i <= j:
+            while a[i] < pivot:
+                i += 1
+            while a[j] > pivot:
+                j -= 1
+            if i <= j:
+                a[i], a[j] = a[j], a[i]
+                i += 1
+                j -= 1
+        if k <= j:
+            hi = j
+        elif k >= i:
+            lo = i
+        else:
+            return a[k]
+    return a[k]
+
+
+@jit
+def _key(cx, cy, cz):
+    """A cell's packed coordinates (each modulo 2^21: cells that far apart share a key, harmless
+    as boxes in the grid span at most SPAN_MAX cells)."""
+    return ((cx & _KEY_MASK) << (2 * _KEY_BITS)) | ((cy & _KEY_MASK) << _KEY_BITS) | (cz & _KEY_MASK)
+
+
+@jit
+def _bucket(key, bits):
+    """Hash table slot of a packed cell key (Fibonacci hashing: the top bits of key * golden)."""
+    return ((key * _GOLDEN) >> (64 - bits)) & ((1 << bits) - 1)
+
+
+@jit
+def _grid(boxes, n, is_static, pairs, work):
+    """broad_phase on a uniform grid of cell edge h = CELL_SCALE x the median largest box extent.
+
+    Each box goes into the cells it overlaps (at most SPAN_MAX per axis and ENTRIES_PER_BOX n
+    entries in all; a box beyond, or infinite, is "big": tested against every other box), the
+    entries bucketed by a counting sort on a hash of the cell. Two boxes sharing a cell are tested
+    in that cell only if it is the lowest cell they share (the componentwise max of their lowest
+    cells), so that each pair is found once. Returns as broad_phase, or _NO_GRID."""
+    ecap, tmax = _grid_sizes(n)
+    ext = work[0:n].view(np.float64)
+    big = work[n:2 * n]
+    bigs = work[2 * n:3 * n]
+    cell = work[3 * n:9 * n]  # per box: lowest cell (3), highest cell (3)
+    skey = work[9 * n:9 * n + ecap]
+    sbox = work[9 * n + ecap:9 * n + 2 * ecap]
+    cnt = work[9 * n + 2 * ecap:9 * n + 2 * ecap + tmax + 1]
+    # the cell size: median of the finite boxes' largest extents
+    m = 0
+    for i in range(n):
+        e = max(boxes[i, 3] - boxes[i, 0], max(boxes[i, 4] - boxes[i, 1], boxes[i, 5] - boxes[i, 2]))
+        if e < INF:  # False for inf and nan
+            ext[m] = e
+            m += 1
+    if m == 0:
+        return _NO_GRID
+    h = CELL_SCALE * _select(ext, m, m // 2)
+    if not (h > 0.0 and h < INF):
+        return _NO_GRID
+    inv = 1.0 / h
+    # the boxes' cell ranges, and which are big
+    nbig, nent = 0, 0
+    for i in range(n):
+        f0, f1, f2 = boxes[i, 0] * inv, boxes[i, 1] * inv, boxes[i, 2] * inv
+        g0, g1, g2 = boxes[i, 3] * inv, boxes[i, 4] * inv, boxes[i, 5] * inv
+        cells = 0
+        if ((f0 > -_COORD_LIMIT) & (f1 > -_COORD_LIMIT) & (f2 > -_COORD_LIMIT)
+                & (g0 < _COORD_LIMIT) & (g1 < _COORD_LIMIT) & (g2 < _COORD_LIMIT)):
+            x0, y0, z0 = int(math.floor(f0)), int(math.floor(f1)), int(math.floor(f2))
+            x1, y1, z1 = int(math.floor(g0)), int(math.floor(g1)), int(math.floor(g2))
+            if x1 - x0 < SPAN_MAX and y1 - y0 < SPAN_MAX and z1 - z0 < SPAN_MAX:
+                cells = (x1 - x0 + 1) * (y1 - y0 + 1) * (z1 - z0 + 1)
+                cell[6 * i], cell[6 * i + 1], cell[6 * i + 2] = x0, y0, z0
+                cell[6 * i + 3], cell[6 * i + 4], cell[6 * i + 5] = x1, y1, z1
+        if cells == 0 or nent + cells > ecap:
+            big[i] = 1
+            bigs[nbig] = i
+            nbig += 1
+        else:
+            big[i] = 0
+            nent += cells
+    # the entries (box, cell) by hash slot (counting sort): afterwards slot t holds [cnt[t - 1], cnt[t])
+    bits = 6
+    while (1 << bits) < nent:
+        bits += 1
+    tsize = 1 << bits
+    cnt[:tsize + 1] = 0
+    for i in range(n):
+        if big[i]:
+            continue
+        for cx in range(cell[6 * i], cell[6 * i + 3] + 1):  # (no slices: each costs a reference count)
+            for cy in range(cell[6 * i + 1], cell[6 * i + 4] + 1):
+                for cz in range(cell[6 * i + 2], cell[6 * i + 5] + 1):
+                    cnt[_bucket(_key(cx, cy, cz), bits) + 1] += 1
+    for t in range(tsize):
+        cnt[t + 1] += cnt[t]
+    for i in range(n):
+        if big[i]:
+            continue
+        for cx in range(cell[6 * i], cell[6 * i + 3] + 1):  # (no slices: each costs a reference count)
+            for cy in range(cell[6 * i + 1], cell[6 * i + 4] + 1):
+                for cz in range(cell[6 * i + 2], cell[6 * i + 5] + 1):
+                    k = _key(cx, cy, cz)
+                    t = _bucket(k, bits)
+                    r = cnt[t]
+                    skey[r], sbox[r] = k, i
+                    cnt[t] = r + 1
+    cap = pairs.shape[0]
+    count = 0
+    for a in range(nent):
+        k = skey[a]
+        end = cnt[_bucket(k, bits)]  # the end of a's slot
+        if end == a + 1:
+            continue
+        i = sbox[a]
+        si = is_static[i]
+        lx, ly, lz, hx, hy, hz = boxes[i, 0], boxes[i, 1], boxes[i, 2], boxes[i, 3], boxes[i, 4], boxes[i, 5]
+        ix, iy, iz = cell[6 * i], cell[6 * i + 1], cell[6 * i + 2]
+        for b in range(a + 1, end):
+            j = sbox[b]
+            # branch-free, as in _sweep: overlap, the same cell (not another one in the slot), their
+            # lowest common cell, not both static
+            ov = ((lx <= boxes[j, 3]) & (boxes[j, 0] <= hx) & (ly <= boxes[j, 4]) & (boxes[j, 1] <= hy)
+                  & (lz <= boxes[j, 5]) & (boxes[j, 2] <= hz) & (skey[b] == k)
+                  & (_key(max(ix, cell[6 * j]), max(iy, cell[6 * j + 1]), max(iz, cell[6 * j + 2])) == k)
+                  & ~(si & is_static[j]))
+            if count < cap:
+                pairs[count, 0] = min(i, j)
+                pairs[count, 1] = max(i, j)
+            count += 1 if ov else 0
+    # big boxes against every other box (a pair of big ones from the lower index)
+    for a in range(nbig):
+        i = bigs[a]
+        si = is_static[i]
+        lx, ly, lz, hx, hy, hz = boxes[i, 0], boxes[i, 1], boxes[i, 2], boxes[i, 3], boxes[i, 4], boxes[i, 5]
+        for j in range(n):
+            if j == i or (big[j] != 0 and j < i):
+                continue
+            ov = ((lx <= boxes[j, 3]) & (boxes[j, 0] <= hx) & (ly <= boxes[j, 4]) & (boxes[j, 1] <= hy)
+                  & (lz <= boxes[j, 5]) & (boxes[j, 2] <= hz) & ~(si & is_static[j]))
             if count < cap:
                 pairs[count, 0] = min(i, j)
                 pairs[count, 1] = max(i, j)

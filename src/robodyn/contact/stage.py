@@ -121,7 +121,7 @@ def detect(scene, kin, broad, found):
     gi, gf, gpose = scene.gi, scene.gf, kin.gpose
     ng = gi.shape[0]
     pairs, contacts, cgeom = broad.pairs, found.contacts, found.cgeom
-    npairs = col.broad_phase(kin.boxes, ng, scene.is_static, broad.order, pairs)
+    npairs = col.broad_phase(kin.boxes, ng, scene.is_static, broad.order, pairs, broad.work)
     if npairs < 0:
         return STATUS_CAPACITY
     n, cap = 0, contacts.shape[0]
@@ -370,8 +370,8 @@ def log_contacts(found, k, log, nlog):
 
 Kinematics = namedtuple("Kinematics", "pose twist gpose boxes")
 Kinematics.__doc__ = "World poses (nb, 12) and velocities (nb, 6) of bodies; geometry poses (ng, 12) and boxes (ng, 6)."
-Broad = namedtuple("Broad", "order pairs")
-Broad.__doc__ = "The broad phase's sorted order (ng,) and candidate pairs (capacity, 2)."
+Broad = namedtuple("Broad", "order pairs work")
+Broad.__doc__ = "The broad phase's sorted order (ng,), candidate pairs (capacity, 2) and int64 scratch (grid of a large scene)."
 Found = namedtuple("Found", "contacts cgeom cforce cslip ncon")
 Found.__doc__ = "This step's contacts (capacity, 8), geometry pairs, forces on b (world), slip states, count."
 Memory = namedtuple("Memory", "prev_key prev_slip nprev table")
@@ -389,7 +389,8 @@ def contact_work(nb: int, ng: int, contacts: int = 64, pairs: int = 256) -> Cont
     table = np.full(1 << max(3, int(np.ceil(np.log2(4 * contacts)))), -1, dtype=np.int64)
     return ContactWork(
         Kinematics(np.zeros((nb, 12)), np.zeros((nb, 6)), np.zeros((ngeo, 12)), np.zeros((ngeo, 6))),
-        Broad(np.arange(ngeo, dtype=np.int64), np.zeros((pairs, 2), dtype=np.int64)),
+        Broad(np.arange(ngeo, dtype=np.int64), np.zeros((pairs, 2), dtype=np.int64),
+              np.zeros(col.broad_work_size(ngeo), dtype=np.int64)),
         Found(np.zeros((contacts, col.CONTACT_WIDTH)), np.zeros((contacts, 2), dtype=np.int64), np.zeros((contacts, 3)),
               np.zeros((contacts, 3)), np.zeros(1, dtype=np.int64)),
         Memory(np.zeros((contacts, 3)), np.zeros((contacts, 6)), np.zeros(1, dtype=np.int64), table),
