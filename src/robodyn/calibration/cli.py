@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import argparse
 
-from .measurements import LIMIT_TOLERANCE
+from .measurements import LIMIT_TOLERANCE, QUATERNION_ORDERS
+from .plausibility import MAX_NOMINAL_ERROR
 
 
 def cmd_calibration_poses(args) -> int:
@@ -34,7 +35,8 @@ def cmd_calibrate(args) -> int:
                           error_model=args.error_model, loss=args.loss, fixed=tuple(args.fix or ()),
                           free=tuple(args.free or ()), orientation_weight=args.orientation_weight,
                           tool_guess=args.tool, mimic=args.mimic, limit_tolerance=args.limit_tolerance,
-                          selection=args.selection, folds=args.folds)
+                          selection=args.selection, folds=args.folds, quaternion=args.quaternion,
+                          max_nominal_error=args.max_nominal_error, accept_worse=args.accept_worse)
     print(run.summary())
     return 0
 
@@ -94,4 +96,12 @@ def register(subparsers) -> None:
                         "scored by k-fold cross-validation (cv: smallest CV error, default; cv-1se: the "
                         "smallest within one standard error), BIC, or none (the full model)")
     p.add_argument("--folds", type=int, default=5, help="cross-validation folds for --selection (default 5)")
+    p.add_argument("--quaternion", default="xyzw", choices=list(QUATERNION_ORDERS),
+                   help="order of the values in the qx, qy, qz, qw columns (default xyzw, scalar last; wxyz for "
+                        "scalar-first exports)")
+    p.add_argument("--max-nominal-error", type=float, default=MAX_NOMINAL_ERROR, metavar="M",
+                   help="refuse data that the nominal robot, with base and tool registered, misses by more than "
+                        f"this RMS (m, default {MAX_NOMINAL_ERROR:g}): swapped columns, wrong units or robot")
+    p.add_argument("--accept-worse", action="store_true",
+                   help="write the result even when it is worse than the nominal robot on the held-out data")
     p.set_defaults(func=cmd_calibrate)

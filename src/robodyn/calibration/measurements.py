@@ -6,7 +6,8 @@ CSV format (a header row, one measurement per row; lines starting with '#' are c
                     (or m for prismatic joints); joints off that chain (head, gripper, wheels)
                     do not move the target: their columns may be absent and are ignored
     x, y, z         target position in metres in the measuring device's frame
-    qx, qy, qz, qw  target orientation as a unit quaternion (scalar last)   } full pose only,
+    qx, qy, qz, qw  target orientation as a unit quaternion (scalar last;   } full pose only,
+                    quaternion="wxyz": the four values are w, x, y, z)    }
     rx, ry, rz      or as a rotation vector in rad                         } one of the two
     weight          optional relative weight (inverse variance, default 1)
 
@@ -46,6 +47,7 @@ Array = np.ndarray
 
 METADATA_COLUMNS = ("id", "index", "pose", "name", "label", "time", "timestamp", "comment", "note")
 QUATERNION = ("qx", "qy", "qz", "qw")
+QUATERNION_ORDERS = ("xyzw", "wxyz")  # the order of the values in the qx, qy, qz, qw columns
 LIMIT_TOLERANCE = 5e-3  # rad or m: readings this far beyond a joint limit are accepted with a warning
 
 
@@ -71,6 +73,7 @@ class Measurements:
     ignored_joints: tuple[str, ...] = ()  # joints off the chain to the measured frame (their values unused)
     notes: tuple[str, ...] = ()  # warnings about the data (readings slightly beyond joint limits)
     limit_tolerance: float = LIMIT_TOLERANCE  # rad or m, the tolerance the joint values were checked with
+    quaternion: str | None = None  # how a file's qx, qy, qz, qw values were read: "xyzw" or "wxyz" (None: no file)
 
     def __post_init__(self):
         n = np.shape(self.q)[0] if np.ndim(self.q) == 2 else -1
@@ -283,28 +286,33 @@ def _num(text: str, label: str, column: str) -> float:
 
 
 def read_measurements(path, model: Model, measure: str | None = None, frame: str | None = None,
-                      check: bool = True, limit_tolerance: float = LIMIT_TOLERANCE) -> Measurements:
+                      check: bool = True, limit_tolerance: float = LIMIT_TOLERANCE,
+                      quaternion: str = "xyzw") -> Measurements:
     """Measurements from a CSV file with the columns of the module docstring.
 
     measure: "position" (orientation columns, if any, are ignored), "pose" (orientation columns
     required) or None (pose when the file has orientation columns). frame: the link carrying the
     target (default: the chain's last link); only joints on the chain to it need columns.
     Checked against `model` (limit_tolerance in rad or m, see the module docstring).
+    quaternion: "xyzw" (default) or "wxyz": the order of the values in the columns qx, qy, qz, qw
+    (files from scalar-first tools that label them qx..qw).
     """
     path = Path(path)
     if not path.is_file():
         raise DataError(f"measurement file not found: {str(path)!r}")
     text = path.read_text(encoding="utf-8-sig")
     return parse_measurements(text, model, measure, frame, source=str(path), check=check,
-                              limit_tolerance=limit_tolerance)
+                              limit_tolerance=limit_tolerance, quaternion=quaternion)
 
 
 def parse_measurements(text: str, model: Model, measure: str | None = None, frame: str | None = None,
                        source: str = "<text>", check: bool = True,
-                       limit_tolerance: float = LIMIT_TOLERANCE) -> Measurements:
+                       limit_tolerance: float = LIMIT_TOLERANCE, quaternion: str = "xyzw") -> Measurements:
     """Measurements from CSV text (see :func:`read_measurements`)."""
     if measure not in (None, "position", "pose"):
         raise DataError(f"measure must be 'position' or 'pose', got {measure!r}")
+    if quaternion not in QUATERNION_ORDERS:
+        raise DataError(f"quaternion must be one of {', '.join(QUATERNION_ORDERS)}, got {quaternion!r}")
     lines = [(k + 1, line) for k, line in enumerate(text.splitlines()) if line.strip() and not line.lstrip().startswith("#")]
     if not lines:
         raise DataError(f"{source}: empty measurement file (expected a header row)")
@@ -395,7 +403,8 @@ def parse_measurements(text: str, model: Model, measure: str | None = None, fram
                 k = int(bad[0])
                 raise DataError(f"{labels[k]}: quaternion (qx, qy, qz, qw) has norm {norms[k]:.6g}, not 1 "
                                 "(scalar-last unit quaternion expected)")
-            R = quaternion_to_matrix(rot / norms[:, None])
+            unit = rot / norms[:, None]
+            R = quaternion_to_matrix(unit if quaternion == "xyzw" else np.roll(unit, -1, axis=1))
         else:
             if np.max(np.linalg.norm(rot, axis=1)) > np.pi + 1e-6:
                 k = int(np.argmax(np.linalg.norm(rot, axis=1)))
@@ -403,7 +412,7 @@ def parse_measurements(text: str, model: Model, measure: str | None = None, fram
                                 "radians")
             R = so3_exp(rot)
     m = Measurements(Q, P, R, W, tuple(model.joint_names), frame, source, tuple(labels), ignored,
-                     limit_tolerance=float(limit_tolerance))
+                     limit_tolerance=float(limit_tolerance), quaternion=quaternion if orient == "quaternion" else None)
     if check:
         m = replace(m, notes=check_measurements(model, m, limit_tolerance))
     return m

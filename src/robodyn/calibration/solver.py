@@ -39,12 +39,14 @@ from .error_models import ErrorModel, Kinematics, chain_path
 from .error_models import error_model as _make_error_model
 from .identifiability import Identifiability, analyse
 from .measurements import Measurements, check_measurements, check_units, residuals
+from .plausibility import MAX_NOMINAL_ERROR, CalibrationDataError, check_distinct_poses, check_nominal_fit
 from .report import CalibrationReport, PoseErrors, pose_errors
 from .selection import ModelSelection, check_rule, excitation_order, select_model
 
 Array = np.ndarray
 
 LOSSES = ("linear", "huber", "soft_l1", "cauchy", "arctan")
+MAX_OUTLIER_FRACTION = 0.25  # more outliers than this share of the measurements: the data are refused
 
 
 # ---------------------------------------------------------------------- registration
@@ -135,6 +137,25 @@ def _mad_sigma(r: Array) -> float:
     return float(1.4826 * np.median(np.abs(r)))
 
 
+BLOCK_FLOOR = 1e-3  # a block's robust scale is floored at this fraction of the other block's
+
+
+def _block_scales(res: Array) -> Array:
+    """Robust scales (d,) per residual coordinate of res (N, d): the position block's (first 3) and,
+    for pose data, the orientation block's; each floored at SIGMA_FLOOR and at BLOCK_FLOOR times
+    the larger, so that near-noiseless orientations (noise of 1 urad against a weight of 1 m/rad)
+    do not make every position residual look like an outlier."""
+    blocks = [slice(0, 3)] + ([slice(3, res.shape[1])] if res.shape[1] > 3 else [])
+    s = np.array([max(_mad_sigma(res[:, b]), SIGMA_FLOOR) for b in blocks])
+    s = np.maximum(s, BLOCK_FLOOR * s.max())
+    return np.concatenate([np.full(b.stop - b.start, v) for b, v in zip(blocks, s)])
+
+
+def _robust_sigma(r: Array, d: int) -> float:
+    """The residual scale for the robust loss from stacked residuals r (N d,): the larger block scale."""
+    return float(_block_scales(r.reshape(-1, d)).max())
+
+
 def _outliers(res: Array, J: Array, used: Array | None = None, level: float = 1e-5) -> tuple[Array, float]:
     """(outlier measurements, noise sigma) from residuals res (N, d) of a fit to the measurements
     `used` (mask, default all) and the Jacobian J (N d, k) of all of them.
@@ -148,7 +169,11 @@ def _outliers(res: Array, J: Array, used: Array | None = None, level: float = 1e
     """
     n, d = res.shape
     used = np.ones(n, dtype=bool) if used is None else np.asarray(used, dtype=bool)
-    Jb = J.reshape(n, d, -1)
+    # each block (position, orientation) brought to the position block's noise scale
+    balance = _block_scales(res[used])
+    balance = balance[0] / balance
+    res = res * balance
+    Jb = J.reshape(n, d, -1) * balance[None, :, None]
     Ju = Jb[used].reshape(-1, Jb.shape[2])
     U, s, Vt = np.linalg.svd(Ju, full_matrices=False)
     L = Jb @ (Vt.T / s)  # J_k M^-1/2
@@ -424,25 +449,26 @@ class CalibrationResult:
         d = self.to_dict()
         if validation is not None:
             d["validation"] = validation.to_dict()
-        return atomic_write_text(path, json.dumps(_jsonable(d), indent=2) + "\n")
+        return atomic_write_text(path, json.dumps(_jsonable(d), indent=2, allow_nan=False) + "\n")
 
     def write(self, out_dir, validation: CalibrationReport | None = None) -> list[Path]:
         """out_dir/model.urdf (the calibrated robot), calibration.json, report.md, residuals.png,
         selection.png (with model selection) and, with a held-out `validation` report,
         validation.png (the report also goes into the JSON and report.md)."""
+        from ..identification.output import staged_output
         from .report import report_markdown, write_residual_plot
 
         out = Path(out_dir)
-        files = [out / "model.urdf", out / "calibration.json"]
-        self.calibrated_model().to_urdf(files[0])
-        self.write_json(files[1], validation)
-        files.append(write_residual_plot(out / "residuals.png", self))
-        if self.selection is not None:
-            files.append(self.selection.plot(out / "selection.png"))
-        if validation is not None:
-            files.append(validation.plot(out / "validation.png"))
-        files.append(atomic_write_text(out / "report.md", report_markdown(self, validation)))
-        return files
+        with staged_output(out) as stage:
+            self.calibrated_model().to_urdf(stage / "model.urdf")
+            names = ["model.urdf", self.write_json(stage / "calibration.json", validation).name,
+                     write_residual_plot(stage / "residuals.png", self).name]
+            if self.selection is not None:
+                names.append(self.selection.plot(stage / "selection.png").name)
+            if validation is not None:
+                names.append(validation.plot(stage / "validation.png").name)
+            names.append(atomic_write_text(stage / "report.md", report_markdown(self, validation)).name)
+        return [out / n for n in names]
 
 
 def _jsonable(x):
@@ -466,7 +492,8 @@ def calibrate(model: Model, measurements: Measurements, error_model: str | Error
               f_scale: float | None = None, orientation_weight: float = 1.0, length_scale: float | None = None,
               rank_tolerance: float = 1e-7, max_evaluations: int = 200, unit_check: bool = True,
               reject_outliers: bool = True, selection: str = "cv", folds: int = 5, seed: int = 0,
-              limit_tolerance: float | None = None) -> CalibrationResult:
+              limit_tolerance: float | None = None, max_nominal_error: float = MAX_NOMINAL_ERROR,
+              plausibility: bool = True) -> CalibrationResult:
     """Calibrate `model` from `measurements` (position or pose, see :mod:`.measurements`).
 
     error_model: "joint", "dh", "auto" (see :func:`robodyn.calibration.error_model`) or an ErrorModel.
@@ -485,12 +512,18 @@ def calibrate(model: Model, measurements: Measurements, error_model: str | Error
     (every identifiable parameter); the dropped ones stay at nominal. limit_tolerance (rad or m): readings this far beyond a joint limit are accepted with a
     note (default: the tolerance the measurements were checked with). Only the joints on the
     chain to the frame are used. Raises DataError for bad measurements (naming the row and column) or too few of them.
+    With `plausibility` (default), data that cannot be right raise CalibrationDataError before the fit
+    (see :mod:`.plausibility`): the registered nominal robot misses them by more than
+    max_nominal_error (m, RMS) or 50 mrad, fewer distinct poses than the identifiable parameters
+    need, or more than a quarter of them outliers of the robust fit.
     """
     if loss not in LOSSES:
         raise ModelError(f"loss must be one of {', '.join(LOSSES)}, got {loss!r}")
     if not (np.isfinite(orientation_weight) and orientation_weight > 0):
         raise ModelError(f"orientation_weight must be positive (m/rad), got {orientation_weight!r}")
     check_rule(selection, folds)
+    if not (np.isfinite(max_nominal_error) and max_nominal_error > 0):
+        raise DataError(f"max_nominal_error must be a positive length (m), got {max_nominal_error!r}")
     m = measurements
     if isinstance(error_model, ErrorModel):
         em = error_model
@@ -527,6 +560,9 @@ def calibrate(model: Model, measurements: Measurements, error_model: str | Error
         reg = _Problem(em, m, p0, sel_reg, orientation_weight)
         p_reg = reg.full(reg.solve(p0[sel_reg], x_scale=em.column_scale()[sel_reg], max_nfev=100).x)
 
+    if plausibility:  # before any fit: can these data be right for this robot?
+        check_nominal_fit(em, m, pose_errors(em.predict(p_reg, m.q), m), max_nominal_error)
+
     # identifiability
     ident = analyse(em, m.q, mask, p_reg, orientation_weight, m.weight, rank_tolerance)
     structural = [r for r in ident.removed if r.structural]
@@ -536,6 +572,7 @@ def calibrate(model: Model, measurements: Measurements, error_model: str | Error
         raise DataError(f"too few measurements: {len(m)} {m.kind} measurements give {len(m) * d} equations for "
                         f"{n_struct} identifiable parameters; measure at least {need} poses (better {3 * need}), "
                         "or fix parameters")
+    check_distinct_poses(m, [int(model.q_index[i]) for i in on_chain], n_struct, d)
     sel = np.array([em.index(n) for n in ident.kept], dtype=int)
     sel.sort()
 
@@ -547,7 +584,7 @@ def calibrate(model: Model, measurements: Measurements, error_model: str | Error
     sol = prob.solve(x0, bounds=(lo, hi), x_scale=xs, max_nfev=max_evaluations)
     nfev = int(sol.nfev)
     fs = None
-    sigma = max(_mad_sigma(sol.fun), SIGMA_FLOOR)
+    sigma = _robust_sigma(sol.fun, d)
     # the loss of the fit the covariance comes from: least squares unless a robust fit is kept as it is
     final_loss = "linear" if loss == "linear" or reject_outliers else loss
     if loss != "linear":
@@ -555,12 +592,17 @@ def calibrate(model: Model, measurements: Measurements, error_model: str | Error
             fs = float(f_scale) if f_scale is not None else 2.0 * sigma
             sol = prob.solve(sol.x, loss=loss, f_scale=fs, bounds=(lo, hi), x_scale=xs, max_nfev=max_evaluations)
             nfev += int(sol.nfev)
-            new = max(_mad_sigma(sol.fun), SIGMA_FLOOR)
+            new = _robust_sigma(sol.fun, d)
             settled = abs(new - sigma) <= 0.02 * sigma or f_scale is not None
             sigma = new
             if settled:
                 break
     outliers, _ = _outliers(sol.fun.reshape(len(m), d), prob.jac(sol.x))
+    if plausibility and len(outliers) > MAX_OUTLIER_FRACTION * len(m):
+        raise CalibrationDataError(
+            f"{len(outliers)} of {len(m)} measurements are outliers of the robust fit (more than "
+            f"{MAX_OUTLIER_FRACTION:.0%}): the data do not follow one robot and set-up. Did the device or the robot "
+            "base move during the measurements? Calibrate each set-up separately, or check the columns")
     fit = prob
     if loss != "linear" and reject_outliers:
         # the robust fit found the outliers; least squares on the rest is the efficient estimate.

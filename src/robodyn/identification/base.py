@@ -38,10 +38,28 @@ class BaseParameters:
     names: tuple[str, ...]
     tolerance: float
     options: dict
+    extra: tuple[tuple[int, str], ...] = ()  # appended friction columns: (joint index, feature key)
 
     @property
     def count(self) -> int:
         return len(self.independent)
+
+    @property
+    def standard_count(self) -> int:
+        """Columns of the rigid-body regressor (with friction, offset, armature), before the extra ones."""
+        return len(self.names) - len(self.extra)
+
+    def with_extra(self, extra: list[tuple[int, str]], joint_names: tuple[str, ...]) -> "BaseParameters":
+        """These base parameters plus extra friction columns (joint index, feature key), each one
+        independent (see robodyn.identification.friction); replaces any extra columns there were."""
+        from .friction import column_name
+
+        p = self.standard_count
+        keep = self.independent[self.independent < p]
+        names = self.names[:p] + tuple(column_name(joint_names[j], k) for j, k in extra)
+        independent = np.concatenate([keep, p + np.arange(len(extra))])
+        K = np.vstack([self.K[: len(keep)], np.zeros((len(extra), self.K.shape[1]))])
+        return BaseParameters(independent, self.dependent, K, names, self.tolerance, self.options, tuple(extra))
 
     def from_standard(self, phi: Array) -> Array:
         """Base parameters (r,) of a full parameter vector phi (p,) (or (..., p))."""

@@ -30,7 +30,9 @@ from ..errors import DataError
 from ..info import table
 from ..model.model import Model
 from .base import BaseParameters, find_base_parameters
+from .checks import ADVICE, IdentificationError, motion_message, rank_message
 from .data import IdentificationWarning
+from .friction import feature as friction_feature
 from .physical import is_physical, parameters_to_theta, theta_jacobian, theta_to_parameters
 from .preprocess import Samples
 
@@ -78,7 +80,7 @@ class NormalAccumulator:
         rss = max(float(self.yy.sum() - z @ z), 0.0)
         Gj, bj = self.G[(slice(None),) + ix], self.b[:, columns]
         per_joint = lambda x: np.maximum(self.yy - 2 * bj @ x + np.einsum("i,jik,k->j", x, Gj, x), 0.0)  # noqa: E731
-        return Problem(R, z, rss, int(self.count.sum()), per_joint, self.count.copy())
+        return Problem(R, z, rss, int(self.count.sum()), per_joint, self.count.copy(), G)
 
 
 @dataclass
@@ -92,6 +94,7 @@ class Problem:
     rows: int
     per_joint: object = None
     counts: Array | None = None
+    gram: Array | None = None  # W^T W when accumulated as normal equations (for the rank check)
 
 
 class QRAccumulator:
@@ -127,29 +130,41 @@ def _chunks(samples: Samples, chunk: int):
         yield s, e
 
 
-def regressor(model: Model, base: BaseParameters, q, v, a, coulomb=None) -> Array:
+def regressor(model: Model, base: BaseParameters, q, v, a, coulomb=None, features: dict | None = None) -> Array:
     """Y (N, n, p): the full regressor (base.names columns) at the given states.
 
     coulomb: (N, n) values for the Coulomb friction columns instead of sign(v) (filtered data).
+    features: {key: (N, n)} filtered values of the extra friction columns (base.extra); missing
+    keys are evaluated at v (unfiltered).
     """
     Y = joint_torque_regressor(model, q, v, a, **base.options)
     if coulomb is not None and base.options.get("friction"):
         cols = [base.names.index(f"{j}.coulomb") for j in model.velocity_names]
-        Y[:, np.arange(model.nv), cols] = coulomb
+        Y[..., np.arange(model.nv), cols] = coulomb
+    if base.extra:
+        E = np.zeros(Y.shape[:-1] + (len(base.extra),))
+        for c, (j, key) in enumerate(base.extra):
+            values = features[key] if features is not None and key in features else friction_feature(key, v)
+            E[..., j, c] = values[..., j]
+        Y = np.concatenate([Y, E], axis=-1)
     return Y
 
 
-def base_regressor(model: Model, base: BaseParameters, q, v, a, coulomb=None) -> Array:
+def base_regressor(model: Model, base: BaseParameters, q, v, a, coulomb=None, features: dict | None = None) -> Array:
     """W (N, n, r): the regressor's base columns at the given states (see regressor)."""
-    return base.base_regressor(regressor(model, base, q, v, a, coulomb))
+    return base.base_regressor(regressor(model, base, q, v, a, coulomb, features))
 
 
 def _coulomb(samples: Samples, s: int, e: int):
     return None if samples.coulomb is None else samples.coulomb[s:e]
 
 
+def _features(features: dict | None, s: int, e: int) -> dict | None:
+    return None if not features else {k: f[s:e] for k, f in features.items()}
+
+
 def predict_torques(model: Model, base: BaseParameters, phi_b: Array, q, v, a, coulomb=None,
-                    chunk: int = CHUNK) -> Array:
+                    chunk: int = CHUNK, features: dict | None = None) -> Array:
     """W phi_b: torques (N, n), or (n,) for one sample, of base parameters `phi_b` at the states;
     a chunk of samples at a time, so memory does not grow with N beyond the result."""
     if np.ndim(q) == 1:
@@ -157,8 +172,8 @@ def predict_torques(model: Model, base: BaseParameters, phi_b: Array, q, v, a, c
     out = np.empty((len(q), model.nv))
     for s in range(0, len(q), chunk):
         e = min(len(q), s + chunk)
-        out[s:e] = base_regressor(model, base, q[s:e], v[s:e], a[s:e],
-                                  None if coulomb is None else coulomb[s:e]) @ phi_b
+        out[s:e] = base_regressor(model, base, q[s:e], v[s:e], a[s:e], None if coulomb is None else coulomb[s:e],
+                                  _features(features, s, e)) @ phi_b
     return out
 
 
@@ -169,7 +184,8 @@ def accumulate(model: Model, base: BaseParameters, samples: Samples, weights: Ar
     w = np.ones(n) if weights is None else np.asarray(weights, dtype=float)
     acc = QRAccumulator(base.count) if robust else NormalAccumulator(len(base.names), n)
     for s, e in _chunks(samples, chunk):
-        Y = regressor(model, base, samples.q[s:e], samples.v[s:e], samples.a[s:e], _coulomb(samples, s, e))
+        Y = regressor(model, base, samples.q[s:e], samples.v[s:e], samples.a[s:e], _coulomb(samples, s, e),
+                      _features(samples.features, s, e))
         rw = np.broadcast_to(w[None, :], (e - s, n)) if samples.weights is None else w[None, :] * samples.weights[s:e]
         if robust:
             W = base.base_regressor(Y) * rw[..., None]
@@ -205,9 +221,9 @@ class IdentificationResult:
         with np.errstate(divide="ignore"):
             return 100.0 * self.std / np.abs(self.phi_b)
 
-    def predict(self, q, v, a, coulomb=None) -> Array:
-        """Torques (N, n) of the identified model at the states (coulomb: see base_regressor)."""
-        return predict_torques(self.model, self.base, self.phi_b, q, v, a, coulomb)
+    def predict(self, q, v, a, coulomb=None, features: dict | None = None) -> Array:
+        """Torques (N, n) of the identified model at the states (coulomb, features: see regressor)."""
+        return predict_torques(self.model, self.base, self.phi_b, q, v, a, coulomb, features=features)
 
     @property
     def friction(self) -> dict:
@@ -217,6 +233,9 @@ class IdentificationResult:
         for j in self.model.joint_names:
             out[j] = {k: float(full[names.index(f"{j}.{k}")]) if f"{j}.{k}" in names else 0.0
                       for k in ("viscous", "coulomb", "offset")}
+        for jn, key in self.base.extra:  # friction features beyond viscous + Coulomb (N m)
+            j = self.model.joint_names[jn]
+            out[j][key] = float(full[names.index(f"{j}.{key}")])
         return out
 
     def identified_model(self) -> Model:
@@ -301,14 +320,18 @@ class Estimator:
         prob = accumulate(self.model, self.base, samples, weights, self.chunk, self.progress, self.robust)
         s = np.linalg.svd(prob.R, compute_uv=False)
         cond = float(s[0] / s[-1]) if s[-1] > 0 else np.inf
-        rank_tol = 1e-10 * s[0]
+        rank_tol = max(1e-10 * s[0], 1e-300)
         notes = []
-        if s[-1] <= rank_tol:
-            message = (f"the data do not excite all {p} base parameters (regressor rank "
-                       f"{int((s > rank_tol).sum())} of {p}, condition number {cond:.3g})")
+        message = rank_message(prob.R, [self.base.names[k] for k in self.base.independent], cond, prob.gram)
+        motion, still = motion_message(samples)
+        if motion is not None and (self.needs_full_rank or still):
+            raise IdentificationError("; ".join(filter(None, [motion, message])) + "; no fit reported: " + ADVICE)
+        if motion is not None:
+            notes.append(motion + ": the prior decides their parameters")
+        if message is not None:
             if self.needs_full_rank:
-                raise DataError(message + ": no fit reported; excite every joint (robodyn excite) or use a prior "
-                                "(regularized or physical)")
+                raise IdentificationError(message + ": no fit reported; excite every joint (robodyn excite) or use a "
+                                          "prior (regularized or physical)")
             notes.append(message + ": the prior decides the unexcited directions, whose std is meaningless")
         phi_b, standard = self._solve(prob)
         # residuals: per joint from the accumulated sums, or from a pass over the data (QR path)
@@ -346,14 +369,14 @@ class Estimator:
 
     def _residuals(self, samples: Samples, phi_b: Array) -> Array:
         return samples.tau - predict_torques(self.model, self.base, phi_b, samples.q, samples.v, samples.a,
-                                             samples.coulomb, self.chunk)
+                                             samples.coulomb, self.chunk, samples.features)
 
     def predict(self, samples_or_q, v=None, a=None) -> Array:
         if self.result_ is None:
             raise DataError("fit the estimator before predicting")
         if v is None:
             s = samples_or_q
-            return self.result_.predict(s.q, s.v, s.a, s.coulomb)
+            return self.result_.predict(s.q, s.v, s.a, s.coulomb, s.features)
         return self.result_.predict(samples_or_q, v, a)
 
     def score(self, samples: Samples) -> Array:
@@ -393,7 +416,7 @@ def torque_scale(tau: Array) -> Array:
 def _prior_vector(model: Model, base: BaseParameters, prior: Array | None) -> Array:
     """A full parameter vector (base.names order) for a prior standard parameter set and the
     model's friction and armature; offsets zero."""
-    out = regressor_parameters(model, **base.options)
+    out = np.concatenate([regressor_parameters(model, **base.options), np.zeros(len(base.extra))])
     if prior is not None:
         phi = np.asarray(prior, dtype=float)
         out[: len(phi)] = phi

@@ -28,6 +28,7 @@ from scipy.signal import butter, filtfilt
 
 from ..errors import DataError
 from .data import IdentificationWarning, MotionLog
+from .friction import feature as friction_feature
 
 Array = np.ndarray
 
@@ -45,6 +46,7 @@ class Samples:
     info: dict = field(default_factory=dict)
     coulomb: Array | None = None  # the Coulomb regressor (filtered sign of qd); None: sign(v)
     weights: Array | None = None  # (N, n) per joint equation, e.g. 0 where a joint is too slow
+    features: dict = field(default_factory=dict)  # {friction feature key: (N, n)}, filtered like the torques
 
     def __len__(self) -> int:
         return len(self.t)
@@ -52,7 +54,8 @@ class Samples:
     def select(self, mask) -> "Samples":
         m = np.asarray(mask)
         return Samples(self.t[m], self.q[m], self.v[m], self.a[m], self.tau[m], self.joint_names, dict(self.info),
-                       None if self.coulomb is None else self.coulomb[m], None if self.weights is None else self.weights[m])
+                       None if self.coulomb is None else self.coulomb[m], None if self.weights is None else self.weights[m],
+                       {k: f[m] for k, f in self.features.items()})
 
     def split(self, fraction: float = 0.7) -> tuple["Samples", "Samples"]:
         """(first fraction in time, the rest): for fitting and held-out validation."""
@@ -78,9 +81,13 @@ def _outliers(tau: Array, mads: float, window: int = 21) -> Array:
     return np.any(dev > mads * scale, axis=1)
 
 
-def prepare(log: MotionLog, *, rate: float | None = None, cutoff: float = 10.0, order: int = 4, trim: float = 0.2,
-            decimate: int = 1, max_gap: float = 0.05, outlier_mads: float = 8.0, min_speed: float = 0.0) -> Samples:
-    """Identification samples from a raw log (see the module docstring)."""
+def prepare(log: MotionLog, *, rate: float | None = None, cutoff: float | str = 10.0, order: int = 4, trim: float = 0.2,
+            decimate: int = 1, max_gap: float = 0.05, outlier_mads: float = 8.0, min_speed: float = 0.0,
+            features: tuple[str, ...] = ()) -> Samples:
+    """Identification samples from a raw log (see the module docstring). cutoff: Hz, or "auto"
+    (from the motion's spectrum, see robodyn.identification.spectrum; trim is then at least one
+    period of the cut-off). features: friction feature keys (robodyn.identification.friction)
+    evaluated at the filtered velocity and filtered like the torques, into Samples.features."""
     src = f"{log.source}: " if log.source else ""
     info = {"raw_samples": len(log)}
     keep = ~_stale(log)
@@ -102,6 +109,13 @@ def prepare(log: MotionLog, *, rate: float | None = None, cutoff: float = 10.0, 
     if rate is None:
         rate = 1.0 / dt_med
         rate = float(np.round(rate)) if rate >= 10 else rate  # whole hertz for usual logging rates
+    if cutoff == "auto":
+        from .spectrum import motion_cutoff
+
+        cutoff, info["cutoff_rule"] = motion_cutoff(t, q, dq, rate, max_gap)
+        trim = max(trim, 1.0 / cutoff)
+    if not (isinstance(cutoff, (int, float)) and np.isfinite(cutoff) and cutoff > 0):
+        raise DataError(f"cut-off must be a positive frequency in Hz or 'auto', got {cutoff!r}")
     if cutoff >= 0.5 * rate:
         raise DataError(f"cut-off {cutoff} Hz must be below half the resampling rate {rate} Hz")
     info.update(rate=rate, cutoff=cutoff, order=order, trim=trim, decimate=decimate,
@@ -111,7 +125,7 @@ def prepare(log: MotionLog, *, rate: float | None = None, cutoff: float = 10.0, 
     b, a = butter(order, cutoff / (0.5 * rate))
     pad = 3 * max(len(a), len(b))
     h = 1.0 / rate
-    out = {k: [] for k in ("t", "q", "v", "a", "tau", "coulomb")}
+    out = {k: [] for k in ("t", "q", "v", "a", "tau", "coulomb", *features)}
     segments = 0
     for s, e in zip(bounds[:-1], bounds[1:]):
         ts = t[s:e]
@@ -129,13 +143,16 @@ def prepare(log: MotionLog, *, rate: float | None = None, cutoff: float = 10.0, 
         sl = slice(n_trim, len(grid) - n_trim, max(1, int(decimate)))
         for key, val in (("t", grid), ("q", qf), ("v", vf), ("a", af), ("tau", tf), ("coulomb", cf)):
             out[key].append(val[sl])
+        for key in features:
+            out[key].append(filtfilt(b, a, friction_feature(key, vf), axis=0)[sl])
     if not segments:
         raise DataError(f"{src}no segment is long enough to filter and trim ({trim} s at each end)")
     info["segments"] = segments
     info["velocity_source"] = "logged" if dq is not None else "differentiated positions"
     samples = Samples(*(np.concatenate(out[k]) for k in ("t", "q", "v", "a", "tau")), log.joint_names, info,
-                      np.concatenate(out["coulomb"]))
+                      np.concatenate(out["coulomb"]), features={k: np.concatenate(out[k]) for k in features})
     info["samples"] = len(samples)
+    info["min_speed"] = min_speed
     if min_speed > 0:
         # near zero speed joints stick and the sign(qd) friction model fails: drop those equations
         samples.weights = (np.abs(samples.v) >= min_speed).astype(float)

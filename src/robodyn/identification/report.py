@@ -11,10 +11,12 @@ import numpy as np
 from .._files import atomic_write_text
 from .._plots import joint_grid, save_png
 from ..dynamics import inverse_dynamics
+from ..errors import DataError
 from ..info import markdown_table, table
 from ..model.model import Model
 from .data import check_log, load_log
 from .estimators import ESTIMATORS, Estimator, IdentificationResult, rms, torque_scale
+from .output import check_output, json_text, staged_output
 from .physical import is_physical
 from .preprocess import Samples, prepare
 
@@ -69,6 +71,7 @@ class Identification:
     fit_samples: Samples
     validation: Validation | None
     files: list = field(default_factory=list)
+    choices: object = None  # robodyn.identification.tuning.Choices when made by cross-validation
 
     def summary(self) -> str:
         parts = [self.result.summary()]
@@ -77,7 +80,8 @@ class Identification:
         return "\n\n".join(parts)
 
 
-def parameters_json(result: IdentificationResult, validation: Validation | None = None) -> dict:
+def parameters_json(result: IdentificationResult, validation: Validation | None = None, choices=None,
+                    preprocessing: dict | None = None) -> dict:
     """The identified parameters as JSON-ready data (see robodyn identify)."""
     base = result.base
     out = {
@@ -96,6 +100,11 @@ def parameters_json(result: IdentificationResult, validation: Validation | None 
         "residual_rms": dict(zip(result.model.joint_names, map(float, result.residual_rms))),
         "warnings": list(result.warnings),
     }
+    if preprocessing is not None:
+        out["preprocessing"] = {k: preprocessing[k] for k in ("cutoff", "cutoff_rule", "rate", "trim", "decimate",
+                                                              "min_speed") if k in preprocessing}
+    if choices is not None:
+        out["choices"] = choices.to_dict()
     if result.standard is not None:
         nb = result.model.nbodies
         out["standard_parameters"] = [float(x) for x in result.standard[: 10 * nb]]
@@ -137,6 +146,16 @@ def report_markdown(run: Identification) -> str:
     lines += ["", "## Friction", "", markdown_table(["joint", "viscous N m s/rad", "Coulomb N m", "offset N m"], friction)]
     lines += ["", "## Residuals on the fitted data", "", markdown_table(["joint", "RMS N m", "relative %"],
                                                                         r.residual_rows())]
+    extra = sorted({k for f in r.friction.values() for k in f} - {"viscous", "coulomb", "offset"})
+    if extra:
+        rows = [[j] + [f"{f[k]:.5g}" if k in f else "" for k in extra] for j, f in r.friction.items()]
+        lines += ["", "Friction beyond viscous + Coulomb (N m per unit feature, see robodyn.identification.friction; "
+                      "not representable in model.urdf):", "", markdown_table(["joint"] + extra, rows)]
+    if run.choices is not None:
+        lines += ["", "## Model choices", ""] + run.choices.markdown()
+    elif "cutoff_rule" in run.fit_samples.info:
+        lines += ["", "## Filter cut-off", "", f"{run.fit_samples.info['cutoff']:.3g} Hz: "
+                  f"{run.fit_samples.info['cutoff_rule']}"]
     if run.validation is not None:
         v = run.validation
         lines += ["", f"## Validation on {v.samples} held-out samples", "", markdown_table(v.HEADERS, v.rows())]
@@ -148,20 +167,37 @@ def report_markdown(run: Identification) -> str:
 
 def identify(model: Model, log, *, method: str = "physical", validation_log=None, validation_fraction: float = 0.3,
              columns=None, torque_constants=None, prepare_options: dict | None = None, out_dir=None,
-             progress=None, **estimator_options) -> Identification:
+             progress=None, friction: str | dict = "viscous-coulomb", folds: int = 5,
+             **estimator_options) -> Identification:
     """The whole pipeline: read, prepare, fit, validate; with out_dir, write the files.
 
     log: a path or a MotionLog. Validation uses `validation_log` when given, else the last
     `validation_fraction` of the log (in time). Files: parameters.json, report.md,
-    torques_fit.png, torques_validation.png, and model.urdf for physically consistent fits.
+    torques_fit.png, torques_validation.png, and model.urdf for physically consistent fits,
+    written as one unit (out_dir is checked before the fit).
+    prepare_options: see robodyn.identification.prepare; cutoff="auto" chooses the filter
+    cut-off from the motion's spectrum. friction: "viscous-coulomb", "auto" (each joint's model
+    by `folds`-fold cross-validation on the fitted part, see robodyn.identification.tuning), or
+    {joint: candidate} (robodyn.identification.friction.CANDIDATES). With method="regularized",
+    strength="cv" chooses the pull toward the CAD prior by cross-validation. Each choice is
+    reported in report.md and parameters.json ("choices").
     """
+    from ..errors import DataError
     from .data import MotionLog
+    from .friction import CANDIDATES, FEATURES
 
     if method not in ESTIMATORS:
-        from ..errors import DataError
-
         raise DataError(f"method must be one of {sorted(ESTIMATORS)}, got {method!r}")
+    if not (friction in ("viscous-coulomb", "auto") or isinstance(friction, dict)):
+        raise DataError(f"friction must be 'viscous-coulomb', 'auto' or {{joint: model}} with models from "
+                        f"{', '.join(CANDIDATES)}; got {friction!r}")
+    strength = estimator_options.get("strength")
+    if strength == "cv" and method != "regularized":
+        raise DataError(f"strength='cv' chooses the pull toward the prior of method 'regularized', not {method!r}")
+    tune = friction == "auto" or strength == "cv"
     opts = dict(cutoff=10.0, trim=0.2, decimate=5, min_speed=0.05) | (prepare_options or {})
+    if tune or isinstance(friction, dict):
+        opts["features"] = tuple(FEATURES)
     raw = check_log(log, model) if isinstance(log, MotionLog) else load_log(log, model, columns=columns,
                                                                              torque_constants=torque_constants)
     samples = prepare(raw, **opts)
@@ -173,20 +209,60 @@ def identify(model: Model, log, *, method: str = "physical", validation_log=None
         fit, held = samples.split(1.0 - validation_fraction)
     else:
         fit, held = samples, None
+    if out_dir is not None:
+        check_output(out_dir)  # before minutes of work
+    choices = None
+    if tune:
+        from .base import find_base_parameters
+        from .tuning import choose
+
+        base = find_base_parameters(model, friction=True, offset=estimator_options.get("offset", True),
+                                    armature=estimator_options.get("armature", False))
+        choices, base = choose(model, base, fit, folds=folds)
+        if friction != "auto":
+            base = _fixed_friction(model, base, friction)
+        estimator_options["base"] = base
+        if strength == "cv":
+            estimator_options["strength"] = choices.strength
+    elif isinstance(friction, dict):
+        from .base import find_base_parameters
+
+        estimator_options["base"] = _fixed_friction(model, find_base_parameters(model, friction=True, offset=True),
+                                                    friction)
     estimator = ESTIMATORS[method](model, progress=progress, **estimator_options).fit(fit)
     has_held = held is not None and len(held) > 0
     held_predicted = predictions(estimator, held) if has_held else None
     validation = validate(estimator, held, predicted=held_predicted) if has_held else None
-    run = Identification(estimator, estimator.result_, fit, validation)
+    run = Identification(estimator, estimator.result_, fit, validation, choices=choices)
     if out_dir is not None:
-        out = Path(out_dir)
-        run.files.append(atomic_write_text(out / "parameters.json", json.dumps(parameters_json(run.result, validation), indent=1)))
-        run.files.append(torque_plot(estimator, fit, out / "torques_fit.png"))
-        if has_held:
-            run.files.append(torque_plot(estimator, held, out / "torques_validation.png", predicted=held_predicted))
-        run.files.append(atomic_write_text(out / "report.md", report_markdown(run)))
-        if run.result.standard is not None:
-            identified = run.result.identified_model()
-            run.files.append(Path(out / "model.urdf"))
-            identified.to_urdf(out / "model.urdf")
+        run.files = write_outputs(run, out_dir, held, held_predicted)
     return run
+
+
+def _fixed_friction(model: Model, base, friction: dict):
+    from .friction import models_of
+
+    unknown = [j for j in friction if j not in model.joint_names]
+    if unknown:
+        raise DataError(f"friction models given for unknown joints {unknown}; joints: {', '.join(model.joint_names)}")
+    choice = {j: friction.get(j, "viscous-coulomb") for j in model.joint_names}
+    return base.with_extra([(model.joint_names.index(j), k) for j, k in models_of(choice)], model.joint_names)
+
+
+def write_outputs(run: Identification, out_dir, held: Samples | None = None,
+                  held_predicted: tuple[Array, Array] | None = None) -> list[Path]:
+    """parameters.json, report.md, torques_fit.png, [torques_validation.png], [model.urdf] written
+    as one unit into out_dir (see robodyn.identification.output); returns the final paths."""
+    out = Path(out_dir)
+    with staged_output(out) as stage:
+        names = [atomic_write_text(stage / "parameters.json",
+                                   json_text(parameters_json(run.result, run.validation, run.choices,
+                                                             run.fit_samples.info))).name]
+        names.append(torque_plot(run.estimator, run.fit_samples, stage / "torques_fit.png").name)
+        if held is not None and len(held):
+            names.append(torque_plot(run.estimator, held, stage / "torques_validation.png", predicted=held_predicted).name)
+        names.append(atomic_write_text(stage / "report.md", report_markdown(run)).name)
+        if run.result.standard is not None:
+            run.result.identified_model().to_urdf(stage / "model.urdf")
+            names.append("model.urdf")
+    return [out / n for n in names]
