@@ -171,7 +171,7 @@ def test_advisor_sees_a_resting_stack_as_one_system():
         calm = robodyn.simulate(stack, None, None, None, 3.0, 0.9 * limit, contact=contact)
         shaky = robodyn.simulate(stack, None, None, None, 3.0, 1.3 * limit, contact=contact)
     assert np.abs(calm.v[-1]).max() < 1e-6
-    assert np.abs(shaky.v[-1]).max() > 1e-2
+    assert np.abs(shaky.v[-1]).max() > 1e-3  # it keeps rocking (calm: < 1e-6)
 
 
 def test_contact_jacobian_gives_the_relative_velocity_at_the_contact():

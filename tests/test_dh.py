@@ -27,7 +27,7 @@ def _tr(x, z):
 def reference_standard(rows, q):
     """Textbook product of A_i = Rz(theta) Tz(d) Tx(a) Rx(alpha), written independently."""
     T, frames = np.eye(4), []
-    for (a, alpha, d, theta, kind), qi in zip(rows, q):
+    for (a, alpha, d, theta, kind), qi in zip(rows, q, strict=True):
         theta, d = (theta + qi, d) if kind == "revolute" else (theta, d + qi)
         T = T @ _rz(theta) @ _tr(0, d) @ _tr(a, 0) @ _rx(alpha)
         frames.append(T)
@@ -36,7 +36,7 @@ def reference_standard(rows, q):
 
 def reference_modified(rows, q):
     T, frames = np.eye(4), []
-    for (a, alpha, d, theta, kind), qi in zip(rows, q):
+    for (a, alpha, d, theta, kind), qi in zip(rows, q, strict=True):
         theta, d = (theta + qi, d) if kind == "revolute" else (theta, d + qi)
         T = T @ _rx(alpha) @ _tr(a, 0) @ _rz(theta) @ _tr(0, d)
         frames.append(T)

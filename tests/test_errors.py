@@ -56,12 +56,14 @@ def test_unknown_joint_type_names_the_joint():
         robodyn.Model.from_urdf(urdf(joint("j1", "a", "b", "ball"), joint("j2", "b", "c")))
 
 
-@pytest.mark.parametrize("mass,message", [("0", "mass 0 kg with a nonzero first moment or inertia"), ("-1", "mass -1 kg is not positive")])
-def test_zero_or_negative_mass_names_the_link(mass, message):
-    bad = (f'<link name="heavy"><inertial><mass value="{mass}"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" '
-           'iyz="0" izz="0.1"/></inertial></link>')
-    text = urdf(joint("j1", "a", "b"), joint("j2", "b", "heavy"), bad, links=("a", "b"))
-    with pytest.raises(URDFError, match=rf"link 'heavy': {message}"):
+def inertial_link(name, mass, ixx=0.1, iyy=0.1, izz=0.1, xyz="0 0 0"):
+    return (f'<link name="{name}"><inertial><origin xyz="{xyz}"/><mass value="{mass}"/><inertia ixx="{ixx}" ixy="0" '
+            f'ixz="0" iyy="{iyy}" iyz="0" izz="{izz}"/></inertial></link>')
+
+
+def test_negative_mass_names_the_link_and_line():
+    text = urdf(joint("j1", "a", "b"), joint("j2", "b", "heavy"), inertial_link("heavy", -1), links=("a", "b"))
+    with pytest.raises(URDFError, match=r"<urdf string>:7: link 'heavy': mass -1 kg is negative"):
         robodyn.Model.from_urdf(text)
     # explicit opt-out loads it; the model still reports the problem
     model = robodyn.Model.from_urdf(text, check_inertia=False)
@@ -69,22 +71,70 @@ def test_zero_or_negative_mass_names_the_link(mass, message):
 
 
 def test_non_physical_inertias_are_all_reported():
-    not_pd = '<link name="flat"><inertial><mass value="1"/><inertia ixx="-0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial></link>'
-    triangle = '<link name="rod"><inertial><mass value="1"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.5"/></inertial></link>'
-    text = urdf(joint("j1", "a", "b"), joint("j2", "b", "flat"), joint("j3", "b", "rod"), not_pd, triangle,
+    not_psd = inertial_link("flat", 1, ixx=-0.1)
+    triangle = inertial_link("rod", 1, ixx=0.01, iyy=0.01, izz=0.5)
+    text = urdf(joint("j1", "a", "b"), joint("j2", "b", "flat"), joint("j3", "b", "rod"), not_psd, triangle,
                 links=("a", "b"))
     with pytest.raises(URDFError) as err:
         robodyn.Model.from_urdf(text)
     msg = str(err.value)
-    assert "link 'flat'" in msg and "not positive definite" in msg
-    assert "link 'rod'" in msg and "triangle inequality" in msg
+    assert "link 'flat'" in msg and "not positive semi-definite" in msg
+    assert "link 'rod'" in msg and "violate the triangle inequality" in msg
 
 
-def test_massless_moving_body_needs_explicit_permission():
+def test_triangle_inequality_has_a_tolerance_for_rounding():
+    """A thin rod's principal moments (a, a, ~0) written with 12 digits pass; 1% over fails."""
+    for izz, ok in ((0.2 * (1 + 1e-12), True), (0.202, False)):
+        text = urdf(joint("j1", "a", "b"), joint("j2", "b", "rod"),
+                    inertial_link("rod", 1, ixx=0.1, iyy=0.1, izz=izz), links=("a", "b"))
+        if ok:
+            assert robodyn.Model.from_urdf(text).nbodies == 2
+        else:
+            with pytest.raises(URDFError, match="link 'rod'.*triangle inequality"):
+                robodyn.Model.from_urdf(text)
+
+
+def test_point_mass_tip_and_massless_sensor_frame_load_by_default(recwarn):
+    """The two public-arm cases: a 1e-4 kg gripper tip with zero rotational inertia on a moving joint,
+    and a force-sensor link with zero mass and inertia fixed to a body with mass."""
+    tip = inertial_link("tip", 1e-4, ixx=0, iyy=0, izz=0, xyz="0.05 0 0")
+    text = urdf(joint("j1", "a", "b"), joint("j2", "b", "tip"), joint("ft", "b", "sensor", "fixed"), tip,
+                '<link name="sensor"><inertial><mass value="0"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" '
+                'izz="0"/></inertial></link>', links=("a", "b"))
+    model = robodyn.Model.from_urdf(text)
+    assert model.body_names == ("b", "tip") and "sensor" in model.frame_names
+    assert not [w for w in recwarn if "inertia" in str(w.message)]
+    M = robodyn.mass_matrix(model, np.array([0.3, -0.7]))
+    assert np.linalg.eigvalsh(M).min() > 0
+
+
+def test_massless_body_carrying_mass_is_fine():
+    text = urdf(joint("j1", "a", "empty"), joint("j2", "empty", "b").replace('xyz="0 0 1"', 'xyz="1 0 0"'),
+                '<link name="empty"/>', links=("a", "b"))
+    model = robodyn.Model.from_urdf(text)
+    assert model.nbodies == 2 and np.linalg.eigvalsh(robodyn.mass_matrix(model, np.zeros(2))).min() > 0
+
+
+def test_massless_moving_leaf_is_refused_with_link_and_line():
     text = urdf(joint("j1", "a", "b"), joint("j2", "b", "empty"), '<link name="empty"/>', links=("a", "b"))
-    with pytest.raises(URDFError, match=r"body 'empty': mass 0 kg is not positive"):
+    with pytest.raises(URDFError, match=r"<urdf string>:7: body 'empty' \(joint 'j2'\): it has no inertia along the "
+                                        r"revolute joint's motion, so the mass matrix is singular"):
         robodyn.Model.from_urdf(text)
     assert robodyn.Model.from_urdf(text, allow_massless=True).nbodies == 2
+
+
+def test_point_mass_on_the_joint_axis_is_singular():
+    on_axis = inertial_link("tip", 0.1, ixx=0, iyy=0, izz=0, xyz="0 0 0.05")  # the joint turns about z
+    text = urdf(joint("j1", "a", "b"), joint("j2", "b", "tip"), on_axis, links=("a", "b"))
+    with pytest.raises(URDFError, match=r"body 'tip' \(joint 'j2'\).*singular"):
+        robodyn.Model.from_urdf(text)
+
+
+def test_inertia_without_mass_warns_with_link_and_line():
+    text = urdf(joint("j1", "a", "b"), joint("j2", "b", "spinner"), inertial_link("spinner", 0), links=("a", "b"))
+    with pytest.warns(UserWarning, match=r"<urdf string>:\d+: body 'spinner' has rotational inertia but no mass"):
+        model = robodyn.Model.from_urdf(text)
+    assert model.nbodies == 2
 
 
 def test_bad_numbers_name_the_element():
@@ -177,7 +227,7 @@ def test_batches_with_mismatched_lengths():
 
 
 def test_unknown_robot_and_frame_names_suggest_the_nearest():
-    with pytest.raises(ModelError, match=r"unknown robot 'pandaa'; did you mean 'panda'"):
+    with pytest.raises(ModelError, match=r"unknown robot or scene 'pandaa'; did you mean 'panda'"):
         robodyn.load("pandaa")
     model = robodyn.load("panda")
     with pytest.raises(ModelError, match=r"unknown frame .*'panda_hnd'; did you mean 'panda_hand'"):

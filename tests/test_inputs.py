@@ -99,7 +99,7 @@ def test_single_sample_kernels_are_compiled_for_one_signature_only():
     subprocess.run([sys.executable, "-c", "import robodyn; " + check], check=True)
     from robodyn.kernels import dynamics as kernels
     with pytest.raises(AttributeError, match="no attribute 'rnea_two'"):
-        kernels.rnea_two
+        _ = kernels.rnea_two
     robodyn.inverse_dynamics(PANDA, Q, V, V)
     mf, mi = PANDA._buffers
     with pytest.raises(TypeError):

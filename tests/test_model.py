@@ -21,7 +21,7 @@ def point_cloud_parameters(masses, points):
     """Standard parameters of point masses, straight from the definitions."""
     m = masses.sum()
     h = (masses[:, None] * points).sum(0)
-    I = sum(mi * (p @ p * np.eye(3) - np.outer(p, p)) for mi, p in zip(masses, points))
+    I = sum(mi * (p @ p * np.eye(3) - np.outer(p, p)) for mi, p in zip(masses, points, strict=True))
     return np.array([m, *h, I[0, 0], I[0, 1], I[1, 1], I[0, 2], I[1, 2], I[2, 2]])
 
 
@@ -122,3 +122,28 @@ def test_chain_and_tree_generators():
         assert parent == expected
     assert robodyn.robots.tree(10, 3, seed=1).validate() == []
     assert robodyn.load("chain12").nq == 12
+
+
+def test_point_mass_is_physical_and_a_first_moment_needs_mass():
+    point = parameters_from_inertia(1e-4, [0.05, 0.0, 0.0], np.zeros((3, 3)))
+    assert physical_violations(point) == []
+    assert np.linalg.eigvalsh(pseudo_inertia(point)).min() > -1e-18  # positive semi-definite, rank 1
+    ghost = np.array([0.0, 0.1, 0, 0, 0, 0, 0, 0, 0, 0])
+    assert physical_violations(ghost, allow_massless=True) == ["mass 0 kg with a nonzero first moment (no centre of mass)"]
+    assert physical_violations(-point)[0] == "mass -0.0001 kg is negative"
+
+
+def test_singular_bodies_are_those_whose_joint_moves_no_inertia():
+    rows = [[0.0, 0.0, 0.0, 0.0, "prismatic"], [0.3, 0.0, 0.0, 0.0], [0.2, 0.0, 0.0, 0.0]]
+    spinner = [0.0, 0, 0, 0, 0.01, 0, 0.01, 0, 0, 0.01]  # rotational inertia, no mass
+    point = [1.0, 0.1, 0, 0, 0.01, 0, 0, 0, 0, 0.01]  # a point mass 0.1 m along x of its link frame
+    model = robodyn.Model.from_dh(rows, inertial_parameters=np.concatenate([spinner, spinner, point]),
+                                  check_inertia=False)
+    assert model.singular_bodies() == {}  # the prismatic joint carries the point mass
+    leaf_spinner = robodyn.Model.from_dh(rows[:1], inertial_parameters=spinner, check_inertia=False)
+    assert list(leaf_spinner.singular_bodies()) == ["link1"]  # a prismatic joint moves mass, not inertia
+    assert "prismatic joint's motion" in leaf_spinner.singular_bodies()["link1"]
+    assert leaf_spinner.with_armature([0.1]).singular_bodies() == {}
+    empty = robodyn.Model.from_dh(rows)
+    assert list(empty.singular_bodies()) == ["link1", "link2", "link3"]
+    assert "it and the bodies it carries have no inertia" in empty.singular_bodies()["link1"]

@@ -3,17 +3,23 @@ the argument, the sample and the coordinate."""
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from numba import njit
+from numpy.typing import ArrayLike
 
 from .errors import DataError
 from .model.joints import FREE
+
+if TYPE_CHECKING:  # for annotations only
+    from .model.model import Model
 
 Array = np.ndarray
 
 
 @njit(cache=True, nogil=True)
-def first_nonfinite(X):
+def first_nonfinite(X: Array) -> int:
     """Flat index of the first NaN or inf in the 2-D array X, or -1."""
     for k in range(X.shape[0]):
         for j in range(X.shape[1]):
@@ -22,8 +28,17 @@ def first_nonfinite(X):
     return -1
 
 
-def kernel_array(x, name: str) -> Array:
-    """`x` as a writable C-contiguous float64 array, the only kind the compiled kernels take."""
+def kernel_array(x: ArrayLike, name: str) -> Array:
+    """`x` as a writable C-contiguous float64 array, the only kind the compiled kernels take.
+
+    Refused with a DataError naming `name`: non-numbers, complex numbers (the imaginary part would
+    be dropped) and masked arrays (the mask would be ignored).
+    """
+    if isinstance(x, np.ma.MaskedArray):
+        raise DataError(f"{name} is a masked array; expected a plain array of real numbers "
+                        f"(drop the masked samples, or fill them with x.filled(...))")
+    if np.iscomplexobj(x):
+        raise DataError(f"{name} holds complex numbers; expected real numbers")
     try:
         arr = np.ascontiguousarray(x, dtype=np.float64)
     except (TypeError, ValueError):
@@ -31,7 +46,7 @@ def kernel_array(x, name: str) -> Array:
     return arr if arr.flags.writeable else arr.copy()
 
 
-def per_joint(value, n: int) -> Array | None:
+def per_joint(value: ArrayLike, n: int) -> Array | None:
     """`value` (one number or n of them) as n floats, or None when it has another shape (or is not numbers)."""
     try:
         g = np.atleast_1d(np.asarray(value, dtype=float))
@@ -40,7 +55,7 @@ def per_joint(value, n: int) -> Array | None:
     return np.broadcast_to(g, (n,)).copy() if g.shape in ((1,), (n,)) else None
 
 
-def as_batch(x, width: int, name: str, names: tuple[str, ...] | None = None) -> tuple[Array, bool]:
+def as_batch(x: ArrayLike, width: int, name: str, names: tuple[str, ...] | None = None) -> tuple[Array, bool]:
     """(C-contiguous float64 array (N, width), True when the input was one sample)."""
     arr = kernel_array(x, name)
     if arr.ndim == 1 and arr.shape[0] == width:
@@ -57,14 +72,16 @@ def report_nonfinite(arr: Array, name: str, single: bool, names: tuple[str, ...]
         raise nonfinite_error(arr, bad, name, single, names)
 
 
-def nonfinite_error(arr: Array, flat: int, name: str, single: bool, names=None) -> DataError:
+def nonfinite_error(arr: Array, flat: int, name: str, single: bool,
+                    names: tuple[str, ...] | None = None) -> DataError:
+    """The DataError for the non-finite value at flat index `flat` of the 2-D `arr`."""
     k, j = divmod(int(flat), arr.shape[1])
     coord = f"{names[j]!r}" if names is not None and j < len(names) else f"{j}"
     where = "" if single else f" in sample {k}"
     return DataError(f"{name} is not finite{where}: coordinate {coord} = {arr[k, j]}")
 
 
-def batches(*named) -> tuple[list[Array], bool]:
+def batches(*named: tuple[str, ArrayLike, int, tuple[str, ...] | None]) -> tuple[list[Array], bool]:
     """Check several (name, value, width, coordinate names) inputs against each other.
 
     One-sample inputs broadcast against a batch; two batches must have the same length.
@@ -75,33 +92,33 @@ def batches(*named) -> tuple[list[Array], bool]:
         arr, single = as_batch(value, width, name, names)
         arrays.append(arr)
         singles.append(single)
-    lengths = {a.shape[0] for a, s in zip(arrays, singles) if not s}
+    lengths = {a.shape[0] for a, s in zip(arrays, singles, strict=True) if not s}
     if len(lengths) > 1:
-        desc = ", ".join(f"{n[0]}: {a.shape[0]}" for n, a, s in zip(named, arrays, singles) if not s)
+        desc = ", ".join(f"{n[0]}: {a.shape[0]}" for n, a, s in zip(named, arrays, singles, strict=True) if not s)
         raise DataError(f"batch inputs have different lengths ({desc})")
     n = lengths.pop() if lengths else 1
-    arrays = [np.repeat(a, n, axis=0) if s and n != 1 else a for a, s in zip(arrays, singles)]
+    arrays = [np.repeat(a, n, axis=0) if s and n != 1 else a for a, s in zip(arrays, singles, strict=True)]
     return arrays, all(singles)
 
 
-def coordinates(model, name: str) -> tuple[int, tuple[str, ...]]:
+def coordinates(model: Model, name: str) -> tuple[int, tuple[str, ...]]:
     """Width and coordinate names of a named input: a configuration when the name starts with
     'q' (q, q0, q1: nq wide), else a velocity-sized vector (v, a, tau: nv wide)."""
     return (model.nq, model.configuration_names) if name[0] == "q" else (model.nv, model.velocity_names)
 
 
-def checked_states(model, **inputs) -> tuple[list[Array], bool]:
+def checked_states(model: Model, **inputs: ArrayLike) -> tuple[list[Array], bool]:
     """Finite 2-D batches of the named configurations and velocity-sized inputs (see `coordinates`),
     checked against each other and against the model (free-joint quaternions not zero)."""
     arrays, single = batches(*((name, value, *coordinates(model, name)) for name, value in inputs.items()))
-    for name, arr in zip(inputs, arrays):
+    for name, arr in zip(inputs, arrays, strict=True):
         report_nonfinite(arr, name, single, coordinates(model, name)[1])
         if name[0] == "q":
             check_quaternions(model, arr, single, name)
     return arrays, single
 
 
-def positive(name: str, x) -> float:
+def positive(name: str, x: object) -> float:
     """x as a float, or a DataError unless it is positive and finite."""
     try:
         x = float(x)
@@ -112,7 +129,7 @@ def positive(name: str, x) -> float:
     return x
 
 
-def check_quaternions(model, Q: Array, single: bool, name: str = "q") -> None:
+def check_quaternions(model: Model, Q: Array, single: bool, name: str = "q") -> None:
     """DataError when a free joint's quaternion in Q (N, nq) is (nearly) zero or not finite."""
     if not model.has_free_joint:
         return

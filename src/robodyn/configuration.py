@@ -7,9 +7,12 @@ SE(3) exponential on the right, M(q1) = M(q0) exp(v dt), as Pinocchio does.
 
 from __future__ import annotations
 
-import numpy as np
+from collections.abc import Iterator
 
-from ._inputs import batches, check_quaternions, checked_states
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ._inputs import checked_states
 from .model.joints import FREE
 from .model.model import Model
 from .model.spatial import _se3_V, quaternion_multiply, quaternion_to_matrix, quaternion_to_rotvec
@@ -25,12 +28,13 @@ def _quaternion_exp(w: Array) -> Array:
     return np.concatenate([w * s, np.cos(theta / 2)], axis=-1)
 
 
-def _free_joints(model: Model):
+def _free_joints(model: Model) -> Iterator[tuple[int, int]]:
+    """(q index, v index) of each free joint."""
     for i in np.flatnonzero(model.joint_codes == FREE):
         yield int(model.q_index[i]), int(model.v_index[i])
 
 
-def integrate(model: Model, q, v, dt: float = 1.0) -> Array:
+def integrate(model: Model, q: ArrayLike, v: ArrayLike, dt: float = 1.0) -> Array:
     """Configuration reached from q moving with velocity v for dt seconds (shape of q)."""
     (Q, V), single = checked_states(model, q=q, v=v)
     step = V * float(dt)
@@ -49,7 +53,7 @@ def integrate(model: Model, q, v, dt: float = 1.0) -> Array:
     return out[0] if single else out
 
 
-def difference(model: Model, q0, q1) -> Array:
+def difference(model: Model, q0: ArrayLike, q1: ArrayLike) -> Array:
     """Velocity v (for dt = 1) with integrate(q0, v) = q1 (shape (nv,) or (N, nv))."""
     (Q0, Q1), single = checked_states(model, q0=q0, q1=q1)
     out = np.empty((Q0.shape[0], model.nv))
@@ -69,10 +73,9 @@ def difference(model: Model, q0, q1) -> Array:
     return out[0] if single else out
 
 
-def normalize(model: Model, q) -> Array:
+def normalize(model: Model, q: ArrayLike) -> Array:
     """q with every free joint's quaternion scaled to unit length."""
-    (Q,), single = batches(("q", q, model.nq, None))
-    check_quaternions(model, Q, single)
+    (Q,), single = checked_states(model, q=q)
     Q = Q.copy()
     for iq, _ in _free_joints(model):
         Q[:, iq + 3 : iq + 7] /= np.linalg.norm(Q[:, iq + 3 : iq + 7], axis=1, keepdims=True)
@@ -80,8 +83,10 @@ def normalize(model: Model, q) -> Array:
 
 
 def neutral_configuration(model: Model) -> Array:
+    """Zero joint values and identity quaternions (shape (nq,))."""
     return model.neutral_configuration()
 
 
-def random_configuration(model: Model, n: int | None = None, rng=None) -> Array:
+def random_configuration(model: Model, n: int | None = None, rng: np.random.Generator | int | None = None) -> Array:
+    """Configurations drawn uniformly within limits; see :meth:`Model.random_configuration`."""
     return model.random_configuration(n, rng)

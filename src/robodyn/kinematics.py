@@ -6,6 +6,10 @@ shape. Twists and Jacobian rows are [linear; angular]. References, as in Pinocch
 - "world": spatial velocity in world coordinates, linear part taken at the world origin;
 - "local": the frame's own coordinates, linear part at the frame origin;
 - "aligned": linear velocity of the frame origin and angular velocity, in world axes.
+
+Every function defaults to "local", as Pinocchio's getFrameJacobian, getFrameVelocity and
+getFrameAcceleration do, so that ``frame_jacobian(model, q, f) @ v == frame_velocity(model, q, v, f)``
+with default arguments. For a world-axes Jacobian of a point (e.g. a tool position), pass "aligned".
 """
 
 from __future__ import annotations
@@ -13,6 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _parallel
 from ._inputs import checked_states
@@ -32,7 +37,7 @@ def _reference(reference: str) -> int:
         raise DataError(f"reference must be 'world', 'local' or 'aligned', got {reference!r}") from None
 
 
-def _configurations(model: Model, q) -> tuple[Array, bool]:
+def _configurations(model: Model, q: ArrayLike) -> tuple[Array, bool]:
     (Q,), single = checked_states(model, q=q)
     return Q, single
 
@@ -50,11 +55,12 @@ class Poses:
         return self.frames[..., self.model.frame_id(frame), :, :]
 
     def body(self, name: str | int) -> Array:
+        """World pose (..., 4, 4) of a body by name or index."""
         i = name if isinstance(name, (int, np.integer)) else self.model.body_id(name)
         return self.bodies[..., i, :, :]
 
 
-def forward_kinematics(model: Model, q) -> Poses:
+def forward_kinematics(model: Model, q: ArrayLike) -> Poses:
     """World poses of all bodies and frames at configuration(s) q."""
     Q, single = _configurations(model, q)
     n = Q.shape[0]
@@ -68,13 +74,13 @@ def forward_kinematics(model: Model, q) -> Poses:
     return Poses(model, bodies, frames)
 
 
-def _frame(model: Model, frame) -> tuple[int, Array]:
+def _frame(model: Model, frame: str | int) -> tuple[int, Array]:
     k = model.frame_id(frame)
     fb, fT = model._frame_buffers
     return int(fb[k]), np.ascontiguousarray(fT[k])
 
 
-def frame_pose(model: Model, q, frame: str | int) -> Array:
+def frame_pose(model: Model, q: ArrayLike, frame: str | int) -> Array:
     """World pose of `frame` as a 4x4 matrix (or (N, 4, 4) for a batch)."""
     Q, single = _configurations(model, q)
     body, fT = _frame(model, frame)
@@ -87,8 +93,8 @@ def frame_pose(model: Model, q, frame: str | int) -> Array:
     return out[0, 0] if single else out[:, 0]
 
 
-def frame_jacobian(model: Model, q, frame: str | int, reference: str = "world") -> Array:
-    """Jacobian (6, nv) or (N, 6, nv) of `frame`, rows [linear; angular], in `reference`."""
+def frame_jacobian(model: Model, q: ArrayLike, frame: str | int, reference: str = "local") -> Array:
+    """Jacobian (6, nv) or (N, 6, nv) of `frame`, rows [linear; angular], in `reference` (default "local")."""
     Q, single = _configurations(model, q)
     body, fT = _frame(model, frame)
     ref = _reference(reference)
@@ -99,7 +105,8 @@ def frame_jacobian(model: Model, q, frame: str | int, reference: str = "world") 
     return J[0] if single else J
 
 
-def _frame_motion(model, q, v, a, frame, reference, classical):
+def _frame_motion(model: Model, q: ArrayLike, v: ArrayLike, a: ArrayLike, frame: str | int, reference: str,
+                  classical: bool) -> tuple[Array, Array]:
     (Q, V, A), single = checked_states(model, q=q, v=v, a=a)
     body, fT = _frame(model, frame)
     ref = _reference(reference)
@@ -111,15 +118,15 @@ def _frame_motion(model, q, v, a, frame, reference, classical):
     return (vel[0], acc[0]) if single else (vel, acc)
 
 
-def frame_velocity(model: Model, q, v, frame: str | int, reference: str = "local") -> Array:
-    """Twist (6,) or (N, 6) of `frame`, [linear; angular], in `reference`."""
+def frame_velocity(model: Model, q: ArrayLike, v: ArrayLike, frame: str | int, reference: str = "local") -> Array:
+    """Twist (6,) or (N, 6) of `frame`, [linear; angular], in `reference` (default "local")."""
     zero = np.zeros(model.nv)
     return _frame_motion(model, q, v, zero, frame, reference, False)[0]
 
 
-def frame_acceleration(model: Model, q, v, a, frame: str | int, reference: str = "local",
-                       classical: bool = True) -> Array:
-    """Acceleration (6,) or (N, 6) of `frame` in `reference` ("local" or "aligned" when classical).
+def frame_acceleration(model: Model, q: ArrayLike, v: ArrayLike, a: ArrayLike, frame: str | int,
+                       reference: str = "local", classical: bool = True) -> Array:
+    """Acceleration (6,) or (N, 6) of `frame` in `reference` (default "local"; "local" or "aligned" when classical).
 
     classical=True: the linear part is the acceleration of the frame origin as a point
     (d/dt of its linear velocity); False: the spatial acceleration (derivative of the twist).

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .. import _parallel
 from .._inputs import batches, check_quaternions, coordinates, kernel_array, nonfinite_error
-from ..errors import DataError
+from ..errors import DataError, ModelError
 from ..model.model import Model
 
 Array = np.ndarray
@@ -15,7 +18,16 @@ empty = np.empty  # one lookup fewer on the single-sample fast paths
 NO_FORCES = np.zeros((1, 1, 6))
 
 
-def state_batches(model: Model, **inputs) -> tuple[list[Array], bool]:
+def require_inertia(model: Model, what: str) -> None:
+    """ModelError when `model` has no inertial parameters at all (`what`: the function called)."""
+    if not model.has_inertia:
+        raise ModelError(f"{what}: model {model.name!r} has no inertial parameters (every body's mass and inertia "
+                         "is zero), so its dynamics are undefined; give them with Model.from_dh(..., "
+                         "inertial_parameters=...) or model.with_inertial_parameters(phi) (kinematics and "
+                         "joint_torque_regressor need none)")
+
+
+def state_batches(model: Model, **inputs: ArrayLike) -> tuple[list[Array], bool]:
     """2-D batches of q (nq) and velocity-sized inputs (nv), checked against each other."""
     fast = []
     for name, value in inputs.items():  # one sample as writable contiguous 1-D float64 arrays: views
@@ -33,7 +45,7 @@ def state_batches(model: Model, **inputs) -> tuple[list[Array], bool]:
     return arrays, single
 
 
-def external_forces(model: Model, f_ext, n: int, single: bool) -> tuple[Array, bool]:
+def external_forces(model: Model, f_ext: ArrayLike | None, n: int, single: bool) -> tuple[Array, bool]:
     """External spatial forces as (n, nb, 6) [force; moment about the body origin], body coordinates."""
     if f_ext is None:
         return NO_FORCES, False
@@ -63,8 +75,8 @@ def forces_in_kernel_frames(model: Model, F: Array) -> Array:
     return np.concatenate([f, n], axis=-1)
 
 
-def run_state_kernel(model: Model, kernel, Q: Array, V: Array, X: Array, x_name: str, single: bool, f_ext,
-                     *options) -> Array:
+def run_state_kernel(model: Model, kernel: Callable[..., int], Q: Array, V: Array, X: Array, x_name: str, single: bool,
+                     f_ext: ArrayLike | None, *options: float | int) -> Array:
     """Run a batch kernel ``kernel(mf, mi, Q, V, X, FE, use_fext, *options, OUT) -> first bad sample``
     (RNEA with X = accelerations, ABA with X = torques) over threads; OUT is (N, nv), or (nv,) when `single`."""
     mf, mi = model._buffers
@@ -78,7 +90,7 @@ def run_state_kernel(model: Model, kernel, Q: Array, V: Array, X: Array, x_name:
     return out[0] if single else out
 
 
-def run(n: int, call) -> int:
+def run(n: int, call: Callable[[int, int], int]) -> int:
     """Run call(start, stop) over threads; each returns its first bad sample or -1. Returns the first bad sample overall."""
     if n < _parallel.MIN_PARALLEL_BATCH:
         return call(0, n)
@@ -86,7 +98,7 @@ def run(n: int, call) -> int:
     return min((s + r for s, r in results if r >= 0), default=-1)
 
 
-def raise_nonfinite(model: Model, k: int, single: bool, **arrays) -> None:
+def raise_nonfinite(model: Model, k: int, single: bool, **arrays: Array) -> None:
     """Raise DataError for the first non-finite value of sample k among the named 2-D arrays."""
     for name, arr in arrays.items():
         row = arr[k]

@@ -8,16 +8,17 @@ with the armature added to M; joint terms switch off as in inverse_dynamics.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..kernels import dynamics as kernels
 from ..kernels.dynamics import JOINT_ARMATURE, JOINT_FRICTION, aba_batch
 from ..model.model import Model
-from ._common import NDARRAY, empty, run_state_kernel, state_batches
+from ._common import NDARRAY, empty, require_inertia, run_state_kernel, state_batches
 
 Array = np.ndarray
 
 
-def forward_dynamics(model: Model, q, v, tau, f_ext=None, *, friction: bool = True, armature: bool = True) -> Array:
+def forward_dynamics(model: Model, q: ArrayLike, v: ArrayLike, tau: ArrayLike, f_ext: ArrayLike | None = None, *, friction: bool = True, armature: bool = True) -> Array:
     """Joint accelerations (nv,) or (N, nv) under torques `tau` at state (q, v)."""
     terms = (JOINT_FRICTION if friction else 0) | (JOINT_ARMATURE if armature else 0)
     fast = model._single_sample
@@ -30,5 +31,6 @@ def forward_dynamics(model: Model, q, v, tau, f_ext=None, *, friction: bool = Tr
                 return qdd
         except TypeError:  # not contiguous 1-D float64: the general path converts
             pass
+    require_inertia(model, "forward_dynamics")
     (Q, V, T), single = state_batches(model, q=q, v=v, tau=tau)
     return run_state_kernel(model, aba_batch, Q, V, T, "tau", single, f_ext, terms)

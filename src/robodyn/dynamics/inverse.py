@@ -9,22 +9,24 @@ switched off with ``armature=False`` / ``friction=False``.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
+from .._inputs import report_nonfinite
 from ..kernels import dynamics as kernels
 from ..kernels.dynamics import JOINT_ARMATURE, JOINT_FRICTION, rnea_batch
 from ..model.model import Model
-from ._common import NDARRAY, empty, run_state_kernel, state_batches
+from ._common import NDARRAY, empty, require_inertia, run_state_kernel, state_batches
 
 Array = np.ndarray
 
 
-def _rnea(model: Model, Q: Array, V: Array, A: Array, single: bool, f_ext, gravity_scale: float,
+def _rnea(model: Model, Q: Array, V: Array, A: Array, single: bool, f_ext: ArrayLike | None, gravity_scale: float,
           terms: int) -> Array:
     """RNEA over batches from `state_batches` (one sample when `single`)."""
     return run_state_kernel(model, rnea_batch, Q, V, A, "a", single, f_ext, gravity_scale, terms)
 
 
-def inverse_dynamics(model: Model, q, v, a, f_ext=None, *, friction: bool = True, armature: bool = True) -> Array:
+def inverse_dynamics(model: Model, q: ArrayLike, v: ArrayLike, a: ArrayLike, f_ext: ArrayLike | None = None, *, friction: bool = True, armature: bool = True) -> Array:
     """Joint torques (nv,) or (N, nv) that produce accelerations `a` at state (q, v).
 
     f_ext: external spatial forces on the bodies, (nb, 6) or (N, nb, 6), each [force; moment
@@ -41,31 +43,36 @@ def inverse_dynamics(model: Model, q, v, a, f_ext=None, *, friction: bool = True
                 return tau
         except TypeError:  # not contiguous 1-D float64: the general path converts
             pass
+    require_inertia(model, "inverse_dynamics")
     (Q, V, A), single = state_batches(model, q=q, v=v, a=a)
     return _rnea(model, Q, V, A, single, f_ext, 1.0, terms)
 
 
-def gravity_torques(model: Model, q) -> Array:
+def gravity_torques(model: Model, q: ArrayLike) -> Array:
     """g(q): the torques that hold the robot still against gravity, (nv,) or (N, nv)."""
+    require_inertia(model, "gravity_torques")
     (Q,), single = state_batches(model, q=q)
     zeros = np.zeros((Q.shape[0], model.nv))
     return _rnea(model, Q, zeros, zeros, single, None, 1.0, 0)
 
 
-def bias_torques(model: Model, q, v) -> Array:
+def bias_torques(model: Model, q: ArrayLike, v: ArrayLike) -> Array:
     """C(q, qd) qd + g(q), (nv,) or (N, nv) (no friction)."""
+    require_inertia(model, "bias_torques")
     (Q, V), single = state_batches(model, q=q, v=v)
     return _rnea(model, Q, V, np.zeros_like(V), single, None, 1.0, 0)
 
 
-def coriolis_torques(model: Model, q, v) -> Array:
+def coriolis_torques(model: Model, q: ArrayLike, v: ArrayLike) -> Array:
     """C(q, qd) qd, the Coriolis and centripetal torques, (nv,) or (N, nv)."""
+    require_inertia(model, "coriolis_torques")
     (Q, V), single = state_batches(model, q=q, v=v)
     return _rnea(model, Q, V, np.zeros_like(V), single, None, 0.0, 0)
 
 
-def friction_torques(model: Model, v) -> Array:
+def friction_torques(model: Model, v: ArrayLike) -> Array:
     """viscous * qd + coulomb * sign(qd) per joint, (nv,) or (N, nv)."""
     (V,), single = state_batches(model, v=v)
+    report_nonfinite(V, "v", single, model.velocity_names)
     tau = model.viscous * V + model.coulomb * np.sign(V)
     return tau[0] if single else tau

@@ -3,27 +3,29 @@
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..kernels import dynamics as kernels
 from ..kernels.coriolis import coriolis_batch
 from ..kernels.dynamics import crba_batch
 from ..model.model import Model
-from ._common import NDARRAY, empty, raise_nonfinite, run, state_batches
+from ._common import NDARRAY, empty, raise_nonfinite, require_inertia, run, state_batches
 
 Array = np.ndarray
 
 
-def mass_matrix(model: Model, q, *, armature: bool = True) -> Array:
+def mass_matrix(model: Model, q: ArrayLike, *, armature: bool = True) -> Array:
     """Joint-space inertia matrix M(q), symmetric positive definite, (nv, nv) or (N, nv, nv)."""
     fast = model._single_sample
     if fast is not None and type(q) is NDARRAY:  # fast path: the kernel checks size and finiteness
         mf, mi, _, shape = fast
         M = empty(shape)
         try:
-            if kernels.crba_one(mf, mi, q, True if armature else False, M) == -1:
+            if kernels.crba_one(mf, mi, q, bool(armature), M) == -1:
                 return M
         except TypeError:  # not contiguous 1-D float64: the general path converts
             pass
+    require_inertia(model, "mass_matrix")
     (Q,), single = state_batches(model, q=q)
     return _crba(model, Q, single, armature)
 
@@ -39,8 +41,9 @@ def _crba(model: Model, Q: Array, single: bool, armature: bool) -> Array:
     return M[0] if single else M
 
 
-def coriolis_matrix(model: Model, q, v) -> Array:
+def coriolis_matrix(model: Model, q: ArrayLike, v: ArrayLike) -> Array:
     """C(q, qd) (nv, nv) or (N, nv, nv) with C qd the Coriolis/centripetal torques and Mdot - 2C skew."""
+    require_inertia(model, "coriolis_matrix")
     mf, mi = model._buffers
     (Q, V), single = state_batches(model, q=q, v=v)
     n = Q.shape[0]

@@ -9,18 +9,20 @@ model's own values in the same order.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
+from .._inputs import report_nonfinite
 from ..kernels.regressor import regressor_batch
 from ..kinematics import forward_kinematics
 from ..model.inertia import PARAMETER_NAMES, transform_parameters
 from ..model.model import Model
-from ._common import raise_nonfinite, run, state_batches
+from ._common import raise_nonfinite, require_inertia, run, state_batches
 from .mass import _crba
 
 Array = np.ndarray
 
 
-def joint_torque_regressor(model: Model, q, v, a, *, friction: bool = False, offset: bool = False,
+def joint_torque_regressor(model: Model, q: ArrayLike, v: ArrayLike, a: ArrayLike, *, friction: bool = False, offset: bool = False,
                            armature: bool = False) -> Array:
     """Y (nv, p) or (N, nv, p) with inverse_dynamics = Y @ regressor_parameters(model, ...).
 
@@ -84,16 +86,19 @@ def regressor_parameters(model: Model, *, friction: bool = False, offset: bool =
     return np.concatenate(parts)
 
 
-def kinetic_energy(model: Model, q, v, *, armature: bool = True) -> Array | float:
+def kinetic_energy(model: Model, q: ArrayLike, v: ArrayLike, *, armature: bool = True) -> Array | float:
     """1/2 qd^T M(q) qd (J), a float or (N,); with the rotor inertia unless armature=False."""
+    require_inertia(model, "kinetic_energy")
     (Q, V), single = state_batches(model, q=q, v=v)
+    report_nonfinite(V, "v", single, model.velocity_names)  # the CRBA kernel sees q only
     M = _crba(model, Q, single, armature).reshape(-1, model.nv, model.nv)
     T = 0.5 * np.einsum("ni,nij,nj->n", V, M, V)
     return float(T[0]) if single else T
 
 
-def potential_energy(model: Model, q) -> Array | float:
+def potential_energy(model: Model, q: ArrayLike) -> Array | float:
     """Gravitational potential energy -g . sum_i m_i c_i (J), zero at the world origin; a float or (N,)."""
+    require_inertia(model, "potential_energy")
     poses = forward_kinematics(model, q).bodies  # user body frames, (nb, 4, 4) or (N, nb, 4, 4)
     single = poses.ndim == 3
     poses = poses.reshape(-1, model.nbodies, 4, 4)

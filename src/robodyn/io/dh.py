@@ -16,6 +16,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import ModelError
 from ..model.builder import ModelBuilder
@@ -27,23 +28,23 @@ _OPTIONAL = ("joint", "name", "link", "lower", "upper", "velocity", "effort", "v
 _JOINTS = {"revolute": "revolute", "r": "revolute", "R": "revolute", "prismatic": "prismatic", "p": "prismatic", "P": "prismatic"}
 
 
-def _tz(d):
+def _tz(d: float) -> np.ndarray:
     return transform(p=(0.0, 0.0, d))
 
 
-def _tx(a):
+def _tx(a: float) -> np.ndarray:
     return transform(p=(a, 0.0, 0.0))
 
 
-def _rz(t):
+def _rz(t: float) -> np.ndarray:
     return transform(rot_z(t))
 
 
-def _rx(t):
+def _rx(t: float) -> np.ndarray:
     return transform(rot_x(t))
 
 
-def _parse_row(k: int, row) -> dict:
+def _parse_row(k: int, row: Mapping[str, object] | Sequence[object]) -> dict:
     if isinstance(row, Mapping):
         unknown = set(row) - set(_ROW_KEYS) - set(_OPTIONAL)
         if unknown:
@@ -55,7 +56,7 @@ def _parse_row(k: int, row) -> dict:
     elif isinstance(row, Sequence) and not isinstance(row, str):
         if len(row) not in (4, 5):
             raise ModelError(f"DH row {k} has {len(row)} entries; expected 4 (a, alpha, d, theta) or 5 (plus 'revolute'/'prismatic')")
-        out = dict(zip(_ROW_KEYS, row[:4]))
+        out = dict(zip(_ROW_KEYS, row[:4], strict=True))
         if len(row) == 5:
             out["joint"] = row[4]
     else:
@@ -74,9 +75,15 @@ def _parse_row(k: int, row) -> dict:
     return out
 
 
-def model_from_dh(rows, convention: str = "standard", *, inertial_parameters=None, gravity=(0.0, 0.0, -9.81),
-                  base=None, tool=None, name: str = "dh_robot", check_inertia: bool = True) -> Model:
-    """A serial Model from a DH table (see the module docstring)."""
+def model_from_dh(rows: Sequence[Mapping[str, object] | Sequence[object]], convention: str = "standard", *,
+                  inertial_parameters: ArrayLike | None = None, gravity: ArrayLike = (0.0, 0.0, -9.81),
+                  base: ArrayLike | None = None, tool: ArrayLike | None = None, name: str = "dh_robot",
+                  check_inertia: bool = True) -> Model:
+    """A serial Model from a DH table (see the module docstring).
+
+    Without `inertial_parameters` the model has kinematics only: its bodies have no mass, and the
+    dynamics functions raise ModelError on it (the regressor, which needs no parameters, works).
+    """
     if convention not in ("standard", "modified"):
         raise ModelError(f"DH convention must be 'standard' or 'modified', got {convention!r}")
     rows = [_parse_row(k, r) for k, r in enumerate(rows)]

@@ -8,12 +8,15 @@ appear in any order; fixed joints are merged into their parent body.
 from __future__ import annotations
 
 import os
+import warnings
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import ModelError, URDFError
 from ..model.builder import ModelBuilder
+from ..model.inertia import parameters_from_inertia, physical_violations
 from ..model.model import Model
 from ..model.spatial import rpy_to_matrix, transform
 from .xmltree import Element, XMLParseError, parse_xml
@@ -23,7 +26,7 @@ _URDF_TYPES = {"revolute": "revolute", "continuous": "continuous", "prismatic": 
 
 
 class _Context:
-    def __init__(self, label: str):
+    def __init__(self, label: str) -> None:
         self.label = label
 
     def where(self, el: Element) -> str:
@@ -37,7 +40,7 @@ class _Context:
         n = el.get("name")
         return f" name={n!r}" if n is not None else ""
 
-    def floats(self, el: Element, attr: str, n: int, default=None) -> np.ndarray:
+    def floats(self, el: Element, attr: str, n: int, default: tuple[float, ...] | None = None) -> np.ndarray:
         raw = el.get(attr)
         if raw is None:
             if default is None:
@@ -51,7 +54,7 @@ class _Context:
             raise self.error(el, f"attribute {attr}={raw!r} must be {n} finite number(s)")
         return vals
 
-    def scalar(self, el: Element, attr: str, default=None) -> float:
+    def scalar(self, el: Element, attr: str, default: float | None = None) -> float:
         raw = el.get(attr)
         if raw is None:
             if default is None:
@@ -74,19 +77,24 @@ class _Context:
         return transform(rpy_to_matrix(rpy), xyz)
 
 
-def _read_source(source) -> tuple[str, str, str]:
-    """(xml text, label for messages, directory) from a path or an XML string."""
-    if isinstance(source, Path) or (isinstance(source, str) and "<" not in source):
+def _read_source(source: str | bytes | os.PathLike) -> tuple[bytes | str, str, str]:
+    """(XML bytes or text, label for messages, directory) from a path, XML text or XML bytes.
+
+    Files are read as bytes so that the parser honours the encoding the XML declaration names
+    (UTF-8 by default, ISO-8859-1, UTF-16 with its byte-order mark, ...).
+    """
+    if isinstance(source, bytes):
+        return source, "<urdf bytes>", os.getcwd()
+    if isinstance(source, os.PathLike) or (isinstance(source, str) and "<" not in source):
         path = Path(source)
         if not path.is_file():
             raise URDFError(f"URDF file not found: {str(path)!r}")
-        return path.read_text(encoding="utf-8"), str(path), str(path.parent)
-    if isinstance(source, bytes):
-        source = source.decode("utf-8")
+        return path.read_bytes(), str(path), str(path.parent)
     return source, "<urdf string>", os.getcwd()
 
 
-def _inertial(ctx: _Context, link: Element) -> np.ndarray | None:
+def _inertial(ctx: _Context, link: Element) -> tuple[np.ndarray, list[str], str] | None:
+    """(standard parameters in the link frame, physical violations, file:line) of a link's <inertial>."""
     el = link.find("inertial")
     if el is None:
         return None
@@ -99,8 +107,6 @@ def _inertial(ctx: _Context, link: Element) -> np.ndarray | None:
         v = {k: ctx.scalar(iel, k, 0.0) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
         inertia = np.array([[v["ixx"], v["ixy"], v["ixz"]], [v["ixy"], v["iyy"], v["iyz"]], [v["ixz"], v["iyz"], v["izz"]]])
     R, c = T[:3, :3], T[:3, 3]
-    from ..model.inertia import parameters_from_inertia, physical_violations
-
     phi = parameters_from_inertia(m, c, R @ inertia @ R.T)
     return phi, physical_violations(phi, allow_massless=True), ctx.where(el)
 
@@ -128,16 +134,22 @@ def _geometries(ctx: _Context, builder: ModelBuilder, link: Element, name: str) 
             raise ctx.error(shape, f"unknown geometry {shape.tag!r} (box, sphere, cylinder, capsule, mesh)")
 
 
-def load_urdf(source, *, floating_base: bool = False, mimic: str = "error", lock: dict | None = None,
-              check_inertia: bool = True, allow_massless: bool = False, gravity=(0.0, 0.0, -9.81)) -> Model:
-    """Load a URDF file path or XML string into a Model.
+def load_urdf(source: str | bytes | os.PathLike, *, floating_base: bool = False, mimic: str = "error",
+              lock: Mapping[str, float] | None = None, check_inertia: bool = True, allow_massless: bool = False,
+              gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)) -> Model:
+    """Load a URDF file path, XML string or XML bytes into a Model.
 
     floating_base: put a free joint (nq=7, nv=6) between the world and the root link.
     mimic: "error" (default) refuses mimic joints; "independent" treats them as ordinary joints;
         "fixed" locks them at zero.
     lock: {joint name: value} joints turned into fixed joints at that position (rad or m).
-    check_inertia: raise URDFError listing every non-physical inertia (link and line).
-    allow_massless: accept merged bodies of zero mass and zero inertia.
+    check_inertia: refuse (URDFError, every problem with its link and line) what no rigid body can
+        be: a negative mass, a pseudo-inertia that is not positive semi-definite (rotational
+        inertia violating the triangle inequality, a first moment without mass), and a moving body
+        that carries no inertia along its joint, which makes the mass matrix singular. Point masses
+        and massless links merged by fixed joints into bodies with mass are accepted; a moving body
+        with rotational inertia but no mass loads with a warning.
+    allow_massless: accept moving bodies that make the mass matrix singular (add armature later).
     """
     text, label, _ = _read_source(source)
     ctx = _Context(label)
@@ -180,14 +192,25 @@ def load_urdf(source, *, floating_base: bool = False, mimic: str = "error", lock
     except ModelError as e:  # structural errors from the builder carry the element's file:line
         raise URDFError(str(e)) from None
     if check_inertia:
-        for msg in model.validate(allow_massless=allow_massless):
-            problems.append(f"{label}: merged {msg}")
-        if problems:
-            raise URDFError(
-                f"{label}: non-physical inertial parameters:\n  " + "\n  ".join(problems)
-                + "\n(pass check_inertia=False to load anyway, allow_massless=True for massless bodies)"
-            )
+        _check_bodies(model, builder, label, problems, allow_massless)
     return model
+
+
+def _check_bodies(model: Model, builder: ModelBuilder, label: str, problems: list[str], allow_massless: bool) -> None:
+    """Raise URDFError for the link `problems` and the singular bodies; warn about massless bodies with inertia."""
+    where = {name: spec.where or label for name, spec in builder.links.items()}
+    if not allow_massless:
+        problems = problems + [f"{where.get(b, label)}: {msg}" for b, msg in model.singular_bodies().items()]
+    if problems:
+        raise URDFError(
+            f"{label}: non-physical inertial parameters:\n  " + "\n  ".join(problems)
+            + "\n(pass check_inertia=False to load anyway, allow_massless=True to accept a singular mass matrix)"
+        )
+    questionable = [f"{where.get(name, label)}: body {name!r} has rotational inertia but no mass"
+                    for name, phi in zip(model.body_names, model.inertial, strict=True)
+                    if phi[0] == 0.0 and np.any(phi[4:] != 0.0)]
+    if questionable:
+        warnings.warn(f"{label}: questionable inertial parameters:\n  " + "\n  ".join(questionable), stacklevel=3)
 
 
 def _add_joint(ctx: _Context, builder: ModelBuilder, j: Element, mimic: str) -> None:

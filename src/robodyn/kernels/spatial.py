@@ -16,7 +16,8 @@ from ..model.layout import BF, BI, F_PP, F_PRISMATIC, F_RP, HF, HI, I_CODE, I_IQ
 from .trig import sincos_block
 
 # Decorators. error_model="numpy": float division by zero gives inf/nan instead of a Python
-# exception (faster code; inputs are checked at the public boundary). fastmath is off.
+# exception (faster code; inputs are checked at the public boundary). fastmath allows only
+# "contract" (fused multiply-add), which changes results by rounding and nothing more.
 _OPTIONS = dict(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
 #: small helpers (LLVM inlines them)
 jit = njit(inline="never", **_OPTIONS)

@@ -14,7 +14,6 @@ from .spatial import skew
 Array = np.ndarray
 
 PARAMETER_NAMES = ("m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
-KHALIL_NAMES = ("XX", "XY", "XZ", "YY", "YZ", "ZZ", "MX", "MY", "MZ", "M")
 # position of each Khalil parameter in the standard (Pinocchio) vector
 _KHALIL_FROM_STANDARD = np.array([4, 5, 7, 6, 8, 9, 1, 2, 3, 0])
 
@@ -93,30 +92,38 @@ def pseudo_inertia(phi: Array) -> Array:
     return J
 
 
-def physical_violations(phi: Array, allow_massless: bool = False, tol: float = 1e-12) -> list[str]:
-    """Reasons why one body's parameters are not physical (empty when they are).
+def physical_violations(phi: Array, allow_massless: bool = False, tol: float = 1e-9) -> list[str]:
+    """Reasons why one body's parameters cannot be those of a rigid body (empty when they can).
 
-    Checks: mass > 0 (or exactly 0 with no inertia when `allow_massless`), rotational inertia
-    about the centre of mass symmetric positive definite, and the triangle inequalities of its
-    principal moments.
+    Physical means a positive semi-definite pseudo-inertia (Wensing et al. 2017): mass m >= 0, and
+    principal moments about the centre of mass that are non-negative and satisfy the triangle
+    inequality, within `tol` relative to the body's inertia scale. A point mass (m > 0, zero
+    rotational inertia) is physical. m = 0 is reported unless `allow_massless`; even then a
+    massless body cannot have a first moment.
     """
     phi = np.asarray(phi, dtype=float)
     if not np.all(np.isfinite(phi)):
         return ["parameters are not finite"]
-    m = phi[0]
-    if m == 0.0 and allow_massless:
-        if np.any(np.abs(phi[1:]) > tol):
-            return ["mass 0 kg with a nonzero first moment or inertia"]
-        return []
-    if m <= 0.0:
-        return [f"mass {m:g} kg is not positive"]
-    _, _, I_c = mass_com_inertia(phi)
-    scale = max(1.0, float(np.abs(I_c).max()))
-    eig = np.linalg.eigvalsh(I_c)
-    problems = []
-    if eig[0] <= tol * scale:
-        problems.append(f"inertia about the centre of mass is not positive definite (eigenvalues {eig[0]:.3g}, {eig[1]:.3g}, {eig[2]:.3g})")
-    a, b, c = eig
-    if a + b < c * (1.0 - 1e-9) - tol:
-        problems.append(f"principal moments {a:.4g}, {b:.4g}, {c:.4g} violate the triangle inequality")
-    return problems
+    m = float(phi[0])
+    if m < 0.0:
+        return [f"mass {m:g} kg is negative"]
+    if m == 0.0:
+        if not allow_massless:
+            return ["mass 0 kg is not positive"]
+        if np.any(np.abs(phi[1:4]) > 0.0):
+            return ["mass 0 kg with a nonzero first moment (no centre of mass)"]
+        m, I_c = 0.0, inertia_matrix(phi)
+        scale = float(np.abs(I_c).max())
+    else:
+        _, c, I_c = mass_com_inertia(phi)
+        scale = max(float(np.abs(inertia_matrix(phi)).max()), m * float(c @ c))
+    atol = tol * scale + 1e-300
+    eig = np.linalg.eigvalsh(0.5 * (I_c + I_c.T))
+    if eig[0] < -atol:
+        return ["inertia about the centre of mass is not positive semi-definite "
+                f"(principal moments {eig[0]:.4g}, {eig[1]:.4g}, {eig[2]:.4g})"]
+    a, b, c3 = eig
+    if a + b < c3 - atol:
+        return [f"principal moments {a:.4g}, {b:.4g}, {c3:.4g} violate the triangle inequality "
+                f"({a:.4g} + {b:.4g} < {c3:.4g})"]
+    return []

@@ -207,8 +207,11 @@ class Model:
         set_("_frame_buffers", pack_frames(self, U))
         set_("_kernel_frames_are_user_frames", bool(np.array_equal(U, np.broadcast_to(np.eye(4), U.shape))))
         set_("has_free_joint", bool(np.any(self.joint_codes == FREE)))
+        # False for a model without inertial parameters (a DH table without them): dynamics refuse it
+        set_("has_inertia", bool(np.any(self.inertial != 0.0)))
         # what the single-sample fast paths of the dynamics functions need, in one lookup
-        set_("_single_sample", None if self.has_free_joint else (mf, mi, self.nv, (self.nv, self.nv)))
+        fast = not self.has_free_joint and self.has_inertia
+        set_("_single_sample", (mf, mi, self.nv, (self.nv, self.nv)) if fast else None)
 
     def replace(self, **changes: Any) -> "Model":
         """A copy of this model with some fields changed (validated as a new model)."""
@@ -455,6 +458,48 @@ class Model:
                 f"{src}model {self.name!r} has non-physical inertias:\n  " + "\n  ".join(problems)
                 + "\n(pass check_inertia=False to load it anyway)"
             )
+
+    def singular_bodies(self) -> dict[str, str]:
+        """Bodies whose joint moves no mass, so that M(q) is singular: {body name: message}.
+
+        A leaf body is singular when its joint axis sees no inertia (revolute: no moment of
+        inertia about the axis; prismatic: no mass; free: no mass or a zero principal moment). A
+        body with children is singular only when it and every body it carries have no mass and no
+        inertia. Armature on the joint's dofs makes it regular. Tolerance: 1e-12 of the largest
+        inertial parameter of the model.
+        """
+        tol = 1e-12 * float(np.abs(self.inertial).max(initial=0.0)) + 1e-300
+        empty = np.all(np.abs(self.inertial) <= tol, axis=1)
+        carried_empty = empty.copy()  # the body and all its descendants have no inertia
+        has_child = np.zeros(self.nbodies, bool)
+        for i in range(self.nbodies - 1, -1, -1):  # parents come first: children are visited before them
+            p = self.parents[i]
+            if p >= 0:
+                has_child[p] = True
+                carried_empty[p] &= carried_empty[i]
+        problems = {}
+        for i, name in enumerate(self.body_names):
+            dofs = slice(self.v_index[i], self.v_index[i] + self.joint_nv[i])
+            if np.any(self.armature[dofs] > 0):
+                continue
+            kind = self.joint_types[i]
+            if has_child[i]:
+                singular = bool(carried_empty[i])
+            elif kind == "prismatic":
+                singular = self.inertial[i, 0] <= tol
+            elif kind == "free":
+                m, _, I_c = _inertia.mass_com_inertia(self.inertial[i])
+                singular = m <= tol or np.linalg.eigvalsh(I_c)[0] <= tol
+            else:  # revolute: the moment of inertia about the joint axis, in the joint frame
+                T = self.body_offsets[i]
+                phi = _inertia.transform_parameters(self.inertial[i], T[:3, :3], T[:3, 3])
+                axis = self.joint_axes[i]
+                singular = float(axis @ _inertia.inertia_matrix(phi) @ axis) <= tol
+            if singular:
+                what = "it and the bodies it carries have" if has_child[i] else "it has"
+                problems[name] = (f"body {name!r} (joint {self.joint_names[i]!r}): {what} no inertia along the "
+                                  f"{kind} joint's motion, so the mass matrix is singular")
+        return problems
 
     # ------------------------------------------------------------------ configurations
     def neutral_configuration(self) -> Array:
