@@ -174,12 +174,30 @@ def mujoco_stats(m, qpos0, n):
     return dict(contacts=ncon / n, penetration=max(final, 0.0), max_penetration=deepest, pos=pos)
 
 
+def rigid_side(model, q0, duration, repeat, dt=DT):
+    """steps/s of RigidContact (ncp) at dt, its residuals and sweeps, and a soft run's steps/s at the same
+    dt (detection + cheap forces: the difference is the Delassus assembly and the solver)."""
+    n = int(round(duration / dt))
+    law = robodyn.RigidContact(record=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        run = lambda steps, c=law: robodyn.simulate(model, None, q0, None, steps * dt, dt, contact=c)  # noqa: E731
+        t_full, t_setup = _timed(lambda: run(n), repeat), _timed(lambda: run(1), repeat)
+        soft = SoftContact(stiffness=1e3, damping=10.0, record=False)  # any law: only the stage cost matters
+        t_soft = _timed(lambda: run(n, soft), repeat) - _timed(lambda: run(1, soft), repeat)
+        traj = run(n)
+    s = traj.solver
+    return dict(rate=n / max(t_full - t_setup, 1e-12), soft_rate=n / max(t_soft, 1e-12), residual=s.residual.max(),
+                converged=s.converged.mean(), sweeps=s.iterations.mean(), sweeps_max=s.iterations.max(),
+                contacts=s.contacts.mean(), penetration=s.penetration.max())
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--quick", action="store_true", help="a fifth of the simulated time (a smoke run)")
     args = parser.parse_args()
-    speed, loops, contact_rows, sanity_rows, stiff_rows = [], [], [], [], []
+    speed, loops, contact_rows, sanity_rows, stiff_rows, rigid_rows = [], [], [], [], [], []
     for name, model, q0, m, qpos0, duration in scene_list(args.quick):
         n = int(round(duration / DT))
         law = stable_law(model, q0)
@@ -208,6 +226,11 @@ def main() -> None:
                              f"{st_elliptic['contacts']:.2f}", f"{rd['penetration'] * 1e3:.3f}",
                              f"{st['penetration'] * 1e3:.3f}", f"{rd['max_penetration'] * 1e3:.2f}",
                              f"{st['max_penetration'] * 1e3:.2f}"])
+        rg = rigid_side(model, q0, duration, args.repeat)
+        rigid_rows.append([name, f"{rg['rate']:,.0f}", f"{mj_elliptic:,.0f}", f"{rg['rate'] / mj_elliptic:.2f}",
+                           f"{rg['soft_rate']:,.0f}", f"{rg['residual']:.1e}", f"{100 * rg['converged']:.1f}",
+                           f"{rg['sweeps']:.1f} / {rg['sweeps_max']}", f"{rg['contacts']:.1f}",
+                           f"{rg['penetration'] * 1e6:.3g}"])
         label, fmt = SANITY[name]
         sanity_rows.append([name, label, fmt(rd["pos"]), fmt(st["pos"]), fmt(st_elliptic["pos"])])
     print(f"machine: {machine()}")
@@ -227,6 +250,12 @@ def main() -> None:
     print(markdown_table(["scene", "robodyn contacts", "robodyn loaded", "MuJoCo contacts", "MuJoCo elliptic contacts",
                           "robodyn final depth", "MuJoCo final depth", "robodyn max depth", "MuJoCo max depth"],
                          contact_rows))
+    print("\nRigid contact (RigidContact(), solver 'ncp', tolerance 1e-10 m/s) at dt = 2 ms against MuJoCo elliptic; "
+          "soft steps/s = the same run's detection and cheap forces (the rigid - soft gap is Delassus assembly "
+          "and solver)\n")
+    print(markdown_table(["scene", "rigid steps/s", "MuJoCo elliptic steps/s", "ratio", "soft steps/s (same dt)",
+                          "max NCP residual m/s", "steps converged %", "sweeps mean / max", "contacts / step",
+                          "max penetration um"], rigid_rows))
     print("\nSanity at the end of the run\n")
     print(markdown_table(["scene", "figure", "robodyn", "MuJoCo default", "MuJoCo elliptic"], sanity_rows))
 

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 from ._parallel import num_threads, set_num_threads
-from .contact import SoftContact, contact_jacobian, detect_contacts
 from .configuration import difference, integrate, neutral_configuration, normalize, random_configuration
+from .contact import RigidContact, SoftContact, contact_jacobian, detect_contacts
 from .dynamics import (
                        bias_torques,
                        coriolis_matrix,
@@ -38,5 +38,5 @@ __all__ = [
     "URDFError", "difference", "forward_kinematics", "frame_acceleration", "frame_jacobian", "frame_pose",
     "frame_velocity", "from_khalil", "integrate", "load", "neutral_configuration", "normalize", "num_threads",
     "random_configuration", "set_num_threads", "to_khalil", "SensorNoise", "Trajectory", "simulate",
-    "SoftContact", "contact_jacobian", "detect_contacts",
+    "RigidContact", "SoftContact", "contact_jacobian", "detect_contacts",
 ]

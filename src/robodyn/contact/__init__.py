@@ -1,12 +1,14 @@
 """Contact: collision geometry pairs and broad phase, soft contact laws, contact Jacobians.
 
     traj = robodyn.simulate(scene, None, duration=2.0, dt=1e-3, contact=robodyn.SoftContact(stiffness=1e5))
+    traj = robodyn.simulate(scene, None, duration=2.0, dt=1e-3, contact=robodyn.RigidContact())  # exact Coulomb
 """
 
 from .advisor import ContactAdvice, advise
 from .detection import Contacts, detect_contacts
 from .jacobian import contact_frame, contact_jacobian, point_jacobian
+from .rigid import ContactSolverWarning, PainleveWarning, RigidContact
 from .soft import SoftContact, stable_step
 
-__all__ = ["ContactAdvice", "Contacts", "SoftContact", "advise", "contact_frame", "contact_jacobian",
+__all__ = ["ContactAdvice", "ContactSolverWarning", "Contacts", "PainleveWarning", "RigidContact", "SoftContact", "advise", "contact_frame", "contact_jacobian",
            "detect_contacts", "point_jacobian", "stable_step"]

@@ -22,10 +22,11 @@ from __future__ import annotations
 
 import math
 
+from ..contact import rigid as rigid_contact
 from ..contact import stage as contact_stage
 from ..model.joints import FREE
 from ..model.layout import BI, HI, I_CODE, I_IQ, I_IV
-from .dynamics import aba, finite_row, rnea, runtime_false, runtime_one
+from .dynamics import JOINT_ARMATURE, aba, finite_row, rnea, runtime_false, runtime_one
 from .spatial import jit, jit_inline, kernel, mul_mtv, mul_mv, quaternion_rotation
 from .trig import sincos_block
 
@@ -250,6 +251,27 @@ def contact_step(mf, mi, dt, scene, k, q, v, dyn, contact, log, nlog):
 
 
 @jit_inline
+def rigid_contact_step(plant, scene, k, q, v, tau, qdd, dyn, contact, rig, record):
+    """Stages 1, 2, 4 and 5 with rigid contact (robodyn.contact.rigid): the free acceleration, then
+    the contact impulses as M^-1 J^T lambda / h added to it; the residuals into record.residuals[k]."""
+    kin, broad, found, memory, forces = contact
+    if scene.record and not contact_stage.log_room(found, record.contacts, record.ncontacts):
+        return STATUS_CAPACITY
+    mf, mi, terms = plant.mf, plant.mi, plant.terms
+    accelerations(mf, mi, terms, q, v, tau, dyn.fe, runtime_false(mi), qdd, dyn)
+    status = rigid_contact.rigid_step(mf, mi, (terms & JOINT_ARMATURE) != 0, plant.dt, scene, kin, broad, found,
+                                      memory, rig, q, v, qdd, dyn)
+    if status != STATUS_OK:
+        return status
+    out = record.residuals[k]
+    for j in range(out.shape[0]):
+        out[j] = rig.res[j]
+    if scene.record:
+        contact_stage.log_contacts(found, k, record.contacts, record.ncontacts)
+    return STATUS_OK
+
+
+@jit_inline
 def step_rk4(plant, q, v, qn, vn, tau, fe, stages, dyn):
     """Classic fourth-order Runge-Kutta with the torque held over the step (free space)."""
     dt, nv, mf, mi, terms = plant.dt, v.shape[0], plant.mf, plant.mi, plant.terms
@@ -291,7 +313,7 @@ def simulate_chunk(plant, law, scene, inputs, step0, nsteps, ws, record, status)
     index: the velocity coordinate, the joint at its limit, or -1). Returns the steps taken.
     """
     Q, V, TAU, A = record.Q, record.V, record.TAU, record.A
-    dyn, ctrl, stages, contact = ws
+    dyn, ctrl, stages, contact, rig = ws
     tau, qdd, fe, loaded = ctrl.tau, stages.k1, contact.forces.fext, contact.forces.nbody_force
     mf, mi, terms, dt, tau_limit = plant.mf, plant.mi, plant.terms, plant.dt, plant.tau_limit
     no = runtime_false(mi)
@@ -307,6 +329,12 @@ def simulate_chunk(plant, law, scene, inputs, step0, nsteps, ws, record, status)
             return k - step0
         if plant.integrator == RK4:
             step_rk4(plant, q, v, qn, vn, tau, fe, stages, dyn)
+        elif scene.active and rig.params[0] > 0.0:  # rigid contact: stages 1, 2, 4, 5
+            code = rigid_contact_step(plant, scene, k, q, v, tau, qdd, dyn, contact, rig, record)
+            if code != STATUS_OK:
+                status[0], status[1], status[2] = code, k, -1
+                return k - step0
+            semi_implicit_update(mi, q, v, qdd, dt, qn, vn)  # stage 6
         else:
             use_fext = no
             if scene.active:  # stages 1, 2, 4

@@ -85,6 +85,62 @@ class ContactRecord:
 
 
 @dataclass
+class SolverRecord:
+    """The rigid contact solver's residuals at every step (N - 1 rows: step k's row describes the
+    solve from sample k to k + 1; see robodyn.contact.rigid for the definitions).
+
+    residual (m/s): the de Saxce NCP residual (the solver's convergence measure); signorini (m/s);
+    cone (N): cone violation; dissipation (dimensionless): sliding-direction error of the sliding
+    contacts; penetration (m) at the start of the step; iterations (sweeps); contacts and active
+    (loaded) contacts; painleve: sliding contacts in a Painleve configuration.
+    """
+
+    solver: str
+    tolerance: float
+    residual: Array
+    signorini: Array
+    cone: Array
+    dissipation: Array
+    penetration: Array
+    iterations: Array
+    contacts: Array
+    active: Array
+    painleve: Array
+
+    @classmethod
+    def from_rows(cls, solver: str, tolerance: float, rows: Array) -> "SolverRecord":
+        """From the compiled record's rows (robodyn.contact.rigid R_* columns)."""
+        c = [rows[:, j] for j in range(rows.shape[1])]
+        return cls(solver, float(tolerance), c[0], c[1], c[2], c[3], c[4], c[5].astype(np.int64),
+                   c[6].astype(np.int64), c[7].astype(np.int64), c[8].astype(np.int64))
+
+    def __len__(self) -> int:
+        return len(self.residual)
+
+    @property
+    def converged(self) -> Array:
+        """(N - 1,) bool: the step's residual is within the tolerance."""
+        return self.residual <= self.tolerance
+
+    def summary(self) -> str:
+        """One line per figure: the worst over the run."""
+        if not len(self):
+            return f"rigid contact ({self.solver}): no steps"
+        return "\n".join([
+            f"rigid contact solver {self.solver!r}, tolerance {self.tolerance:g} m/s: "
+            f"{int(self.converged.sum())} of {len(self)} steps converged",
+            f"  NCP residual max {self.residual.max():.3g} m/s; Signorini {self.signorini.max():.3g} m/s; "
+            f"cone violation {self.cone.max():.3g} N; sliding-direction error {self.dissipation.max():.3g}",
+            f"  penetration max {self.penetration.max():.3g} m; sweeps mean {self.iterations.mean():.1f}, "
+            f"max {self.iterations.max()}; contacts per step mean {self.contacts.mean():.2f} "
+            f"(loaded {self.active.mean():.2f}); Painleve steps {int((self.painleve > 0).sum())}"])
+
+    def arrays(self) -> dict:
+        return {f"solver_{k}": getattr(self, k) for k in ("residual", "signorini", "cone", "dissipation", "penetration",
+                                                         "iterations", "contacts", "active", "painleve")}
+
+
+@dataclass
 class Trajectory:
     """Time series of one run. t (N,) s; q (N, nq); v, a, tau (N, nv); q_des, v_des, a_des the
     controller's reference (NaN where there is none). a and tau at sample k act over [t_k, t_k+1);
@@ -103,6 +159,7 @@ class Trajectory:
     meta: dict = field(default_factory=dict)
     configuration_names: tuple[str, ...] = ()  # one per q coordinate (default: joint_names)
     contacts: ContactRecord | None = None  # with contact: every contact of every step
+    solver: SolverRecord | None = None  # with rigid contact: the solver's residuals per step
 
     def __post_init__(self):
         if not self.configuration_names:

@@ -21,6 +21,11 @@ Contact: `contact=SoftContact(...)` turns on collision detection between the mod
 and soft contact forces (robodyn.contact); the stability advisor runs first and warns when dt
 is beyond its stable limit or bodies start in deep penetration. Every contact of every step is
 in `traj.contacts`. Contact runs with the semi-implicit Euler integrators.
+
+`contact=RigidContact(...)` solves rigid contact with exact Coulomb friction at the velocity level
+(robodyn.contact.rigid): impulses instead of springs, no stiffness to tune; the solver's residuals
+at every step are in `traj.solver`, and a ContactSolverWarning names the steps that missed the
+tolerance (a PainleveWarning those in a Painleve configuration).
 """
 
 from __future__ import annotations
@@ -32,6 +37,8 @@ from typing import Callable
 import numpy as np
 
 from .._inputs import per_joint, positive
+from ..contact import rigid as _rigid
+from ..contact.rigid import RigidContact
 from ..contact.scene import grown, pack_scene, unsupported_pairs
 from ..contact.soft import SoftContact
 from ..contact.stage import LOGW
@@ -43,7 +50,7 @@ from ..kernels.dynamics import JOINT_ARMATURE, JOINT_FRICTION
 from ..model.layout import BF, DF, F_ARMATURE, HF
 from ..model.model import Model
 from . import stepper as sp
-from .result import ContactRecord, Trajectory
+from .result import ContactRecord, SolverRecord, Trajectory
 
 Array = np.ndarray
 
@@ -168,8 +175,9 @@ def _contact_setup(model: Model, contact, integrator: str, dt: float, q0: Array,
     """(ContactScene, packed geometry ids) after the checks and the stability advice."""
     if contact is None:
         return pack_scene(model, None)
-    if not isinstance(contact, SoftContact):
-        raise DataError(f"contact must be a robodyn.SoftContact or None, got {type(contact).__name__}")
+    if not isinstance(contact, (SoftContact, RigidContact)):
+        raise DataError(f"contact must be a robodyn.SoftContact, a robodyn.RigidContact or None, got "
+                        f"{type(contact).__name__}")
     if integrator == "rk4":
         raise DataError("contact runs with the semi-implicit Euler integrators ('semi-implicit-euler', "
                         "'implicit-damping'); rk4 is for free space")
@@ -178,6 +186,8 @@ def _contact_setup(model: Model, contact, integrator: str, dt: float, q0: Array,
     if bad:
         raise DataError(f"model {model.name!r}: no collision test for the geometry pairs {', '.join(bad[:4])}"
                         f"{' ...' if len(bad) > 4 else ''}; exclude them (Model.with_contact_exclusion) or change a shape")
+    if isinstance(contact, RigidContact):
+        return scene, ids
     from ..contact.advisor import advise
 
     advice = advise(model, contact, q0)
@@ -190,7 +200,7 @@ def simulate(model: Model, controller: Controller | Callable | None = None, q0=N
              duration: float = 1.0, dt: float = 1e-3, *, integrator: str = "semi-implicit-euler",
              reference: Reference | None = None, control_dt: float | None = None, noise: SensorNoise | None = None,
              position_limits: str = "clamp", torque_limits=True, friction: bool = True, armature: bool = True,
-             contact: SoftContact | None = None, progress: Callable[[float], None] | None = None) -> Trajectory:
+             contact: SoftContact | RigidContact | None = None, progress: Callable[[float], None] | None = None) -> Trajectory:
     """Simulate `model` from (q0, v0) for `duration` s with physics step `dt` s (see module doc).
 
     q0 defaults to the model's initial configuration (an MJCF file's initial pose, else neutral).
@@ -229,16 +239,20 @@ def simulate(model: Model, controller: Controller | Callable | None = None, q0=N
     tau_ext = np.zeros(model.nv)
     inputs = sp.Inputs(ref, noise_arr, tau_ext)
     ws = sp.workspace(model.nq, model.nv, model.nbodies, law.cmi[0], ngeom=len(geometry_ids))
+    rigid = scene.active and isinstance(contact, RigidContact)
     if scene.active:
         ws = sp.with_contact(ws, sp.contact_work(model.nbodies, len(geometry_ids), 16 * len(geometry_ids),
                                                  16 * len(geometry_ids)))
+    if rigid:
+        ws = ws._replace(rigid=_rigid.rigid_work(model, contact, ws.contact.found.contacts.shape[0]))
     Q = np.full((nsteps + 1, model.nq), np.nan)
     V = np.full((nsteps + 1, model.nv), np.nan)
     A = np.full((nsteps + 1, model.nv), np.nan)
     TAU = np.full((nsteps + 1, model.nv), np.nan)
     Q[0], V[0] = q0, v0
     log_rows = 4096 if scene.active and scene.record else 1
-    record = sp.Record(Q, V, A, TAU, np.empty((log_rows, LOGW)), np.zeros(1, dtype=np.int64))
+    record = sp.Record(Q, V, A, TAU, np.empty((log_rows, LOGW)), np.zeros(1, dtype=np.int64),
+                       sp.residual_rows(nsteps + 1 if rigid else 1))
     status = np.full(3, -1, dtype=np.int64)
 
     done, failure, interrupted = 0, None, False
@@ -283,7 +297,10 @@ def simulate(model: Model, controller: Controller | Callable | None = None, q0=N
         meta={"model": model.name, "dt": dt, "integrator": integrator, "control_dt": control_every * dt,
               "interrupted": interrupted},
         configuration_names=model.configuration_names, contacts=contacts,
+        solver=SolverRecord.from_rows(contact.solver, contact.tolerance, record.residuals[:last]) if rigid else None,
     )
+    if rigid:
+        _rigid.convergence_warnings(record.residuals[:last], contact.tolerance, dt, contact.solver)
     if failure is not None:
         raise SimulationError(failure + f"; the {last + 1} samples simulated so far are in .result", traj)
     return traj
@@ -312,4 +329,7 @@ def _grow(ws: sp.Workspace, record: sp.Record, done: int, nsteps: int,
         log = np.empty((max(2 * record.contacts.shape[0], predicted), record.contacts.shape[1]))
         log[:rows] = record.contacts[:rows]
         return ws, record._replace(contacts=log)
-    return sp.with_contact(ws, grown(ws.contact)), record
+    ws = sp.with_contact(ws, grown(ws.contact))
+    if ws.rigid.params[0] > 0:
+        ws = ws._replace(rigid=_rigid.regrown(ws.rigid, ws.contact.found.contacts.shape[0]))
+    return ws, record

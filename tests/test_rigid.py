@@ -1,0 +1,218 @@
+"""Rigid contact with exact Coulomb friction (robodyn.contact.rigid) against analytic physics: a block
+that sticks or slides on an incline, a sliding cube's stop, a sphere rolling down an incline and
+one launched sliding, a stack of five boxes, redundant contacts, a bouncing ball with restitution,
+a Painleve rod; residuals, warnings and bad input."""
+
+import warnings
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+import robodyn
+from robodyn.contact import ContactSolverWarning, PainleveWarning, RigidContact
+from robodyn.model.builder import ModelBuilder
+from robodyn.robots.scenes import free_box, free_sphere, ground
+
+G = 9.81
+
+
+def incline(theta: float) -> np.ndarray:
+    c, s = np.cos(theta), np.sin(theta)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def on_incline(model, theta, height):
+    R = incline(theta)
+    q = model.initial_configuration()
+    q[:3] = R @ np.array([0.0, 0.0, height])
+    q[3:7] = Rotation.from_matrix(R).as_quat()
+    return q
+
+
+def quiet(*args, **kw):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no solver warning: every step converged
+        return robodyn.simulate(*args, **kw)
+
+
+def force_on(traj, geometry: str) -> np.ndarray:
+    """(N - 1, 3) N: the contact force on `geometry` per step (the log has the force on each pair's b)."""
+    c = traj.contacts
+    names = np.array(c.geometry_names)
+    sign = np.where(names[c.geometry[:, 1]] == geometry, 1.0, np.where(names[c.geometry[:, 0]] == geometry, -1.0, 0.0))
+    out = np.zeros((len(traj.t) - 1, 3))
+    np.add.at(out, c.step, sign[:, None] * c.force)
+    return out
+
+
+def stack(n: int = 5, mu: float = 0.5):
+    scene = ground(friction=mu)
+    for i in range(n):
+        scene = scene.combined(free_box(f"box{i}", position=(0, 0, 0.05 + 0.1 * i), friction=mu))
+    return scene
+
+
+def test_block_sticks_on_an_incline_to_a_micrometre():
+    theta, mu = np.radians(15.0), 0.5  # tan 15 deg = 0.268 < mu
+    scene = free_box(friction=mu).combined(ground(friction=mu, incline=theta))
+    q0 = on_incline(scene, theta, 0.05)
+    traj = quiet(scene, None, q0, None, 10.0, 1e-3, contact=RigidContact())
+    assert np.linalg.norm(traj.q[-1, :3] - q0[:3]) < 1e-6  # MuJoCo 4.0.1 by default: 9.2 mm
+    assert traj.solver.residual.max() <= 1e-10 and traj.solver.converged.all()
+    assert traj.solver.cone.max() < 1e-9 and traj.solver.penetration.max() < 1e-9
+    # the four corners carry the weight's normal component, and friction holds the rest
+    np.testing.assert_allclose(force_on(traj, "box")[-1], [0.0, 0.0, G], atol=1e-6)
+
+
+def test_block_slides_down_an_incline_at_g_sin_minus_mu_cos():
+    theta, mu = np.radians(30.0), 0.3
+    scene = free_box(friction=mu).combined(ground(friction=mu, incline=theta))
+    q0 = on_incline(scene, theta, 0.05)
+    traj = quiet(scene, None, q0, None, 1.0, 1e-3, contact=RigidContact())
+    downhill = incline(theta) @ np.array([1.0, 0.0, 0.0])
+    speed = traj.v[:, :3] @ np.array([1.0, 0.0, 0.0])  # body frame x = downhill
+    a = np.polyfit(traj.t[10:], speed[10:], 1)[0]
+    expected = G * (np.sin(theta) - mu * np.cos(theta))  # 2.356 m/s^2
+    assert abs(a - expected) < 1e-3 * expected
+    assert np.isclose(traj.q[-1, :3] @ downhill, 0.5 * expected * 1.0**2, rtol=2e-3)
+    assert traj.solver.active.min() == 4 and traj.solver.dissipation.max() < 1e-6
+
+
+def test_sliding_cube_stops_at_v0_over_mu_g_after_v0_squared_over_2_mu_g():
+    mu, v0, dt = 0.4, 1.0, 1e-4
+    scene = free_box(friction=mu).combined(ground(friction=mu))
+    v = np.zeros(6)
+    v[0] = v0
+    traj = quiet(scene, None, None, v, 0.4, dt, contact=RigidContact())
+    moving = np.linalg.norm(traj.v[:, :3], axis=1) > 1e-9
+    stop = traj.t[np.argmin(moving)]
+    assert abs(stop - v0 / (mu * G)) < 1e-3 * v0 / (mu * G)  # 0.2548 s
+    assert abs(traj.q[-1, 0] - v0**2 / (2 * mu * G)) < 1e-3 * v0**2 / (2 * mu * G)  # 0.1274 m
+    sliding = np.flatnonzero(moving[:-1])
+    assert np.all(traj.solver.active[sliding] == 4)  # in contact at every step while sliding
+    fz = force_on(traj, "box")[sliding, 2]
+    np.testing.assert_allclose(fz, G, rtol=1e-6)  # the weight (the gap terms d/h move it by < 1e-6)
+    assert abs(traj.q[-1, 2] - 0.05) < 1e-9 and traj.solver.dissipation.max() < 1e-6
+
+
+def test_sphere_rolls_down_an_incline_at_five_sevenths_g_sin_theta():
+    theta, r = np.radians(20.0), 0.05
+    scene = free_sphere(radius=r, friction=0.8).combined(ground(friction=0.8, incline=theta))
+    q0 = on_incline(scene, theta, r)
+    q0[3:7] = (0, 0, 0, 1)
+    traj = quiet(scene, None, q0, None, 0.8, 1e-3, contact=RigidContact())
+    d = traj.q[:, :3] @ (incline(theta) @ np.array([1.0, 0.0, 0.0]))
+    a = 2 * np.polyfit(traj.t, d, 2)[0]
+    assert abs(a - 5 / 7 * G * np.sin(theta)) < 1e-3 * (5 / 7 * G * np.sin(theta))
+    w = np.linalg.norm(traj.v[-1, 3:])
+    assert abs(np.linalg.norm(traj.v[-1, :3]) - w * r) < 1e-8  # rolling: v = w r
+
+
+def test_sphere_launched_sliding_starts_rolling_at_two_v0_over_seven_mu_g():
+    mu, v0, r, dt = 0.3, 1.0, 0.05, 1e-4
+    scene = free_sphere(radius=r, friction=mu).combined(ground(friction=mu))
+    v = np.zeros(6)
+    v[0] = v0
+    traj = quiet(scene, None, None, v, 0.2, dt, contact=RigidContact())
+    R = Rotation.from_quat(traj.q[:, 3:7])
+    vw, ww = R.apply(traj.v[:, :3]), R.apply(traj.v[:, 3:])  # world velocity of the centre, world spin
+    slip = vw[:, 0] - r * ww[:, 1]  # the contact point's speed
+    t_roll = traj.t[np.argmax(np.abs(slip) < 1e-9)]
+    assert abs(t_roll - 2 * v0 / (7 * mu * G)) < 5e-3 * 2 * v0 / (7 * mu * G)
+    assert abs(vw[-1, 0] - 5 / 7 * v0) < 5e-3 * 5 / 7 * v0
+    assert np.all(np.diff(vw[:, 0]) <= 1e-12)  # friction only slows the centre
+
+
+def test_stack_of_five_boxes_stays_stacked():
+    scene = stack()
+    traj = quiet(scene, None, None, None, 10.0, 2e-3, contact=RigidContact(record=False))
+    assert np.abs(traj.q[-1] - traj.q[0]).max() < 1e-6  # MuJoCo by default sinks it 0.42 mm
+    assert traj.solver.penetration.max() < 1e-6
+    assert traj.solver.residual.max() <= 1e-10
+    assert np.all(traj.solver.contacts == 20)
+
+
+def test_redundant_contacts_give_unique_velocities():
+    """A box flat on the ground has 4 contacts (12 impulses for 6 DoF): the impulses are not unique,
+    the velocities are (sliding without spin: every corner slips the same way, so the friction is
+    -mu m g d however the weight is shared). Cold and warm starts give the same motion, the exact one."""
+    mu, dt = 0.6, 1e-3
+    scene = free_box(friction=mu).combined(ground(friction=mu))
+    v = np.array([0.5, 0.2, 0.0, 0.0, 0.0, 0.0])
+    runs = [quiet(scene, None, None, v, 0.3, dt, contact=RigidContact(warm_start=w)) for w in (True, False)]
+    np.testing.assert_allclose(runs[0].v, runs[1].v, atol=1e-9)
+    speed = np.linalg.norm(runs[0].v[:, :2], axis=1)
+    expected = np.maximum(np.linalg.norm(v[:2]) - mu * G * runs[0].t, 0.0)
+    np.testing.assert_allclose(speed, expected, atol=mu * G * dt + 1e-9)
+    np.testing.assert_allclose(runs[0].v[:, 2:], 0.0, atol=1e-9)  # no rocking, no spin
+
+
+def test_bouncing_ball_apex_heights_are_e_to_the_2k_h0():
+    e, h0, r = 0.8, 1.0, 0.05
+    scene = free_sphere(radius=r, position=(0, 0, h0 + r)).combined(ground())
+    traj = quiet(scene, None, None, None, 3.2, 5e-5, contact=RigidContact(restitution=e, record=False))
+    z = traj.q[:, 2] - r
+    peaks = [k for k in range(1, len(z) - 1) if z[k] > z[k - 1] and z[k] >= z[k + 1] and z[k] > 1e-3]
+    assert len(peaks) >= 5
+    for k, p in enumerate(peaks[:5], start=1):
+        assert abs(z[p] - e ** (2 * k) * h0) < 5e-3 * e ** (2 * k) * h0
+
+
+def rod(theta: float, mu: float, half: float = 0.5, radius: float = 0.01):
+    """A 1 kg capsule rod of length 2 half (m) in the x-z plane at theta above the ground, its lower
+    end (at -x) touching it."""
+    b = ModelBuilder("rod")
+    b.add_link("world")
+    inertia = np.diag([1.0 / 3.0 * half**2, 1.0 / 3.0 * half**2, 0.5 * radius**2])
+    b.add_link("rod", mass=1.0, inertia=inertia)
+    b.add_joint("rod_free", "free", "world", "rod")
+    b.add_geometry("rod", "capsule", np.eye(4), (radius, 2 * half), name="rod", friction=mu)
+    model = b.build().combined(ground(friction=mu))
+    q = model.initial_configuration()
+    R = Rotation.from_rotvec([0.0, np.pi / 2 - theta, 0.0])  # local z -> (cos theta, 0, sin theta)
+    q[:3] = (0.0, 0.0, half * np.sin(theta) + radius)
+    q[3:7] = R.as_quat()
+    return model, q, R
+
+
+def test_painleve_rod_is_reported_and_still_solved():
+    theta = np.radians(30.0)  # Painleve for mu > (1/3 + cos^2) / (sin cos) = 2.5 sliding lower end first
+    model, q0, R = rod(theta, mu=3.0)
+    v = np.zeros(6)
+    v[:3] = R.inv().apply([-1.0, 0.0, 0.0])  # sliding towards -x: the lower end leads
+    with pytest.warns(PainleveWarning, match=r"Painleve configuration at \d+ step\(s\), first at step 0"):
+        traj = robodyn.simulate(model, None, q0, v, 0.05, 1e-3, contact=RigidContact())
+    assert traj.solver.painleve[0] == 1
+    assert traj.solver.residual.max() <= 1e-10  # the step's impulse satisfies the Coulomb law
+    # below the threshold the same slide is an ordinary one
+    model, q0, R = rod(theta, mu=2.0)
+    traj = quiet(model, None, q0, v, 0.05, 1e-3, contact=RigidContact())
+    assert traj.solver.painleve.max() == 0
+
+
+def test_solver_that_stops_short_warns_with_the_step():
+    with pytest.warns(ContactSolverWarning, match=r"did not reach its tolerance 1e-10 m/s.*first at step 0"):
+        traj = robodyn.simulate(stack(3), None, None, None, 0.01, 2e-3, contact=RigidContact(max_iterations=1))
+    assert not traj.solver.converged[0]
+
+
+def test_free_space_with_rigid_contact_on_is_free_space_exactly():
+    scene = free_box(position=(0.1, 0.2, 2.0)).combined(ground())
+    v0 = np.array([0.3, 0.0, 0.5, 1.0, -2.0, 0.5])
+    free = robodyn.simulate(scene, None, None, v0, 0.5, 1e-3)
+    rigid = robodyn.simulate(scene, None, None, v0, 0.5, 1e-3, contact=RigidContact())
+    np.testing.assert_array_equal(rigid.q, free.q)
+    np.testing.assert_array_equal(rigid.v, free.v)
+    assert len(rigid.contacts) == 0 and np.all(rigid.solver.contacts == 0)
+
+
+def test_bad_rigid_contact_parameters_are_named():
+    with pytest.raises(robodyn.DataError, match="solver must be one of \\['ncp'\\], got 'magic'"):
+        RigidContact(solver="magic")
+    with pytest.raises(robodyn.DataError, match="restitution"):
+        RigidContact(restitution=1.5)
+    with pytest.raises(robodyn.DataError, match="max_iterations"):
+        RigidContact(max_iterations=0)
+    with pytest.raises(robodyn.DataError, match="rk4"):
+        robodyn.simulate(free_box(), None, integrator="rk4", contact=RigidContact())
