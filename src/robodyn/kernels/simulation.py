@@ -304,56 +304,108 @@ def first_nonfinite(x):
     return -1
 
 
+@jit_inline
+def finish_step(plant, k, v, qn, vn, tau, qdd, record, status):
+    """Record the step's torque and acceleration, then joint limits and the finiteness check.
+    Returns False (status set) when the run must stop after step k."""
+    for j in range(v.shape[0]):
+        record.TAU[k, j] = tau[j]
+        record.A[k, j] = qdd[j]
+    if plant.limit_mode != LIMITS_IGNORE:
+        joint = apply_limits(plant.mi, plant.lower, plant.upper, qn, vn, plant.limit_mode)
+        if joint >= 0:
+            status[0], status[1], status[2] = STATUS_LIMIT, k + 1, joint
+            return False
+    if not (finite_row(qn) and finite_row(vn)):
+        status[0], status[1], status[2] = STATUS_NONFINITE, k + 1, first_nonfinite(vn)
+        return False
+    return True
+
+
+@jit_inline
+def held_torque(law, k, q, v, inputs, tau_limit, ctrl, dyn, status):
+    """Stage 3 for step k (a Python controller's held torque is copied in). False (status set)
+    when the torque is not finite."""
+    tau = ctrl.tau
+    if law.code == CTRL_EXTERNAL:
+        for j in range(v.shape[0]):
+            tau[j] = min(max(inputs.tau_external[j], -tau_limit[j]), tau_limit[j])
+        return True
+    if control_stage(law, k, q, v, inputs, tau_limit, ctrl, dyn):
+        return True
+    status[0], status[1], status[2] = STATUS_NONFINITE, k, -1
+    return False
+
+
+# Three chunk kernels, one per kind of run, so that a program compiles only what it runs (numba
+# compiles every branch of a function): free space, soft contact, rigid contact. Each step is
+# stage 3 (held_torque), the kind's stages, then finish_step.
 @kernel
 def simulate_chunk(plant, law, scene, inputs, step0, nsteps, ws, record, status):
-    """Advance steps step0 .. step0 + nsteps - 1; record.Q[k], record.V[k] hold the state at step k
-    (given for step0). Records A[k] (acceleration over step k) and TAU[k] (applied torque).
+    """Free space: advance steps step0 .. step0 + nsteps - 1 (semi-implicit Euler or RK4);
+    record.Q[k], record.V[k] hold the state at step k (given for step0). Records A[k] (acceleration
+    over step k) and TAU[k] (applied torque).
 
     status (3,) = [code, step, index] of the first problem (code -1 when the chunk ran to the end;
     index: the velocity coordinate, the joint at its limit, or -1). Returns the steps taken.
     """
-    Q, V, TAU, A = record.Q, record.V, record.TAU, record.A
-    dyn, ctrl, stages, contact, rig = ws
-    tau, qdd, fe, loaded = ctrl.tau, stages.k1, contact.forces.fext, contact.forces.nbody_force
-    mf, mi, terms, dt, tau_limit = plant.mf, plant.mi, plant.terms, plant.dt, plant.tau_limit
-    no = runtime_false(mi)
+    dyn, ctrl, stages = ws.dyn, ws.ctrl, ws.stages
+    tau, qdd, fe = ctrl.tau, stages.k1, ws.contact.forces.fext
+    no = runtime_false(plant.mi)
     status[0] = STATUS_OK
     for k in range(step0, step0 + nsteps):
-        q, v, qn, vn = Q[k], V[k], Q[k + 1], V[k + 1]
-        # stage 3: control (the held torque of a Python controller is copied in)
-        if law.code == CTRL_EXTERNAL:
-            for j in range(v.shape[0]):
-                tau[j] = min(max(inputs.tau_external[j], -tau_limit[j]), tau_limit[j])
-        elif not control_stage(law, k, q, v, inputs, tau_limit, ctrl, dyn):
-            status[0], status[1], status[2] = STATUS_NONFINITE, k, -1
+        q, v, qn, vn = record.Q[k], record.V[k], record.Q[k + 1], record.V[k + 1]
+        if not held_torque(law, k, q, v, inputs, plant.tau_limit, ctrl, dyn, status):
             return k - step0
         if plant.integrator == RK4:
             step_rk4(plant, q, v, qn, vn, tau, fe, stages, dyn)
-        elif scene.active and rig.params[0] > 0.0:  # rigid contact: stages 1, 2, 4, 5
-            code = rigid_contact_step(plant, scene, k, q, v, tau, qdd, dyn, contact, rig, record)
-            if code != STATUS_OK:
-                status[0], status[1], status[2] = code, k, -1
-                return k - step0
-            semi_implicit_update(mi, q, v, qdd, dt, qn, vn)  # stage 6
         else:
-            use_fext = no
-            if scene.active:  # stages 1, 2, 4
-                code = contact_step(mf, mi, dt, scene, k, q, v, dyn, contact, record.contacts, record.ncontacts)
-                if code != STATUS_OK:
-                    status[0], status[1], status[2] = code, k, -1
-                    return k - step0
-                use_fext = loaded[0] > 0
-            accelerations(mf, mi, terms, q, v, tau, fe, use_fext, qdd, dyn)  # stage 5
-            semi_implicit_update(mi, q, v, qdd, dt, qn, vn)  # stage 6
-        for j in range(v.shape[0]):
-            TAU[k, j] = tau[j]
-            A[k, j] = qdd[j]
-        if plant.limit_mode != LIMITS_IGNORE:
-            joint = apply_limits(mi, plant.lower, plant.upper, qn, vn, plant.limit_mode)
-            if joint >= 0:
-                status[0], status[1], status[2] = STATUS_LIMIT, k + 1, joint
-                return k + 1 - step0
-        if not (finite_row(qn) and finite_row(vn)):
-            status[0], status[1], status[2] = STATUS_NONFINITE, k + 1, first_nonfinite(vn)
+            accelerations(plant.mf, plant.mi, plant.terms, q, v, tau, fe, no, qdd, dyn)  # stage 5
+            semi_implicit_update(plant.mi, q, v, qdd, plant.dt, qn, vn)  # stage 6
+        if not finish_step(plant, k, v, qn, vn, tau, qdd, record, status):
+            return k + 1 - step0
+    return nsteps
+
+
+@kernel
+def simulate_soft_chunk(plant, law, scene, inputs, step0, nsteps, ws, record, status):
+    """Soft contact (semi-implicit Euler): as simulate_chunk, with stages 1, 2 and 4 (contacts and
+    their forces as body wrenches) before the acceleration. STATUS_CAPACITY: grow and resume."""
+    dyn, ctrl, stages, contact = ws.dyn, ws.ctrl, ws.stages, ws.contact
+    tau, qdd, fe, loaded = ctrl.tau, stages.k1, contact.forces.fext, contact.forces.nbody_force
+    mf, mi, dt = plant.mf, plant.mi, plant.dt
+    status[0] = STATUS_OK
+    for k in range(step0, step0 + nsteps):
+        q, v, qn, vn = record.Q[k], record.V[k], record.Q[k + 1], record.V[k + 1]
+        if not held_torque(law, k, q, v, inputs, plant.tau_limit, ctrl, dyn, status):
+            return k - step0
+        code = contact_step(mf, mi, dt, scene, k, q, v, dyn, contact, record.contacts, record.ncontacts)
+        if code != STATUS_OK:
+            status[0], status[1], status[2] = code, k, -1
+            return k - step0
+        accelerations(mf, mi, plant.terms, q, v, tau, fe, loaded[0] > 0, qdd, dyn)  # stage 5
+        semi_implicit_update(mi, q, v, qdd, dt, qn, vn)  # stage 6
+        if not finish_step(plant, k, v, qn, vn, tau, qdd, record, status):
+            return k + 1 - step0
+    return nsteps
+
+
+@kernel
+def simulate_rigid_chunk(plant, law, scene, inputs, step0, nsteps, ws, record, status):
+    """Rigid contact (velocity-level time stepping): as simulate_chunk, with the contact impulses
+    of robodyn.contact.rigid solved in stages 1-5. STATUS_CAPACITY: grow and resume."""
+    dyn, ctrl, stages, contact, rig = ws
+    tau, qdd = ctrl.tau, stages.k1
+    status[0] = STATUS_OK
+    for k in range(step0, step0 + nsteps):
+        q, v, qn, vn = record.Q[k], record.V[k], record.Q[k + 1], record.V[k + 1]
+        if not held_torque(law, k, q, v, inputs, plant.tau_limit, ctrl, dyn, status):
+            return k - step0
+        code = rigid_contact_step(plant, scene, k, q, v, tau, qdd, dyn, contact, rig, record)
+        if code != STATUS_OK:
+            status[0], status[1], status[2] = code, k, -1
+            return k - step0
+        semi_implicit_update(plant.mi, q, v, qdd, plant.dt, qn, vn)  # stage 6
+        if not finish_step(plant, k, v, qn, vn, tau, qdd, record, status):
             return k + 1 - step0
     return nsteps

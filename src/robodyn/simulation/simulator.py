@@ -245,6 +245,8 @@ def simulate(model: Model, controller: Controller | Callable | None = None, q0=N
                                                  16 * len(geometry_ids)))
     if rigid:
         ws = ws._replace(rigid=_rigid.rigid_work(model, contact, ws.contact.found.contacts.shape[0]))
+    # one compiled loop per kind of run: a program compiles only the kinds it runs
+    chunk = _k.simulate_rigid_chunk if rigid else _k.simulate_soft_chunk if scene.active else _k.simulate_chunk
     Q = np.full((nsteps + 1, model.nq), np.nan)
     V = np.full((nsteps + 1, model.nv), np.nan)
     A = np.full((nsteps + 1, model.nv), np.nan)
@@ -268,7 +270,7 @@ def simulate(model: Model, controller: Controller | Callable | None = None, q0=N
                     failure = tau
                     break
                 tau_ext[:] = tau
-            taken = _k.simulate_chunk(plant, law, scene, inputs, done, n, ws, record, status)
+            taken = chunk(plant, law, scene, inputs, done, n, ws, record, status)
             done += taken
             if status[0] == _k.STATUS_CAPACITY:
                 ws, record = _grow(ws, record, done, nsteps, scene.record)
