@@ -4,20 +4,25 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 
 import numpy as np
 
 from .errors import RobodynError
 
 
-def _load(robot: str, floating_base: bool = False, mimic: str = "error", check_inertia: bool = True):
-    """A built-in robot or a URDF path; the URDF loader options only where they are not the defaults."""
+def _load(robot: str, floating_base: bool = False, mimic: str | None = None, check_inertia: bool | None = None):
+    """A built-in robot or a URDF path; the URDF loader options only where they are not the defaults.
+
+    `mimic` and `check_inertia` are None for a command without --mimic and --no-inertia-check: its
+    error advice then names no flag the command does not have.
+    """
     from .robots import BUILTIN, URDF_ROBOTS, load
 
     options = {"floating_base": True} if floating_base else {}
-    if mimic != "error":
+    if mimic not in (None, "error"):
         options["mimic"] = mimic
-    if not check_inertia:
+    if check_inertia is False:
         options["check_inertia"] = False
     if robot in BUILTIN and robot not in URDF_ROBOTS:
         options.pop("mimic", None)  # DH robots: no URDF, no mimic joints, inertias built in
@@ -26,10 +31,40 @@ def _load(robot: str, floating_base: bool = False, mimic: str = "error", check_i
         return load(robot, **options)
     except RobodynError as e:
         if "mimic joint" in str(e):
-            raise type(e)(f"{e} (on the command line: --mimic independent or --mimic fixed)") from None
+            advice = ("on the command line: --mimic independent or --mimic fixed" if mimic is not None else
+                      "this command has no --mimic option; `robodyn info <urdf> --mimic fixed` shows the locked model")
+            raise type(e)(f"{e} ({advice})") from None
         if "non-physical inertial" in str(e):
-            raise type(e)(f"{e}\n(on the command line: --no-inertia-check)") from None
+            advice = ("on the command line: --no-inertia-check" if check_inertia is not None else
+                      "this command has no --no-inertia-check option: fix the <inertial> elements listed above")
+            raise type(e)(f"{e}\n({advice})") from None
         raise
+
+
+def _positive(value: str) -> float:
+    """argparse type: a positive finite number."""
+    try:
+        x = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {value!r}") from None
+    if not (np.isfinite(x) and x > 0):
+        raise argparse.ArgumentTypeError(f"must be positive and finite, got {value}")
+    return x
+
+
+def _at_least(lowest: int) -> Callable[[str], int]:
+    """argparse type: an integer >= `lowest`."""
+    def parse(value: str) -> int:
+        try:
+            k = int(value)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {value!r}") from None
+        if k < lowest:
+            raise argparse.ArgumentTypeError(f"must be at least {lowest}, got {k}")
+        return k
+
+    parse.__name__ = f"integer >= {lowest}"
+    return parse
 
 
 def _loader_arguments(p: argparse.ArgumentParser) -> None:
@@ -61,11 +96,22 @@ def _controller(kind: str, model, omega: float, zeta: float, q_ref):
 
 
 def _contact_law(args):
-    from .contact import SoftContact
+    from .contact import RigidContact, SoftContact
 
     if args.contact == "none":
         return None
+    if args.contact == "rigid":
+        return RigidContact(solver=args.solver, tolerance=args.tolerance, max_iterations=args.max_iterations,
+                            restitution=args.restitution)
     return SoftContact(stiffness=args.stiffness, damping=args.damping, friction=args.friction_model)
+
+
+def cmd_contact_suite(args) -> int:
+    from .contact.rigid_suite import suite, table
+
+    rows = suite(include_mujoco=not args.no_mujoco, quick=args.quick)
+    print(table(rows))
+    return 0 if all(r.ok is not False for r in rows if r.engine.startswith("rigid")) else 1
 
 
 def cmd_simulate(args) -> int:
@@ -107,6 +153,8 @@ def cmd_simulate(args) -> int:
         depth = c.penetration()
         print(f"contacts: {len(c)} over {len(set(c.step.tolist()))} steps, {len(set(map(tuple, c.geometry.tolist())))} "
               f"geometry pairs; deepest penetration {1e3 * depth.max() if len(depth) else 0.0:.3g} mm")
+    if traj.solver is not None:
+        print(traj.solver.summary())
     print("wrote " + ", ".join(str(f) for f in files))
     return 0
 
@@ -126,6 +174,8 @@ def cmd_excite(args) -> int:
 
     from .identification.excitation import ExcitationLimits, design_excitation
 
+    if args.dt >= args.duration:
+        raise RobodynError(f"--dt {args.dt:g} must be shorter than --duration {args.duration:g}")
     model = _load(args.robot)
     limits = ExcitationLimits.of(model, velocity_scale=args.velocity_scale, acceleration=args.max_acceleration)
     print(f"designing a {args.harmonics}-harmonic excitation of {args.duration} s for {model.name} ...")
@@ -140,6 +190,32 @@ def cmd_excite(args) -> int:
     return 0
 
 
+def _cutoff(value: str) -> float | str:
+    """argparse type of identify --cutoff: a positive frequency (Hz) or 'auto'."""
+    if value == "auto":
+        return value
+    try:
+        x = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a frequency in Hz or 'auto', got {value!r}") from None
+    if not (np.isfinite(x) and x > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive frequency in Hz, got {value}")
+    return x
+
+
+def _strength(value: str) -> float | str:
+    """argparse type of identify --strength: a non-negative number or 'cv'."""
+    if value == "cv":
+        return value
+    try:
+        x = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number or 'cv', got {value!r}") from None
+    if not (np.isfinite(x) and x >= 0):
+        raise argparse.ArgumentTypeError(f"must be a non-negative number, got {value}")
+    return x
+
+
 def cmd_identify(args) -> int:
     from .identification import identify
     from .progress import ProgressBar
@@ -148,9 +224,15 @@ def cmd_identify(args) -> int:
     prep = {"cutoff": args.cutoff, "trim": args.trim, "decimate": args.decimate}
     if args.rate:
         prep["rate"] = args.rate
+    options = {}
+    if args.strength is not None:
+        if args.method != "regularized":
+            raise RobodynError(f"--strength is for --method regularized, not {args.method}")
+        options["strength"] = args.strength
     run = identify(model, args.log, method=args.method, validation_log=args.validate,
                    validation_fraction=args.holdout, prepare_options=prep,
-                   out_dir=args.out, progress=ProgressBar("identify"))
+                   out_dir=args.out, progress=ProgressBar("identify"), friction=args.friction, folds=args.folds,
+                   **options)
     print(run.summary())
     print("wrote " + ", ".join(str(f) for f in run.files))
     return 0
@@ -187,12 +269,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--noise-q", type=float, default=0.0, help="position sensor noise std (rad)")
     p.add_argument("--noise-v", type=float, default=0.0, help="velocity sensor noise std (rad/s)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--contact", default="none", choices=["none", "soft"], help="contact between geometries")
+    p.add_argument("--contact", default="none", choices=["none", "soft", "rigid"], help="contact between geometries")
+    p.add_argument("--solver", default="ncp", choices=["ncp"], help="rigid contact solver (exact Coulomb cone)")
+    p.add_argument("--tolerance", type=float, default=1e-10, help="rigid contact NCP residual tolerance (m/s)")
+    p.add_argument("--max-iterations", type=int, default=2000, help="rigid contact solver sweeps per step")
+    p.add_argument("--restitution", type=float, default=0.0, help="rigid contact restitution coefficient")
     p.add_argument("--stiffness", type=float, default=5e4, help="soft contact stiffness (N/m), default 5e4")
     p.add_argument("--damping", type=float, default=100.0, help="soft contact damping (N s/m), default 100")
     p.add_argument("--friction-model", default="stiction", choices=["stiction", "regularized"])
     p.add_argument("-o", "--out", default="out/simulate")
     p.set_defaults(func=cmd_simulate)
+    p = sub.add_parser("contact-suite", help="the analytic contact oracles on the rigid solver, soft contact, MuJoCo")
+    p.add_argument("--quick", action="store_true", help="2 s instead of 10 s for the long cases")
+    p.add_argument("--no-mujoco", action="store_true", help="skip MuJoCo even when installed")
+    p.set_defaults(func=cmd_contact_suite)
     p = sub.add_parser("compare-controllers", help="PID against computed torque, with and without model error")
     p.add_argument("robot", nargs="?", default="panda")
     p.add_argument("--omega", type=float, default=20.0)
@@ -202,13 +292,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_compare_controllers)
     p = sub.add_parser("excite", help="design an optimised Fourier excitation trajectory for identification")
     p.add_argument("robot")
-    p.add_argument("--duration", type=float, default=20.0, help="period of the trajectory (s), default 20")
-    p.add_argument("--harmonics", type=int, default=5)
-    p.add_argument("--dt", type=float, default=1e-3, help="sample step of the written trajectory (s)")
-    p.add_argument("--velocity-scale", type=float, default=0.8, help="fraction of the velocity limits to use")
-    p.add_argument("--max-acceleration", type=float, default=5.0, help="acceleration bound (rad/s^2)")
-    p.add_argument("--restarts", type=int, default=2)
-    p.add_argument("--iterations", type=int, default=4, help="optimiser iterations per restart")
+    p.add_argument("--duration", type=_positive, default=20.0, help="period of the trajectory (s), default 20")
+    p.add_argument("--harmonics", type=_at_least(2), default=5, help="Fourier harmonics (at least 2), default 5")
+    p.add_argument("--dt", type=_positive, default=1e-3, help="sample step of the written trajectory (s)")
+    p.add_argument("--velocity-scale", type=_positive, default=0.8, help="fraction of the velocity limits to use")
+    p.add_argument("--max-acceleration", type=_positive, default=5.0, help="acceleration bound (rad/s^2)")
+    p.add_argument("--restarts", type=_at_least(1), default=2)
+    p.add_argument("--iterations", type=_at_least(1), default=4, help="optimiser iterations per restart")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("-o", "--out", default="out/excitation.csv")
     p.set_defaults(func=cmd_excite)
@@ -218,7 +308,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--method", default="physical", choices=["ols", "wls", "regularized", "physical"])
     p.add_argument("--validate", default=None, help="a second log for validation (default: hold out the end)")
     p.add_argument("--holdout", type=float, default=0.3, help="fraction of the log held out for validation")
-    p.add_argument("--cutoff", type=float, default=10.0, help="low-pass cut-off (Hz)")
+    p.add_argument("--cutoff", type=_cutoff, default=10.0,
+                   help="low-pass cut-off (Hz), or auto: from the spectrum of the motion (default 10)")
+    p.add_argument("--friction", default="viscous-coulomb", choices=["viscous-coulomb", "auto"],
+                   help="friction model: viscous + Coulomb (default), or auto: per joint by cross-validation "
+                        "among viscous + Coulomb, Stribeck, asymmetric and sigmoid (Gaz et al. 2019)")
+    p.add_argument("--strength", type=_strength, default=None,
+                   help="--method regularized: pull toward the CAD prior (default 1e-4), or cv: by cross-validation")
+    p.add_argument("--folds", type=int, default=5, help="cross-validation folds for auto / cv choices (default 5)")
     p.add_argument("--rate", type=float, default=None, help="resampling rate (Hz), default: the log's")
     p.add_argument("--trim", type=float, default=0.2, help="seconds removed at each end after filtering")
     p.add_argument("--decimate", type=int, default=5)
@@ -231,17 +328,26 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("demo", help="run the demonstration pipeline on the Panda")
     p.add_argument("-o", "--out", default="out/demo", help="directory for the demo's files")
     p.set_defaults(func=cmd_demo)
+    from .randomisation.cli import register as register_randomisation
+
+    register_randomisation(sub)  # randomise, tune
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    np.set_printoptions(precision=4, suppress=True, linewidth=120)
+    """Run the command line; returns the exit status (2 for a robodyn error, 130 for Ctrl-C)."""
+    command = "robodyn"
     try:
+        args = build_parser().parse_args(argv)
+        command = f"robodyn {args.command}"
+        np.set_printoptions(precision=4, suppress=True, linewidth=120)
         return args.func(args)
     except RobodynError as e:
-        print(f"robodyn {args.command}: error: {e}", file=sys.stderr)
+        print(f"{command}: error: {e}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"{command}: interrupted (Ctrl-C)", file=sys.stderr)
+        return 130  # 128 + SIGINT, as shells report it
 
 
 if __name__ == "__main__":
