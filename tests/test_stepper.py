@@ -72,3 +72,22 @@ def test_built_in_controller_drives_the_robot_of_a_scene():
         robodyn.simulate(free_box().combined(PANDA), ComputedTorque.from_bandwidth(PANDA, 20.0))
     with pytest.raises(robodyn.DataError, match="not the plant's joints"):
         robodyn.simulate(robodyn.load("ur5").combined(free_box()), ComputedTorque.from_bandwidth(PANDA, 20.0))
+
+
+def test_bad_noise_huge_runs_and_bad_trajectory_files_are_named(tmp_path):
+    with pytest.raises(robodyn.DataError, match="SensorNoise q"):
+        robodyn.SensorNoise(q=-1.0)
+    with pytest.raises(robodyn.DataError, match="SensorNoise v"):
+        robodyn.SensorNoise(v=float("nan"))
+    with pytest.raises(robodyn.DataError, match="GiB"):
+        robodyn.simulate(PANDA, None, Q0, None, 1e9, 1e-3)  # refused before any allocation
+    pickled = tmp_path / "run.npz"
+    import pickle
+
+    pickled.write_bytes(pickle.dumps({"t": [0.0]}))
+    with pytest.raises(robodyn.DataError, match="pickle"):
+        robodyn.Trajectory.load(pickled)
+    partial = tmp_path / "partial.npz"
+    np.savez(partial, t=np.zeros(2))
+    with pytest.raises(robodyn.DataError, match="missing arrays"):
+        robodyn.Trajectory.load(partial)

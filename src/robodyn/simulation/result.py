@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._files import read_csv, write_csv, write_npz
+from .._files import read_csv, read_npz, write_csv, write_npz
 from ..errors import DataError
 
 Array = np.ndarray
@@ -234,19 +234,8 @@ class Trajectory:
         if not path.is_file():
             raise DataError(f"trajectory file not found: {str(path)!r}")
         if path.suffix == ".npz":
-            with np.load(path, allow_pickle=False) as z:
-                conf = tuple(str(n) for n in z["configuration_names"]) if "configuration_names" in z.files else ()
-                contacts = None
-                if "contact_step" in z.files:
-                    dt = float(z["t"][1] - z["t"][0]) if len(z["t"]) > 1 else 0.0
-                    step = z["contact_step"]
-                    contacts = ContactRecord(step, step * dt, z["contact_geometry"], z["contact_feature"],
-                                             z["contact_point"], z["contact_normal"], z["contact_gap"], z["contact_force"],
-                                             tuple(str(n) for n in z["contact_geometry_names"]),
-                                             tuple(int(b) for b in z["contact_geometry_bodies"]),
-                                             tuple(str(n) for n in z["contact_body_names"]))
-                return cls(z["t"], z["q"], z["v"], z["a"], z["tau"], z["q_des"], z["v_des"], z["a_des"],
-                           tuple(str(n) for n in z["joint_names"]), str(z["controller"]), {}, conf, contacts)
+            return cls._from_arrays(read_npz(path, required=("t", "q", "v", "a", "tau", "q_des", "v_des", "a_des",
+                                                             "joint_names", "controller")))
         comments, header, data = read_csv(path)
         controller = next((c.split(":", 1)[1].strip() for c in comments if c.startswith("controller:")), "")
         conf = tuple(h[2:] for h in header if h.startswith("q_") and not h.startswith("q_des_"))
@@ -254,6 +243,22 @@ class Trajectory:
         get = lambda prefix, names: data[:, [header.index(f"{prefix}_{j}") for j in names]]  # noqa: E731
         return cls(data[:, 0], get("q", conf), get("dq", joints), get("ddq", joints), get("tau", joints),
                    get("q_des", joints), get("dq_des", joints), get("ddq_des", joints), joints, controller, {}, conf)
+
+    @classmethod
+    def _from_arrays(cls, z: dict) -> "Trajectory":
+        """A trajectory from the arrays of its .npz file (see save)."""
+        conf = tuple(str(n) for n in z["configuration_names"]) if "configuration_names" in z else ()
+        contacts = None
+        if "contact_step" in z:
+            dt = float(z["t"][1] - z["t"][0]) if len(z["t"]) > 1 else 0.0
+            step = z["contact_step"]
+            contacts = ContactRecord(step, step * dt, z["contact_geometry"], z["contact_feature"], z["contact_point"],
+                                     z["contact_normal"], z["contact_gap"], z["contact_force"],
+                                     tuple(str(n) for n in z["contact_geometry_names"]),
+                                     tuple(int(b) for b in z["contact_geometry_bodies"]),
+                                     tuple(str(n) for n in z["contact_body_names"]))
+        return cls(z["t"], z["q"], z["v"], z["a"], z["tau"], z["q_des"], z["v_des"], z["a_des"],
+                   tuple(str(n) for n in z["joint_names"]), str(z["controller"]), {}, conf, contacts)
 
     # ------------------------------------------------------------------ plots
     def plot(self, out_dir, prefix: str = "") -> list[Path]:

@@ -57,6 +57,7 @@ Array = np.ndarray
 INTEGRATORS = {"semi-implicit-euler": _k.SEMI_IMPLICIT_EULER, "rk4": _k.RK4, "implicit-damping": _k.SEMI_IMPLICIT_EULER}
 LIMITS = {"ignore": _k.LIMITS_IGNORE, "clamp": _k.LIMITS_CLAMP, "error": _k.LIMITS_ERROR}
 CHUNK = 2000  # physics steps per compiled call (progress reports and interrupts in between)
+MAX_RECORD_BYTES = 8 * 2**30  # the states, accelerations and torques of one run, recorded every step
 
 
 @dataclass
@@ -66,6 +67,17 @@ class SensorNoise:
     q: float = 0.0
     v: float = 0.0
     seed: int | None = None
+
+    def __post_init__(self):
+        for key in ("q", "v"):
+            value = getattr(self, key)
+            try:
+                value = float(value)
+            except (TypeError, ValueError):
+                raise DataError(f"SensorNoise {key} must be a standard deviation (a number), got {value!r}") from None
+            if not (np.isfinite(value) and value >= 0):
+                raise DataError(f"SensorNoise {key} must be a finite standard deviation >= 0, got {value!r}")
+            setattr(self, key, value)
 
     def draw(self, n: int, nq: int, nv: int) -> Array:
         rng = np.random.default_rng(self.seed)
@@ -218,6 +230,11 @@ def simulate(model: Model, controller: Controller | Callable | None = None, q0=N
             raise DataError(f"control_dt = {control_dt} must be a whole multiple of dt = {dt}")
     q0, v0 = _state(model, q0, v0)
     nsteps = int(round(duration / dt))
+    need = (nsteps + 1) * (model.nq + 3 * model.nv) * 8
+    if need > MAX_RECORD_BYTES:
+        raise DataError(f"duration = {duration:g} s at dt = {dt:g} s is {nsteps:,} steps: recording them needs "
+                        f"{need / 2**30:.1f} GiB (limit {MAX_RECORD_BYTES / 2**30:.0f} GiB); simulate in shorter pieces "
+                        "(each run's final state starts the next) or with a larger dt")
     n_ctrl = nsteps // control_every + 1
     ctrl_times = np.arange(n_ctrl) * control_every * dt
     if reference is not None and not isinstance(reference, Reference):
