@@ -20,14 +20,6 @@ from .model.spatial import _se3_V, quaternion_multiply, quaternion_to_matrix, qu
 Array = np.ndarray
 
 
-def _quaternion_exp(w: Array) -> Array:
-    """Unit quaternion (..., 4) of rotation vector w (..., 3)."""
-    theta = np.linalg.norm(w, axis=-1, keepdims=True)
-    small = theta < 1e-8
-    s = np.where(small, 0.5 - theta**2 / 48.0, np.sin(theta / 2) / np.where(small, 1.0, theta))
-    return np.concatenate([w * s, np.cos(theta / 2)], axis=-1)
-
-
 def _free_joints(model: Model) -> Iterator[tuple[int, int]]:
     """(q index, v index) of each free joint."""
     for i in np.flatnonzero(model.joint_codes == FREE):
@@ -35,21 +27,13 @@ def _free_joints(model: Model) -> Iterator[tuple[int, int]]:
 
 
 def integrate(model: Model, q: ArrayLike, v: ArrayLike, dt: float = 1.0) -> Array:
-    """Configuration reached from q moving with velocity v for dt seconds (shape of q)."""
+    """Configuration reached from q moving with velocity v for dt seconds (shape of q). Compiled:
+    the simulator's own integration (robodyn.kernels.simulation.integrate_configuration)."""
+    from .kernels import simulation as _k
+
     (Q, V), single = checked_states(model, q=q, v=v)
-    step = V * float(dt)
-    out = Q.copy()
-    simple_q = np.ones(model.nq, bool)
-    simple_v = np.ones(model.nv, bool)
-    for iq, iv in _free_joints(model):
-        simple_q[iq : iq + 7] = False
-        simple_v[iv : iv + 6] = False
-        quat = Q[:, iq + 3 : iq + 7] / np.linalg.norm(Q[:, iq + 3 : iq + 7], axis=1, keepdims=True)
-        lin, ang = step[:, iv : iv + 3], step[:, iv + 3 : iv + 6]
-        R0 = quaternion_to_matrix(quat)
-        out[:, iq : iq + 3] = Q[:, iq : iq + 3] + np.einsum("nij,nj->ni", R0 @ _se3_V(ang), lin)
-        out[:, iq + 3 : iq + 7] = quaternion_multiply(quat, _quaternion_exp(ang))
-    out[:, simple_q] = Q[:, simple_q] + step[:, simple_v]
+    out = np.empty_like(Q)
+    _k.integrate_batch(model._buffers[1], np.ascontiguousarray(Q), np.ascontiguousarray(V), float(dt), out)
     return out[0] if single else out
 
 

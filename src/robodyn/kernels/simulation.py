@@ -80,6 +80,13 @@ def integrate_configuration(mi, q, v, h, out):
         out[iq + 6] = s * es - x * ex - y * ey - z * ez
 
 
+@kernel
+def integrate_batch(mi, Q, V, h, out):
+    """out[k] = Q[k] (+) h V[k] for a batch (the one configuration integration of robodyn)."""
+    for k in range(Q.shape[0]):
+        integrate_configuration(mi, Q[k], V[k], h, out[k])
+
+
 @jit
 def semi_implicit_update(mi, q, v, qdd, dt, qn, vn):
     """Semi-implicit Euler: v+ = v + dt qdd, q+ = q (+) dt v+ for 1-DoF joints. A free joint steps
