@@ -138,7 +138,11 @@ def test_ctrl_c_stops_the_cli_and_resume_finishes(tmp_path):
     spec = tmp_path / "incline.toml"
     spec.write_text(EXAMPLES["incline"].replace('design = "saltelli"', 'design = "random"'))
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "robodyn.cli", "randomise", str(spec), "-n", "600", "--backend", "serial",
+    # a shell's background job starts with SIGINT ignored, and Python then keeps ignoring it: restore the
+    # default handler in the child so that the test means the same wherever it runs
+    launcher = ("import signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
+                "from robodyn.cli import main; sys.exit(main(sys.argv[1:]))")
+    cmd = [sys.executable, "-c", launcher, "randomise", str(spec), "-n", "600", "--backend", "serial",
            "-o", str(out)]
     proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)
     _wait_for_parts(out / "parts", 2, proc)
