@@ -35,7 +35,7 @@ def bench_robot(model: robodyn.Model, batch: int, threads: int) -> list[list]:
     pmodel = pin_model(model)
     pdata = pmodel.createData()
     rng = np.random.default_rng(0)
-    Q = model.random_configuration(batch, rng=1)
+    Q = model.random_configuration(batch, seed=1)
     V = rng.normal(size=(batch, model.nv))
     A = rng.normal(size=(batch, model.nv))
     TAU = robodyn.inverse_dynamics(model, Q, V, A, friction=False, armature=False)
@@ -80,9 +80,9 @@ def bench_robot(model: robodyn.Model, batch: int, threads: int) -> list[list]:
             None,
         ),
         "torque regressor": (
-            lambda: robodyn.joint_torque_regressor(model, q, v, a),
+            lambda: robodyn.joint_torque_regressor(model, q, v, a, armature=False),
             lambda: pin.computeJointTorqueRegressor(pmodel, pdata, q, v, a),
-            lambda: robodyn.joint_torque_regressor(model, Q, V, A),
+            lambda: robodyn.joint_torque_regressor(model, Q, V, A, armature=False),
             pin_loop(lambda k: pin.computeJointTorqueRegressor(pmodel, pdata, Q[k], V[k], A[k])),
             None,
         ),
@@ -111,7 +111,7 @@ t0 = time.perf_counter()
 import numpy as np, robodyn
 t1 = time.perf_counter()
 for m in (robodyn.load("panda"), robodyn.robots.tree(5, 2)):
-    q, v = m.random_configuration(rng=0), np.ones(m.nv)
+    q, v = m.random_configuration(seed=0), np.ones(m.nv)
     Q, V = q[None].repeat(3, 0), v[None].repeat(3, 0)
     for x, y in ((q, v), (Q, V)):
         robodyn.inverse_dynamics(m, x, y, y)

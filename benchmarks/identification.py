@@ -26,7 +26,7 @@ from _common import machine  # noqa: E402
 import robodyn  # noqa: E402
 from robodyn.control import fourier_series  # noqa: E402
 from robodyn.identification import OLS, IdentificationWarning, find_base_parameters  # noqa: E402
-from robodyn.identification.demo import perturbed_robot  # noqa: E402
+from robodyn.identification.demo import perturbed_plant  # noqa: E402
 from robodyn.identification.preprocess import Samples  # noqa: E402
 from robodyn.info import markdown_table  # noqa: E402
 
@@ -36,7 +36,7 @@ def samples(model, plant, n: int, rng) -> Samples:
     ref = fourier_series(q0, rng.normal(0, 0.1, (7, 5)), rng.normal(0, 0.1, (7, 5)), 10.0)
     t = np.linspace(0.0, 10.0 * max(1, n // 10_000), n, endpoint=False)
     q, v, a = ref.evaluate(t)
-    tau = robodyn.inverse_dynamics(plant, q, v, a, armature=False)
+    tau = robodyn.inverse_dynamics(plant, q, v, a, friction=True, armature=False)
     tau += rng.normal(size=tau.shape) * 0.01 * np.sqrt(np.mean(tau**2, axis=0))
     return Samples(t, q, v, a, tau, model.joint_names)
 
@@ -45,7 +45,7 @@ def main() -> None:
     # random samples excite some parameters poorly; the %sigma warnings are expected and not the subject here
     warnings.simplefilter("ignore", IdentificationWarning)
     model = robodyn.load("panda")
-    plant = perturbed_robot(model)
+    plant = perturbed_plant(model)
     base = find_base_parameters(model, friction=True, offset=True)
     OLS(model, base=base).fit(samples(model, plant, 2000, np.random.default_rng(0)))  # compile
     rows = []

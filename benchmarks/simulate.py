@@ -58,12 +58,13 @@ def main() -> None:
     model = robodyn.load("panda")
     q0 = model.named_configurations["home"]
     reference = study_reference(model, q0)
-    ct = ComputedTorque.from_bandwidth(model, 20.0, 1.0)
+    ct = ComputedTorque.from_bandwidth(model, 20.0, 1.0, friction=True)
 
     def rd(controller, integrator, limits):
         def run():
             return robodyn.simulate(model, controller, q0, None, n * dt, dt, integrator=integrator,
-                                    reference=reference, torque_limits=False, position_limits=limits)
+                                    reference=reference, torque_limits=False, position_limits=limits,
+                                    friction=True)  # the URDF's joint damping, as MuJoCo applies it
         traj = run()
         return n / median_time(run, 1, repeat=5), at_limit(traj.q[1:], model.lower, model.upper)
 

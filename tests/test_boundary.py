@@ -12,7 +12,7 @@ from robodyn import DataError, ModelError, cli
 from robodyn._files import read_csv, write_csv
 
 PANDA = robodyn.load("panda")
-Q = PANDA.random_configuration(rng=1)
+Q = PANDA.random_configuration(seed=1)
 V = np.linspace(-1.0, 1.0, 7)
 A = np.linspace(0.5, -0.5, 7)
 
@@ -160,7 +160,7 @@ def test_dh_model_without_inertias_refuses_dynamics_by_name():
             call()
     # kinematics and the regressor need no inertias
     assert robodyn.frame_pose(model, q, "tool").shape == (4, 4)
-    assert robodyn.joint_torque_regressor(model, q, v, v).shape == (3, 30)
+    assert robodyn.joint_torque_regressor(model, q, v, v).shape == (3, 33)  # 10 per body, then armature
     # with inertias the same table has dynamics
     phi = np.tile([1.0, 0.1, 0, 0, 0.02, 0, 0.03, 0, 0, 0.03], 3)
     with_mass = model.with_inertial_parameters(phi)

@@ -62,10 +62,10 @@ def test_plan_measure_calibrate_position(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "selected 50 of 500 candidate poses" in out and "random" in out
     model = robodyn.load("panda")
-    q = read_poses(poses, model)
+    q = read_poses(model, poses)
     assert q.shape == (50, 7) and np.all(q >= model.lower) and np.all(q <= model.upper)
     sim = perturbed_robot(model, 3, base=tracker_base(), tool=TOOL)
-    sim.measure(q, "position", rng=4).to_csv(tmp_path / "measurements.csv")
+    sim.measure(q, "position", seed=4).to_csv(tmp_path / "measurements.csv")
     out_dir = tmp_path / "out"
     assert run(["calibrate", "panda", str(tmp_path / "measurements.csv"), "--measure", "position",
                 "-o", str(out_dir)]) == 0
@@ -82,8 +82,8 @@ def test_calibrate_pose_data_with_validation_file(tmp_path, capsys):
     assert run(["calibration-poses", "puma560", "-n", "50", "-o", str(poses), "--measure", "pose", "--tool",
                 *map(str, TOOL), "--candidates", "500", "--criterion", "noise-amplification"]) == 0
     sim = perturbed_robot(model, 5, tool=TOOL)
-    sim.measure(read_poses(poses, model), "pose", rng=6).to_csv(tmp_path / "m.csv")
-    sim.measure(candidate_poses(model, 20, 7), "pose", rng=8).to_csv(tmp_path / "check.csv", rotation="rotvec")
+    sim.measure(read_poses(model, poses), "pose", seed=6).to_csv(tmp_path / "m.csv")
+    sim.measure(candidate_poses(model, 20, 7), "pose", seed=8).to_csv(tmp_path / "check.csv", rotation="rotvec")
     out_dir = tmp_path / "out"
     assert run(["calibrate", "puma560", str(tmp_path / "m.csv"), "--measure", "pose", "-o", str(out_dir),
                 "--validation", str(tmp_path / "check.csv")]) == 0
@@ -101,7 +101,7 @@ def test_calibrate_pose_data_with_validation_file(tmp_path, capsys):
 def test_bad_files_are_clean_errors(tmp_path, capsys):
     model = robodyn.load("ur5")
     sim = perturbed_robot(model, 1, tool=TOOL)
-    m = sim.measure(candidate_poses(model, 40, 2), "position", rng=3)
+    m = sim.measure(candidate_poses(model, 40, 2), "position", seed=3)
     from dataclasses import replace
 
     replace(m, position=1000 * m.position).to_csv(tmp_path / "mm.csv")

@@ -7,7 +7,7 @@ import pytest
 import robodyn
 from robodyn.calibration import candidate_poses, error_model, observability_index, read_poses, select_poses
 from robodyn.calibration.identifiability import analyse, identification_jacobian
-from robodyn.errors import DataError, ModelError
+from robodyn.errors import DataError
 
 TOOL = [0.05, 0.03, 0.1]
 
@@ -21,7 +21,7 @@ def test_observability_indices_follow_their_definitions():
     assert observability_index(J, 4, "product") == pytest.approx((4 * 2 * 0.5) ** (1 / 3) / 2)
     assert observability_index(J, 4, "min_singular") == pytest.approx(0.5)
     assert observability_index(J, 4, "noise_amplification") == pytest.approx(0.25 / 4)
-    with pytest.raises(ModelError, match="criterion"):
+    with pytest.raises(DataError, match="criterion"):
         observability_index(J, 4, "trace")
 
 
@@ -44,7 +44,7 @@ def test_candidates_respect_limits_and_singularity_margin():
 @pytest.mark.parametrize("criterion", ["product", "min_singular", "noise_amplification"])
 def test_selected_poses_beat_random_poses(robot, measure, criterion):
     model = robodyn.load(robot)
-    sel = select_poses(model, 30, measure=measure, criterion=criterion, tool_reference=TOOL, n_candidates=300, rng=2,
+    sel = select_poses(model, 30, measure=measure, criterion=criterion, tool_reference=TOOL, n_candidates=300, seed=2,
                        n_random=20)
     assert sel.q.shape == (30, model.nq)
     assert sel.index > np.max(sel.random_index)  # better than each of 20 random sets of 30 candidates
@@ -61,11 +61,11 @@ def test_selected_poses_beat_random_poses(robot, measure, criterion):
 
 def test_selection_uses_only_identifiable_parameters_and_writes_csv(tmp_path):
     model = robodyn.load("ur5")
-    sel = select_poses(model, 20, measure="position", tool_reference=TOOL, n_candidates=200, rng=3)
+    sel = select_poses(model, 20, measure="position", tool_reference=TOOL, n_candidates=200, seed=3)
     em = error_model(model, measure="position", tool_reference=TOOL)
     assert sel.parameters == analyse(em, sel.q).kept
     path = sel.to_csv(tmp_path / "poses.csv")
     assert path.read_text().splitlines()[0] == ",".join(f"q_{j}" for j in model.joint_names)
-    assert np.array_equal(read_poses(path, model), sel.q)
+    assert np.array_equal(read_poses(model, path), sel.q)
     with pytest.raises(DataError, match="identifiable parameters"):
         select_poses(model, 5, measure="position", tool_reference=TOOL, n_candidates=50)

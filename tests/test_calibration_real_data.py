@@ -49,7 +49,7 @@ def robot():
 def write_chain_csv(path, model, sim, Q, overshoot=0.0, columns=CHAIN):
     """A measurement file with q_ columns for `columns` only; the torso readings at its upper limit
     exceed it by `overshoot` m (the true torso stays at the limit)."""
-    m = sim.measure(Q, "position", NOISE, rng=2)
+    m = sim.measure(Q, "position", NOISE, seed=2)
     j = model.joint_names.index("torso_lift_joint")
     read = Q.copy()
     read[read[:, j] >= 0.35, j] += overshoot
@@ -64,7 +64,7 @@ def write_chain_csv(path, model, sim, Q, overshoot=0.0, columns=CHAIN):
 
 def test_readings_slightly_beyond_a_limit_are_accepted_with_a_warning(robot):
     model, sim, Q = robot
-    m = sim.measure(Q, "position", NOISE, rng=2)
+    m = sim.measure(Q, "position", NOISE, seed=2)
     q = m.q.copy()
     j = model.joint_names.index("torso_lift_joint")
     q[:12, j] = 0.350181  # 0.181 mm beyond the limit 0.35 m
@@ -94,7 +94,7 @@ def test_readings_slightly_beyond_a_limit_are_accepted_with_a_warning(robot):
 def test_only_the_chain_to_the_measured_frame_needs_columns(robot, tmp_path):
     model, sim, Q = robot
     path = write_chain_csv(tmp_path / "m.csv", model, sim, Q)
-    data = read_measurements(path, model, frame=FRAME)
+    data = read_measurements(model, path, frame=FRAME)
     assert data.ignored_joints == OFF_CHAIN
     result = calibrate(model, data)
     assert set(result.ignored_joints) == set(OFF_CHAIN)
@@ -105,8 +105,8 @@ def test_only_the_chain_to_the_measured_frame_needs_columns(robot, tmp_path):
     # a file lacking a joint on the chain is refused, naming it
     with pytest.raises(DataError, match=r"missing joint columns \['q_arm_joint2'\] .*move the target.*"
                                         r"frame 'arm_link4'"):
-        read_measurements(write_chain_csv(tmp_path / "b.csv", model, sim, Q,
-                                          columns=tuple(c for c in CHAIN if c != "arm_joint2")), model, frame=FRAME)
+        read_measurements(model, write_chain_csv(tmp_path / "b.csv", model, sim, Q,
+                                          columns=tuple(c for c in CHAIN if c != "arm_joint2")), frame=FRAME)
 
 
 def test_calibration_loads_mimic_joints_and_never_checks_inertias():

@@ -15,7 +15,7 @@ import robodyn
 from robodyn.calibration import calibrate, compare_to_truth, perturbed_robot, validate
 from robodyn.calibration.selection import cv_error, excitation_order
 from robodyn.calibration.workflow import calibrate_files
-from robodyn.errors import ModelError
+from robodyn.errors import DataError
 
 TOOL = np.array([0.05, 0.03, 0.1])
 
@@ -39,7 +39,7 @@ def backlash_measurements(model, sim, Q, rng, noise=5e-4, at_target=2e-3):
     lever = np.linalg.norm(sim.truth.positions(home[None])[0] - robodyn.frame_pose(model, home, "panda_link2")[:3, 3])
     Qt = Q.copy()
     Qt[:, 1] += (at_target / lever) * rng.choice([-1.0, 1.0], len(Q))
-    return replace(sim.measure(Qt, "position", noise, rng=rng), q=Q)
+    return replace(sim.measure(Qt, "position", noise, seed=rng), q=Q)
 
 
 def test_selection_beats_the_full_model_on_held_out_poses(panda):
@@ -110,5 +110,5 @@ def test_report_json_and_plot_show_every_candidate(panda, tmp_path):
     report = (tmp_path / "out" / "report.md").read_text()
     assert "## Model selection" in report and "CV RMS mm" in report and report.count("\n| ") >= len(sel["candidates"])
     assert (tmp_path / "out" / "selection.png").stat().st_size > 1000
-    with pytest.raises(ModelError, match="selection must be one of cv, cv-1se, bic, none"):
+    with pytest.raises(DataError, match="selection must be one of cv, cv-1se, bic, none"):
         calibrate(panda, data, selection="aic")

@@ -37,7 +37,7 @@ def robots():
 @pytest.fixture(scope="module")
 def plans(robots):
     """50 poses per robot and measurement type, selected from 1000 candidates."""
-    return {(r, m): select_poses(model, 50, measure=m, tool_reference=TOOL, n_candidates=1000, rng=0).q
+    return {(r, m): select_poses(model, 50, measure=m, tool_reference=TOOL, n_candidates=1000, seed=0).q
             for r, model in robots.items() for m in ("position", "pose")}
 
 
@@ -51,7 +51,7 @@ def held_out(robots):
 def test_calibration_reaches_the_noise_floor(robots, plans, held_out, robot, measure):
     model = robots[robot]
     sim = perturbed_robot(model, 0, tool=TOOL)
-    data = sim.measure(plans[robot, measure], measure, position_noise=NOISE, rng=1)
+    data = sim.measure(plans[robot, measure], measure, position_noise=NOISE, seed=1)
     result = calibrate(model, data)
     assert result.convergence["success"]
     assert result.error_model.kind == ("dh" if robot in ("puma560", "ur5_dh") else "joint")
@@ -70,7 +70,7 @@ def test_plain_dh_cannot_represent_the_parallel_axes_of_the_ur5(robots, plans, h
     """The same data with d instead of Hayati's beta leaves the tilt of the parallel axes unmodelled."""
     model = robots["ur5_dh"]
     sim = perturbed_robot(model, 0, tool=TOOL)
-    data = sim.measure(plans["ur5_dh", "pose"], "pose", position_noise=NOISE, rng=1)
+    data = sim.measure(plans["ur5_dh", "pose"], "pose", position_noise=NOISE, seed=1)
     hayati = compare_to_truth(calibrate(model, data), sim.truth, held_out["ur5_dh"]).after.rms_position
     plain = compare_to_truth(calibrate(model, data, fixed=("*.beta",), free=("*.d",)), sim.truth,
                              held_out["ur5_dh"]).after.rms_position
@@ -85,7 +85,7 @@ def _in_model_truth(model, measure, Q, seed):
     # p = 0 is em's reference; every identifiable parameter estimated (no model selection): these
     # tests check the full model's estimates and standard deviations
     ref = dict(base_guess=np.eye(4), tool_guess=em.tool_reference, loss="linear", selection="none")
-    first = calibrate(model, SimulatedRobot(model, em.nominal()).measure(Q, measure, NOISE, rng=seed), em, **ref)
+    first = calibrate(model, SimulatedRobot(model, em.nominal()).measure(Q, measure, NOISE, seed=seed), em, **ref)
     kept = first.estimated
     mag = np.where(np.array(em.units) == "m", 1e-3, np.radians(0.1))
     p_true = np.where(kept, np.random.default_rng(seed).uniform(-1, 1, em.n) * mag, 0.0)
@@ -100,7 +100,7 @@ def test_identifiable_parameters_are_recovered_within_three_sigma(robots, plans,
     model = robots[robot]
     Q = plans[robot, measure]
     em, ref, kept, p_true, sim = _in_model_truth(model, measure, Q, 3)
-    result = calibrate(model, sim.measure(Q, measure, NOISE, rng=4), em, **ref)
+    result = calibrate(model, sim.measure(Q, measure, NOISE, seed=4), em, **ref)
     assert np.array_equal(result.estimated, kept)
     z = (result.parameters - p_true)[kept] / result.std[kept]
     names = np.array(em.names)[kept]
@@ -115,7 +115,7 @@ def test_standard_deviations_cover_the_errors(robots, plans):
     Q = plans["puma560", "position"]
     em, ref, kept, p_true, sim = _in_model_truth(model, "position", Q, 5)
     z = np.array([((r.parameters - p_true) / r.std)[kept] for r in
-                  (calibrate(model, sim.measure(Q, "position", NOISE, rng=50 + k), em, **ref) for k in range(12))])
+                  (calibrate(model, sim.measure(Q, "position", NOISE, seed=50 + k), em, **ref) for k in range(12))])
     assert np.mean(np.abs(z) < 3) > 0.985
     assert 0.85 < np.sqrt(np.mean(z**2)) < 1.15
 
@@ -124,8 +124,8 @@ def test_standard_deviations_cover_the_errors(robots, plans):
 def test_outliers_are_handled_by_the_robust_loss(robots, plans, held_out, robot, measure):
     model = robots[robot]
     sim = perturbed_robot(model, 5, tool=TOOL)
-    clean = sim.measure(plans[robot, measure], measure, position_noise=NOISE, rng=6)
-    bad, moved = add_outliers(clean, 0.05, 5e-3, rng=7)  # 5 % of the measurements off by 5 mm
+    clean = sim.measure(plans[robot, measure], measure, position_noise=NOISE, seed=6)
+    bad, moved = add_outliers(clean, 0.05, 5e-3, seed=7)  # 5 % of the measurements off by 5 mm
     Qh = held_out[robot]
     rms = lambda res: compare_to_truth(res, sim.truth, Qh).after.rms_position  # noqa: E731
     clean_rms = rms(calibrate(model, clean, loss="linear"))
@@ -143,7 +143,7 @@ def test_the_tracker_can_stand_anywhere(robots, plans, held_out):
     base[:3, :3] = robodyn.model.spatial.rot_z(np.radians(120)) @ robodyn.model.spatial.rot_x(0.3)
     base[:3, 3] = (2.0, -1.5, 0.4)
     sim = perturbed_robot(model, 8, base=base, tool=TOOL)
-    result = calibrate(model, sim.measure(plans["panda", "position"], "position", NOISE, rng=9))
+    result = calibrate(model, sim.measure(plans["panda", "position"], "position", NOISE, seed=9))
     assert compare_to_truth(result, sim.truth, held_out["panda"]).after.rms_position < NOISE
     assert np.abs(result.base[:3, 3] - sim.truth.base[:3, 3]).max() < 1e-3
     assert np.abs(result.tool[:3, 3] - sim.truth.tool[:3, 3]).max() < 1e-3
@@ -152,7 +152,7 @@ def test_the_tracker_can_stand_anywhere(robots, plans, held_out):
 def test_bounds_fixed_parameters_and_summary(robots, plans):
     model = robots["puma560"]
     sim = perturbed_robot(model, 10, tool=TOOL)
-    data = sim.measure(plans["puma560", "position"], "position", NOISE, rng=11)
+    data = sim.measure(plans["puma560", "position"], "position", NOISE, seed=11)
     free = calibrate(model, data)
     v = free.value("joint3.a")
     result = calibrate(model, data, bounds={"joint3.a": (v - 0.4 * abs(v), v - 0.2 * abs(v))} if v > 0 else

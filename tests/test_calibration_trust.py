@@ -25,12 +25,12 @@ def sim():
 
 @pytest.fixture(scope="module")
 def poses():
-    return select_poses(PANDA, 50, measure="pose", tool_reference=TOOL, n_candidates=300, rng=1).q
+    return select_poses(PANDA, 50, measure="pose", tool_reference=TOOL, n_candidates=300, seed=1).q
 
 
 @pytest.fixture(scope="module")
 def data(sim, poses):
-    return sim.measure(poses, "pose", rng=2)
+    return sim.measure(poses, "pose", seed=2)
 
 
 def test_swapped_position_columns_are_named(data, tmp_path):
@@ -51,8 +51,8 @@ def test_quaternion_in_wxyz_order(data, sim, poses, tmp_path):
     path = tmp_path / "wxyz.csv"
     path.write_text("\n".join([lines[0]] + rows) + "\n")
     with pytest.raises(CalibrationDataError, match=r"quaternion='wxyz' \(on the command line --quaternion wxyz\)"):
-        calibrate(PANDA, read_measurements(path, PANDA))
-    fixed = read_measurements(path, PANDA, quaternion="wxyz")
+        calibrate(PANDA, read_measurements(PANDA, path))
+    fixed = read_measurements(PANDA, path, quaternion="wxyz")
     assert np.abs(fixed.orientation - data.orientation).max() < 1e-9
     import argparse
 
@@ -98,7 +98,7 @@ def test_worse_than_nominal_on_held_out_is_not_written(data, tmp_path):
 
 @pytest.mark.parametrize("noise", [1e-6, 1e-7])
 def test_tiny_orientation_noise_is_not_outliers(sim, poses, noise):
-    m = sim.measure(poses, "pose", orientation_noise=noise, rng=3)
+    m = sim.measure(poses, "pose", orientation_noise=noise, seed=3)
     result = calibrate(PANDA, m)
     assert len(result.outliers) == 0
     assert result.residual_stats()["after"]["rms_position_m"] < 1.5e-4

@@ -78,7 +78,7 @@ def test_base_and_tool_transforms():
 def test_puma_standard_and_modified_give_the_same_end_effector_pose():
     std, mod = puma560("standard"), puma560("modified")
     rows = puma560_data()["standard_dh"]
-    for q in std.random_configuration(50, rng=1):
+    for q in std.random_configuration(50, seed=1):
         Ts, Tm = robodyn.forward_kinematics(std, q), robodyn.forward_kinematics(mod, q)
         np.testing.assert_allclose(Ts["tool"], Tm["tool"], atol=1e-12)
         for k, r in enumerate(rows, start=1):

@@ -87,7 +87,7 @@ def close(actual, expected, rtol=1e-9):
 
 def states(model, n, seed):
     rng = np.random.default_rng(seed)
-    return model.random_configuration(n, rng=seed), rng.normal(size=(n, model.nv)), rng.normal(size=(n, model.nv))
+    return model.random_configuration(n, seed=seed), rng.normal(size=(n, model.nv)), rng.normal(size=(n, model.nv))
 
 
 def test_inverse_dynamics(oracle):
@@ -131,7 +131,7 @@ def test_mass_gravity_coriolis(oracle):
 def test_regressor(oracle):
     m, pm, pd = oracle.model, oracle.pmodel, oracle.pdata
     Q, V, A = states(m, 6, 4)
-    Y = robodyn.joint_torque_regressor(m, Q, V, A)
+    Y = robodyn.joint_torque_regressor(m, Q, V, A, armature=False)  # Pinocchio's: 10 columns per body
     assert Y.shape == (6, m.nv, 10 * m.nbodies)
     for k in range(len(Q)):
         Yp = pin.computeJointTorqueRegressor(pm, pd, oracle.q(Q[k]), oracle.v(V[k]), oracle.v(A[k]))
@@ -181,3 +181,29 @@ def test_armature_matches_pinocchio():
         close(robodyn.forward_dynamics(model, Q[k], V[k], tau, friction=False), A[k])
         Mp = pin.crba(o.pmodel, pd, q)
         close(robodyn.mass_matrix(model, Q[k]), o.back2(np.triu(Mp) + np.triu(Mp, 1).T))
+
+
+def test_default_arguments_agree_with_pinocchio_and_each_other():
+    """One convention: rigid body plus armature by default (Pinocchio's rnea and aba), the joint
+    friction opt-in; the regressor's default columns reproduce inverse_dynamics' defaults."""
+    o = Oracle("ur5")
+    arm = np.linspace(0.1, 0.6, 6)
+    model = o.model.with_armature(arm).with_joint_friction(viscous=0.7, coulomb=1.5)
+    o.pmodel.armature = arm
+    pd = o.pmodel.createData()
+    Q, V, A = states(model, 4, 9)
+    tau = robodyn.inverse_dynamics(model, Q, V, A)
+    Y = robodyn.joint_torque_regressor(model, Q, V, A)
+    close(np.einsum("nij,j->ni", Y, robodyn.regressor_parameters(model)), tau)
+    assert len(robodyn.regressor_parameter_names(model)) == Y.shape[-1]
+    close(robodyn.forward_dynamics(model, Q, V, tau), A)
+    for k in range(len(Q)):
+        q, v, a = o.q(Q[k]), o.v(V[k]), o.v(A[k])
+        close(tau[k], o.back(pin.rnea(o.pmodel, pd, q, v, a)))
+        close(robodyn.forward_dynamics(model, Q[k], V[k], tau[k]), o.back(pin.aba(o.pmodel, pd, q, v, o.v(tau[k]))))
+    # friction is opt-in, and the same in every function
+    with_friction = robodyn.inverse_dynamics(model, Q, V, A, friction=True)
+    close(with_friction - tau, robodyn.friction_torques(model, V))
+    close(robodyn.forward_dynamics(model, Q, V, with_friction, friction=True), A)
+    Yf = robodyn.joint_torque_regressor(model, Q, V, A, friction=True)
+    close(np.einsum("nij,j->ni", Yf, robodyn.regressor_parameters(model, friction=True)), with_friction)

@@ -22,7 +22,7 @@ seeds = st.integers(0, 2**31)
 
 def state(model, seed):
     rng = np.random.default_rng(seed)
-    return model.random_configuration(rng=rng), rng.normal(size=model.nv), rng.normal(size=model.nv)
+    return model.random_configuration(seed=rng), rng.normal(size=model.nv), rng.normal(size=model.nv)
 
 
 # ------------------------------------------------------------------ closed form
@@ -98,7 +98,11 @@ def test_mdot_minus_two_c_is_skew_symmetric(name, seed):
 def test_regressor_times_parameters_is_the_torque(name, seed):
     model = MODELS[name]
     q, v, a = state(model, seed)
-    Y = robodyn.joint_torque_regressor(model, q, v, a)
+    Y = robodyn.joint_torque_regressor(model, q, v, a)  # default arguments on both sides
+    tau = robodyn.inverse_dynamics(model, q, v, a)
+    np.testing.assert_allclose(Y @ robodyn.regressor_parameters(model), tau, rtol=0,
+                               atol=1e-9 * max(1.0, np.abs(tau).max()))
+    Y = robodyn.joint_torque_regressor(model, q, v, a, armature=False)
     tau = robodyn.inverse_dynamics(model, q, v, a, friction=False, armature=False)
     np.testing.assert_allclose(Y @ model.inertial_parameters(), tau, rtol=0, atol=1e-9 * max(1.0, np.abs(tau).max()))
 
@@ -130,7 +134,7 @@ def test_energy_balance(name, seed):
 def test_batches_and_threads_equal_single_samples(name, seed):
     model = MODELS[name]
     rng = np.random.default_rng(seed)
-    Q, V, A = model.random_configuration(300, rng=rng), rng.normal(size=(300, model.nv)), rng.normal(size=(300, model.nv))
+    Q, V, A = model.random_configuration(300, seed=rng), rng.normal(size=(300, model.nv)), rng.normal(size=(300, model.nv))
     tau = robodyn.inverse_dynamics(model, Q, V, A)
     qdd = robodyn.forward_dynamics(model, Q, V, tau)
     M = robodyn.mass_matrix(model, Q)
@@ -149,10 +153,14 @@ def test_friction_and_armature_enter_both_directions_consistently():
     model = robodyn.load("panda").with_joint_friction(viscous=np.linspace(0.1, 0.7, 7), coulomb=0.3).with_armature(0.05)
     q, v, a = state(model, 3)
     rigid = robodyn.inverse_dynamics(model, q, v, a, friction=False, armature=False)
-    full = robodyn.inverse_dynamics(model, q, v, a)
+    full = robodyn.inverse_dynamics(model, q, v, a, friction=True)
     np.testing.assert_allclose(full - rigid, model.viscous * v + 0.3 * np.sign(v) + 0.05 * a, atol=1e-12)
     np.testing.assert_allclose(robodyn.friction_torques(model, v), model.viscous * v + 0.3 * np.sign(v))
-    np.testing.assert_allclose(robodyn.forward_dynamics(model, q, v, full), a, atol=1e-9)
+    np.testing.assert_allclose(robodyn.forward_dynamics(model, q, v, full, friction=True), a, atol=1e-9)
+    # the default is the rigid body with its armature (friction opt-in), both ways
+    default = robodyn.inverse_dynamics(model, q, v, a)
+    np.testing.assert_allclose(default - rigid, 0.05 * a, atol=1e-12)
+    np.testing.assert_allclose(robodyn.forward_dynamics(model, q, v, default), a, atol=1e-9)
     np.testing.assert_allclose(robodyn.forward_dynamics(model, q, v, rigid, friction=False, armature=False), a, atol=1e-9)
     M0, M1 = robodyn.mass_matrix(model, q, armature=False), robodyn.mass_matrix(model, q)
     np.testing.assert_allclose(M1 - M0, 0.05 * np.eye(7), atol=1e-14)
@@ -168,7 +176,7 @@ def test_regressor_with_friction_offset_and_armature_columns():
     assert Y.shape == (4, 6, 60 + 4 * 6) and len(names) == len(phi) == Y.shape[2]
     assert names[:2] == ["shoulder_link.m", "shoulder_link.mcx"]
     assert names[60] == "shoulder_pan_joint.viscous" and names[-1] == "wrist_3_joint.armature"
-    np.testing.assert_allclose(Y @ phi, robodyn.inverse_dynamics(model, Q, V, A), atol=1e-10)
+    np.testing.assert_allclose(Y @ phi, robodyn.inverse_dynamics(model, Q, V, A, friction=True), atol=1e-10)
     offset = np.zeros_like(phi)
     offset[names.index("elbow_joint.offset")] = 0.7
     np.testing.assert_allclose(Y @ offset, np.where(np.arange(6) == 2, 0.7, 0.0)[None].repeat(4, 0))
@@ -209,7 +217,7 @@ def test_bad_inputs_name_the_problem():
 
 def test_one_sample_broadcasts_against_a_batch():
     model = robodyn.load("ur5")
-    Q = model.random_configuration(5, rng=0)
+    Q = model.random_configuration(5, seed=0)
     tau = robodyn.inverse_dynamics(model, Q, np.zeros(6), np.ones(6))
     assert tau.shape == (5, 6)
     np.testing.assert_allclose(tau[2], robodyn.inverse_dynamics(model, Q[2], np.zeros(6), np.ones(6)))

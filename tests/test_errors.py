@@ -227,7 +227,7 @@ def test_batches_with_mismatched_lengths():
 
 
 def test_unknown_robot_and_frame_names_suggest_the_nearest():
-    with pytest.raises(ModelError, match=r"unknown robot or scene 'pandaa'; did you mean 'panda'"):
+    with pytest.raises(DataError, match=r"unknown robot or scene 'pandaa'; did you mean 'panda'"):
         robodyn.load("pandaa")
     model = robodyn.load("panda")
     with pytest.raises(ModelError, match=r"unknown frame .*'panda_hnd'; did you mean 'panda_hand'"):

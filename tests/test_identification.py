@@ -44,7 +44,7 @@ def test_base_parameters_are_invariant_under_reparametrisation():
     phi = PANDA.inertial_parameters()
     other = phi + base.null_space() @ np.random.default_rng(0).normal(size=len(base.dependent))
     np.testing.assert_allclose(base.from_standard(other), base.from_standard(phi), atol=1e-12)
-    Q = PANDA.random_configuration(20, rng=1)
+    Q = PANDA.random_configuration(20, seed=1)
     V, A = np.random.default_rng(2).normal(size=(2, 20, 7))
     tau = lambda p: robodyn.inverse_dynamics(PANDA.with_inertial_parameters(p), Q, V, A, friction=False, armature=False)  # noqa: E731
     np.testing.assert_allclose(tau(other), tau(phi), atol=1e-10)
@@ -59,16 +59,16 @@ def test_base_parameters_are_invariant_under_reparametrisation():
 
 
 def true_robot(model, seed=3):
-    from robodyn.identification.demo import perturbed_robot
+    from robodyn.identification.demo import perturbed_plant
 
-    return perturbed_robot(model, seed)
+    return perturbed_plant(model, seed)
 
 
 def synthetic_log(plant, reference, duration, rng, rate=1000.0, noise=0.01, bits=20, offsets=None):
     """A log of the plant following `reference` exactly: quantised positions, 1 % torque noise."""
     t = np.arange(0.0, duration, 1.0 / rate)
     q, v, a = reference.evaluate(t)
-    tau = robodyn.inverse_dynamics(plant, q, v, a, armature=False)
+    tau = robodyn.inverse_dynamics(plant, q, v, a, friction=True, armature=False)
     if offsets is not None:
         tau += offsets
     tau += rng.normal(size=tau.shape) * noise * np.sqrt(np.mean(tau**2, axis=0))
@@ -216,29 +216,29 @@ def test_bad_logs_name_the_problem(tmp_path):
     bad_time = rows.copy()
     bad_time[50, 0] = bad_time[48, 0]
     with pytest.raises(robodyn.DataError, match=r"time does not increase at rows 51 \(t = 0.049 then 0.048 s\)"):
-        load_log(write_log(tmp_path / "a.csv", header, bad_time), PANDA)
+        load_log(PANDA, write_log(tmp_path / "a.csv", header, bad_time))
     with pytest.raises(robodyn.DataError, match=r"missing torque columns \['tau_panda_joint7'\]"):
-        load_log(write_log(tmp_path / "b.csv", header[:-1], rows[:, :-1]), PANDA)
+        load_log(PANDA, write_log(tmp_path / "b.csv", header[:-1], rows[:, :-1]))
     lines = (tmp_path / "b.csv").read_text().splitlines()
     lines[10] += ",3.0"
     (tmp_path / "c.csv").write_text("\n".join(lines))
     with pytest.raises(robodyn.DataError, match=r"data row 10 has 15 fields, the header 14"):
-        load_log(tmp_path / "c.csv", PANDA, columns={"tau_panda_joint7": "tau_panda_joint6"})
+        load_log(PANDA, tmp_path / "c.csv", columns={"tau_panda_joint7": "tau_panda_joint6"})
     nan = rows.copy()
     nan[[7, 19], 3] = np.nan
     with pytest.warns(IdentificationWarning, match=r"dropped 2 rows with NaN or inf: rows 8, 20"):
-        assert len(load_log(write_log(tmp_path / "d.csv", header, nan), PANDA)) == len(rows) - 2
+        assert len(load_log(PANDA, write_log(tmp_path / "d.csv", header, nan))) == len(rows) - 2
     units = rows.copy()
     units[:, 8:] *= 1000.0
     units[:, 8] += 90_000.0
     with pytest.raises(robodyn.DataError, match=r"torques of 'panda_joint1' reach .* not in N m"):
-        load_log(write_log(tmp_path / "e.csv", header, units), PANDA)
+        load_log(PANDA, write_log(tmp_path / "e.csv", header, units))
     degrees = rows.copy()
     degrees[:, 1:8] = np.degrees(degrees[:, 1:8]) * 100
     with pytest.raises(robodyn.DataError, match=r"positions of 'panda_joint\d' reach .*\(degrees or encoder counts\?\)"):
-        load_log(write_log(tmp_path / "f.csv", header, degrees), PANDA)
+        load_log(PANDA, write_log(tmp_path / "f.csv", header, degrees))
     with pytest.raises(robodyn.DataError, match=r"only 5 samples"):
-        load_log(write_log(tmp_path / "g.csv", header, rows[:5]), PANDA)
+        load_log(PANDA, write_log(tmp_path / "g.csv", header, rows[:5]))
 
 
 def test_rank_deficient_data_are_never_reported_as_a_fit():
@@ -258,7 +258,7 @@ def test_currents_with_torque_constants(tmp_path):
     currents = rows.copy()
     currents[:, 8:] /= kt
     header_i = header[:8] + [f"current_{j}" for j in PANDA.joint_names]
-    log = load_log(write_log(tmp_path / "i.csv", header_i, currents), PANDA, torque_constants=kt)
+    log = load_log(PANDA, write_log(tmp_path / "i.csv", header_i, currents), torque_constants=kt)
     np.testing.assert_allclose(log.tau, rows[:, 8:], atol=1e-9)
 
 
@@ -267,16 +267,16 @@ def test_compressed_logs_read_like_plain_ones_and_bad_gzip_is_named(tmp_path):
 
     plain = tmp_path / "log.csv"
     plain.write_bytes(gzip.decompress((DATA / "log.csv.gz").read_bytes()))
-    a, b = load_log(plain, PANDA), load_log(DATA / "log.csv.gz", PANDA)
+    a, b = load_log(PANDA, plain), load_log(PANDA, DATA / "log.csv.gz")
     np.testing.assert_array_equal(a.q, b.q)
     np.testing.assert_array_equal(a.tau, b.tau)
-    again = load_log(a.save(tmp_path / "again.csv.gz"), PANDA)  # written compressed, read back exactly
+    again = load_log(PANDA, a.save(tmp_path / "again.csv.gz"))  # written compressed, read back exactly
     np.testing.assert_array_equal(again.t, a.t)
     np.testing.assert_array_equal(again.dq, a.dq)
     broken = tmp_path / "broken.csv.gz"
     broken.write_bytes((DATA / "log.csv.gz").read_bytes()[:1000])
     with pytest.raises(DataError, match="broken.csv.gz: not a readable gzip"):
-        load_log(broken, PANDA)
+        load_log(PANDA, broken)
 
 
 def test_predictions_are_made_chunk_by_chunk_in_bounded_memory():

@@ -26,7 +26,7 @@ def strict_load(text):
 
 @pytest.fixture(scope="module")
 def log():
-    return load_log(DATA / "log.csv.gz", PANDA)
+    return load_log(PANDA, DATA / "log.csv.gz")
 
 
 def static_log(seconds=10.0, speed=0.0):

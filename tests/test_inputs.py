@@ -8,7 +8,7 @@ import pytest
 import robodyn
 
 PANDA = robodyn.load("panda")
-Q = PANDA.random_configuration(rng=0)
+Q = PANDA.random_configuration(seed=0)
 V = np.linspace(-1, 1, 7)
 
 
@@ -84,7 +84,7 @@ def test_builtin_urdf_robots_take_loader_options():
     checked = robodyn.load("panda", check_inertia=True)
     np.testing.assert_array_equal(checked.named_configurations["home"], [0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0,
                                                                         np.pi / 2, np.pi / 4])
-    with pytest.raises(robodyn.ModelError, match="does not take options"):
+    with pytest.raises(robodyn.DataError, match="does not take options"):
         robodyn.load("puma560", floating_base=True)
     np.testing.assert_array_equal(checked.home_configuration(), checked.named_configurations["home"])
     np.testing.assert_array_equal(floating.home_configuration(), floating.neutral_configuration())

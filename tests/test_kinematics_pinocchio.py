@@ -58,7 +58,7 @@ def test_frames_and_inertias_match(case):
 def test_forward_kinematics_matches_pinocchio(case):
     model, pmodel, qmap, _ = case
     data = pmodel.createData()
-    Q = model.random_configuration(20, rng=3)
+    Q = model.random_configuration(20, seed=3)
     poses = robodyn.forward_kinematics(model, Q)
     for k, q in enumerate(Q):
         pin.framesForwardKinematics(pmodel, data, _to_pin(q, qmap, model.nq))
@@ -72,7 +72,7 @@ def test_forward_kinematics_matches_pinocchio(case):
 def test_frame_jacobians_match_pinocchio(case, reference):
     model, pmodel, qmap, vmap = case
     data = pmodel.createData()
-    Q = model.random_configuration(8, rng=4)
+    Q = model.random_configuration(8, seed=4)
     for name in model.frame_names[1:]:
         J = robodyn.frame_jacobian(model, Q, name, reference)
         assert J.shape == (8, 6, model.nv)
@@ -89,7 +89,7 @@ def test_frame_velocity_and_acceleration_match_pinocchio(case, reference):
     rng = np.random.default_rng(5)
     name = model.frame_names[-1]
     fid = pmodel.getFrameId(name)
-    for q in model.random_configuration(5, rng=6):
+    for q in model.random_configuration(5, seed=6):
         v, a = rng.normal(size=model.nv), rng.normal(size=model.nv)
         pin.forwardKinematics(pmodel, data, _to_pin(q, qmap, model.nq), _to_pin(v, vmap, model.nv),
                               _to_pin(a, vmap, model.nv))
@@ -109,7 +109,7 @@ def test_integrate_and_difference_match_pinocchio():
     pmodel = pin_model(urdf, True)
     qmap, vmap = pin_velocity_permutation(model, pmodel)
     rng = np.random.default_rng(8)
-    Q0 = model.random_configuration(10, rng=9)
+    Q0 = model.random_configuration(10, seed=9)
     V = rng.normal(size=(10, model.nv))
     Q1 = robodyn.integrate(model, Q0, V, 0.3)
     D = robodyn.difference(model, Q0, Q1)

@@ -31,7 +31,7 @@ def finite_difference_jacobian(model, q, frame, eps=1e-6):
 @given(name=st.sampled_from(list(MODELS)), seed=st.integers(0, 2**31))
 def test_local_jacobian_is_the_derivative_of_the_frame_pose(name, seed):
     model = MODELS[name]
-    q = model.random_configuration(rng=seed)
+    q = model.random_configuration(seed=seed)
     frame = model.frame_names[-1]
     J = robodyn.frame_jacobian(model, q, frame, "local")
     np.testing.assert_allclose(J, finite_difference_jacobian(model, q, frame), atol=1e-7)
@@ -40,7 +40,7 @@ def test_local_jacobian_is_the_derivative_of_the_frame_pose(name, seed):
 @given(name=st.sampled_from(list(MODELS)), seed=st.integers(0, 2**31))
 def test_references_are_consistent(name, seed):
     model = MODELS[name]
-    q = model.random_configuration(rng=seed)
+    q = model.random_configuration(seed=seed)
     frame = model.frame_names[-2]
     T = robodyn.frame_pose(model, q, frame)
     R, p = T[:3, :3], T[:3, 3]
@@ -53,7 +53,7 @@ def test_references_are_consistent(name, seed):
 @given(seed=st.integers(0, 2**31))
 def test_batch_equals_single_samples(seed):
     model = MODELS["floating_tree"]
-    Q = model.random_configuration(300, rng=seed)  # large enough to run on threads
+    Q = model.random_configuration(300, seed=seed)  # large enough to run on threads
     J = robodyn.frame_jacobian(model, Q, model.frame_names[-1], "world")
     for k in (0, 149, 299):
         np.testing.assert_array_equal(J[k], robodyn.frame_jacobian(model, Q[k], model.frame_names[-1], "world"))
@@ -63,7 +63,7 @@ def test_batch_equals_single_samples(seed):
 def test_integrate_difference_round_trip(seed):
     model = MODELS["floating_tree"]
     rng = np.random.default_rng(seed)
-    q0, q1 = model.random_configuration(rng=rng), model.random_configuration(rng=rng)
+    q0, q1 = model.random_configuration(seed=rng), model.random_configuration(seed=rng)
     v = robodyn.difference(model, q0, q1)
     np.testing.assert_allclose(robodyn.frame_pose(model, robodyn.integrate(model, q0, v), "base"),
                                robodyn.frame_pose(model, q1, "base"), atol=1e-10)

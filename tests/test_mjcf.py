@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import robodyn
-from robodyn import MJCFError
+from robodyn import DataError, MJCFError
 from robodyn.io.mjcf import load_mjcf, mjcf_timestep
 from robodyn.model.inertia import mass_com_inertia
 
@@ -121,7 +121,7 @@ def test_masses_and_inertias_match(pair):
     """Each robodyn body's mass, world centre of mass and inertia about it equal those of the MuJoCo
     bodies it holds (one, or several welded ones; none for intermediate multi-joint bodies)."""
     m, model = pair
-    q = model.random_configuration(rng=3)
+    q = model.random_configuration(seed=3)
     d = _mj_data(m, qpos_of(m, model, q))
     owner = [int(model.frame_bodies[model.frame_id(_name(m, mujoco.mjtObj.mjOBJ_BODY, b))]) for b in range(1, m.nbody)]
     for rb in range(model.nbodies):
@@ -328,7 +328,7 @@ def test_options_gravity_limits_and_policies():
     with pytest.warns(UserWarning, match="<geom name='e'>: ellipsoid"):
         model = load_mjcf(ell, unsupported="warn")
     assert model.geometries == () and model.total_mass == pytest.approx(1000 * 4 / 3 * np.pi * 0.006)
-    with pytest.raises(MJCFError, match="unsupported must be"):
+    with pytest.raises(DataError, match="unsupported must be"):
         load_mjcf(ell, unsupported="ignore")
 
 

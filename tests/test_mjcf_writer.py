@@ -11,7 +11,7 @@ import pytest
 from oracle import random_tree_urdf
 
 import robodyn
-from robodyn import MJCFError, ModelBuilder
+from robodyn import DataError, MJCFError, ModelBuilder
 from robodyn.io.mjcf import load_mjcf
 from robodyn.io.mjcf_writer import mujoco_dofs, mujoco_qpos, write_mjcf
 from robodyn.model.inertia import mass_com_inertia
@@ -301,7 +301,7 @@ def test_meshes_policy():
     m = mujoco.MjModel.from_xml_string(text)
     assert m.ngeom == sum(g.kind != "mesh" for g in panda.geometries) and m.nv == 7
     assert '<mesh name="mesh0" file=' in write_mjcf(panda, meshes="file")
-    with pytest.raises(MJCFError, match="meshes must be one of"):
+    with pytest.raises(DataError, match="meshes must be one of"):
         write_mjcf(panda, meshes="drop")
 
 
@@ -341,5 +341,5 @@ def test_atomic_write_timestep_and_model_method(tmp_path):
     assert not [p for p in path.parent.iterdir() if p.name.endswith(".tmp")]
     m = mujoco.MjModel.from_xml_path(str(path))
     assert m.opt.timestep == 0.004
-    with pytest.raises(MJCFError, match="timestep must be positive"):
+    with pytest.raises(DataError, match="timestep must be positive"):
         write_mjcf(model, timestep=0.0)

@@ -96,11 +96,11 @@ def test_with_frame_gravity_friction_armature():
 
 def test_random_configurations_respect_limits():
     model = robodyn.load("panda")
-    Q = model.random_configuration(1000, rng=0)
+    Q = model.random_configuration(1000, seed=0)
     assert Q.shape == (1000, 7)
     assert np.all(Q >= model.lower) and np.all(Q <= model.upper)
     floating = robodyn.Model.from_urdf(robodyn.robots.panda().source, floating_base=True)
-    Qf = floating.random_configuration(100, rng=1)
+    Qf = floating.random_configuration(100, seed=1)
     np.testing.assert_allclose(np.linalg.norm(Qf[:, 3:7], axis=1), 1.0)
     np.testing.assert_array_equal(floating.neutral_configuration()[:7], [0, 0, 0, 0, 0, 0, 1])
 

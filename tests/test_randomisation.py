@@ -170,7 +170,7 @@ def test_delayed_controller_without_latency_is_the_compiled_one():
     world = sc._nominal
     compiled, _ = sc.simulate(world)
     ctrl = Delayed(sc.controller(), sc.reference(world), world.q0, 7, 0, world.dt, world.duration)
-    python = robodyn.simulate(world.plant, ctrl, world.q0, None, world.duration, world.dt)
+    python = robodyn.simulate(world.plant, ctrl, world.q0, None, world.duration, world.dt, friction=True)
     np.testing.assert_allclose(python.q, compiled.q, atol=1e-12)
     late = sc.run(world.__class__(**{**world.__dict__, "latency": 4}), {"omega": 200.0, "zeta": 0.4})
     assert late.metric > 5 * sc.run(world, {"omega": 200.0, "zeta": 0.4}).metric

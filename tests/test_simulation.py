@@ -76,6 +76,22 @@ def test_computed_torque_makes_each_joint_a_double_integrator():
     np.testing.assert_allclose(e, analytic[:, None].repeat(7, 1), atol=2e-3 * e0)
 
 
+def test_computed_torque_cancels_joint_friction_when_both_opt_in():
+    model = PANDA.with_joint_friction(viscous=0.8)
+    q_d = model.named_configurations["home"]
+    hold = quintic(q_d, q_d, 1.0)
+    for friction in (False, True):  # the controller's convention is the plant's
+        ct = ComputedTorque.from_bandwidth(model, 12.0, 0.6, friction=friction)
+        traj = robodyn.simulate(model, ct, q_d - 0.05, None, 0.3, 1e-4, integrator="rk4", reference=hold,
+                                torque_limits=False, friction=friction)
+        e, de = traj.error, traj.v_des - traj.v
+        np.testing.assert_allclose(traj.a[:-1], (ct.kd * de + ct.kp * e)[:-1], atol=1e-8)
+    ct = ComputedTorque.from_bandwidth(model, 12.0, 0.6)  # a rigid-body law on a plant with friction: not exact
+    traj = robodyn.simulate(model, ct, q_d - 0.05, None, 0.3, 1e-4, integrator="rk4", reference=hold,
+                            torque_limits=False, friction=True)
+    assert np.abs(traj.a[:-1] - (ct.kd * (traj.v_des - traj.v) + ct.kp * traj.error)[:-1]).max() > 1e-3
+
+
 def test_study_computed_torque_beats_pid_tenfold_and_degrades_gracefully():
     study = compare_controllers("panda")
     assert study.improvement() >= 10.0
@@ -164,9 +180,24 @@ def test_sensor_noise_is_seeded_and_seen_by_the_controller():
 def test_implicit_damping_is_stable_where_the_explicit_step_is_not():
     model = pendulum().with_joint_friction(viscous=5e3)
     with pytest.raises(robodyn.SimulationError, match="diverged in 'hinge'"):
-        robodyn.simulate(model, None, [0.5], [1.0], 1.0, 1e-3)
-    traj = robodyn.simulate(model, None, [0.5], [1.0], 1.0, 1e-3, integrator="implicit-damping")
+        robodyn.simulate(model, None, [0.5], [1.0], 1.0, 1e-3, friction=True)
+    traj = robodyn.simulate(model, None, [0.5], [1.0], 1.0, 1e-3, integrator="implicit-damping", friction=True)
     assert np.all(np.isfinite(traj.q)) and abs(traj.v[-1, 0]) < 1e-3
+
+
+def test_joint_friction_is_opt_in_like_the_dynamics_functions():
+    """simulate's plant is inverse/forward_dynamics' default: the rigid body, friction=True adds the joint's."""
+    model = pendulum().with_joint_friction(viscous=2.0, coulomb=0.1)
+    free = robodyn.simulate(model, None, [0.5], [0.0], 2.0, 1e-3, integrator="rk4")
+    err = np.abs(energy(model, free) - energy(model, free)[0]).max()
+    assert err < 1e-6  # no damping by default
+    damped = robodyn.simulate(model, None, [0.5], [0.0], 2.0, 1e-3, integrator="rk4", friction=True)
+    assert energy(model, damped)[-1] < energy(model, damped)[0] - 0.1
+    # one semi-implicit Euler step moves v by dt * forward_dynamics with the same options
+    for friction in (False, True):
+        step = robodyn.simulate(model, None, [0.5], [1.0], 1e-3, 1e-3, friction=friction)
+        qdd = robodyn.forward_dynamics(model, [0.5], [1.0], [0.0], friction=friction)
+        np.testing.assert_allclose(step.v[1], 1.0 + 1e-3 * qdd, rtol=1e-12)
 
 
 def test_free_body_falls_and_spins():

@@ -3,6 +3,7 @@ the argument, the sample and the coordinate."""
 
 from __future__ import annotations
 
+import warnings
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -16,6 +17,8 @@ if TYPE_CHECKING:  # for annotations only
     from .model.model import Model
 
 Array = np.ndarray
+#: what every random function takes as ``seed``, as numpy's default_rng does
+Seed = int | np.random.Generator | None
 
 
 @njit(cache=True, nogil=True)
@@ -127,6 +130,44 @@ def positive(name: str, x: object) -> float:
     if not (np.isfinite(x) and x > 0):
         raise DataError(f"{name} must be positive and finite, got {x}")
     return x
+
+
+def generator(seed: Seed, where: str, rng: Seed = None, default: Seed = None) -> np.random.Generator:
+    """The numpy Generator for `seed` (an int, a Generator, used as is, or None: fresh entropy).
+
+    rng: the deprecated old name of the argument (a DeprecationWarning, one release); giving it
+    together with a `seed` other than the function's `default` is a DataError.
+    """
+    if rng is not None:
+        same = seed is default or (isinstance(seed, (int, np.integer)) and isinstance(default, int) and seed == default)
+        if not same:
+            raise DataError(f"{where}: give seed= only (rng= is its deprecated name)")
+        warnings.warn(f"{where}: rng= is deprecated and will be removed in the next release; pass seed= "
+                      "(an int or a numpy Generator, as numpy.random.default_rng takes)", DeprecationWarning,
+                      stacklevel=3)
+        seed = rng
+    accepted = (int, np.integer, np.random.Generator, np.random.SeedSequence)
+    if isinstance(seed, (bool, np.bool_)) or not (seed is None or isinstance(seed, accepted)):
+        raise DataError(f"{where}: seed must be an int, a numpy Generator or None, got {type(seed).__name__}")
+    try:
+        return np.random.default_rng(seed)
+    except ValueError as e:  # a negative int
+        raise DataError(f"{where}: seed must be a non-negative int, a numpy Generator or None ({e})") from None
+
+
+def model_first(first: object, second: object, where: str, what: str = "path") -> tuple[Model, object]:
+    """(model, other) for a reader called ``where(model, what)``; the old order ``where(what, model)``
+    is detected by type and accepted for one release with a DeprecationWarning."""
+    from .model.model import Model
+
+    if isinstance(first, Model):
+        return first, second
+    if isinstance(second, Model):
+        warnings.warn(f"{where}({what}, model) is deprecated and will be removed in the next release; pass the "
+                      f"model first: {where}(model, {what})", DeprecationWarning, stacklevel=3)
+        return second, first
+    raise DataError(f"{where} takes a robodyn Model first, then the {what}; got {type(first).__name__} and "
+                    f"{type(second).__name__}")
 
 
 def check_quaternions(model: Model, Q: Array, single: bool, name: str = "q") -> None:

@@ -3,11 +3,16 @@
 from __future__ import annotations
 
 import io
+import os
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ._files import atomic_write_bytes
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 
 def pyplot():
@@ -30,7 +35,7 @@ def joint_grid(n: int, panel_width: float = 3.6):
     return fig, axes.ravel()
 
 
-def save_png(fig, path) -> Path:
+def save_png(fig: Figure, path: str | os.PathLike) -> Path:
     """Write `fig` to `path` as PNG (110 dpi) atomically and close it."""
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)

@@ -8,7 +8,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .errors import RobodynError
+from .errors import DataError, RobodynError
 
 
 def _load(robot: str, floating_base: bool = False, mimic: str | None = None, check_inertia: bool | None = None):
@@ -75,7 +75,7 @@ def _loader_arguments(p: argparse.ArgumentParser) -> None:
                    help="load a URDF whose inertial values are not physical (listed otherwise)")
 
 
-def cmd_info(args) -> int:
+def cmd_info(args: argparse.Namespace) -> int:
     model = _load(args.robot, args.floating_base, args.mimic, args.check_inertia)
     print(model.summary())
     return 0
@@ -89,10 +89,10 @@ def _controller(kind: str, model, omega: float, zeta: float, q_ref):
     if kind == "pid":
         return PID.from_bandwidth(model, omega, zeta, q_ref=q_ref)
     if kind == "computed-torque":
-        return ComputedTorque.from_bandwidth(model, omega, zeta)
+        return ComputedTorque.from_bandwidth(model, omega, zeta, friction=True)  # the plant has the URDF's
     pid = PID.from_bandwidth(model, omega, zeta, q_ref=q_ref)
     cls = PDGravity if kind == "pd-gravity" else FeedforwardPD
-    return cls(model, pid.kp, pid.kd)
+    return cls(model, pid.kp, pid.kd, friction=True)
 
 
 def _contact_law(args):
@@ -106,7 +106,7 @@ def _contact_law(args):
     return SoftContact(stiffness=args.stiffness, damping=args.damping, friction=args.friction_model)
 
 
-def cmd_contact_suite(args) -> int:
+def cmd_contact_suite(args: argparse.Namespace) -> int:
     from .contact.rigid_suite import suite, table
 
     rows = suite(include_mujoco=not args.no_mujoco, quick=args.quick)
@@ -114,7 +114,7 @@ def cmd_contact_suite(args) -> int:
     return 0 if all(r.ok is not False for r in rows if r.engine.startswith("rigid")) else 1
 
 
-def cmd_simulate(args) -> int:
+def cmd_simulate(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from .control.study import make_reference
@@ -130,15 +130,15 @@ def cmd_simulate(args) -> int:
     reference = None
     if kind != "none":
         if not joint_space:
-            raise RobodynError(f"--controller {kind}: {model.name!r} has free bodies; the command line drives "
-                               "robots alone (use --controller none, or the library for a robot in a scene)")
+            raise DataError(f"--controller {kind}: {model.name!r} has free bodies; the command line drives "
+                            "robots alone (use --controller none, or the library for a robot in a scene)")
         reference = make_reference(model, args.trajectory, q0, args.amplitude, args.duration, seed=args.seed)
         reference.check_model_limits(model)
     controller = _controller(kind, model, args.omega, args.zeta, q0)
     noise = SensorNoise(args.noise_q, args.noise_v, args.seed) if (args.noise_q or args.noise_v) else None
     traj = simulate(model, controller, q0, None, args.duration + args.settle, args.dt, reference=reference,
                     integrator=args.integrator, control_dt=args.control_dt, noise=noise, contact=contact,
-                    progress=ProgressBar("simulate"))
+                    friction=True, progress=ProgressBar("simulate"))
     out = Path(args.out)
     files = [traj.save(out / "trajectory.csv"), traj.save(out / "trajectory.npz")] + traj.plot(out)
     what = f"{kind} on a {args.trajectory} reference" if reference is not None else "passive"
@@ -159,7 +159,7 @@ def cmd_simulate(args) -> int:
     return 0
 
 
-def cmd_compare_controllers(args) -> int:
+def cmd_compare_controllers(args: argparse.Namespace) -> int:
     from .control.study import compare_controllers
 
     study = compare_controllers(args.robot, omega=args.omega, zeta=args.zeta, dt=args.dt)
@@ -169,13 +169,13 @@ def cmd_compare_controllers(args) -> int:
     return 0
 
 
-def cmd_excite(args) -> int:
+def cmd_excite(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from .identification.excitation import ExcitationLimits, design_excitation
 
     if args.dt >= args.duration:
-        raise RobodynError(f"--dt {args.dt:g} must be shorter than --duration {args.duration:g}")
+        raise DataError(f"--dt {args.dt:g} must be shorter than --duration {args.duration:g}")
     model = _load(args.robot)
     limits = ExcitationLimits.of(model, velocity_scale=args.velocity_scale, acceleration=args.max_acceleration)
     print(f"designing a {args.harmonics}-harmonic excitation of {args.duration} s for {model.name} ...")
@@ -216,7 +216,7 @@ def _strength(value: str) -> float | str:
     return x
 
 
-def cmd_identify(args) -> int:
+def cmd_identify(args: argparse.Namespace) -> int:
     from .identification import identify
     from .progress import ProgressBar
 
@@ -227,7 +227,7 @@ def cmd_identify(args) -> int:
     options = {}
     if args.strength is not None:
         if args.method != "regularized":
-            raise RobodynError(f"--strength is for --method regularized, not {args.method}")
+            raise DataError(f"--strength is for --method regularized, not {args.method}")
         options["strength"] = args.strength
     run = identify(model, args.log, method=args.method, validation_log=args.validate,
                    validation_fraction=args.holdout, prepare_options=prep,
@@ -238,7 +238,7 @@ def cmd_identify(args) -> int:
     return 0
 
 
-def cmd_demo(args) -> int:
+def cmd_demo(args: argparse.Namespace) -> int:
     from .demo import run_demo
 
     return run_demo(out_dir=args.out)

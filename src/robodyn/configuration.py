@@ -71,6 +71,11 @@ def neutral_configuration(model: Model) -> Array:
     return model.neutral_configuration()
 
 
-def random_configuration(model: Model, n: int | None = None, rng: np.random.Generator | int | None = None) -> Array:
+def random_configuration(model: Model, n: int | None = None, seed: np.random.Generator | int | None = None, *,
+                         rng: np.random.Generator | int | None = None) -> Array:
     """Configurations drawn uniformly within limits; see :meth:`Model.random_configuration`."""
-    return model.random_configuration(n, rng)
+    if rng is not None:
+        from ._inputs import generator
+
+        seed = generator(seed, "random_configuration", rng)
+    return model.random_configuration(n, seed)

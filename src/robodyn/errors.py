@@ -1,9 +1,28 @@
-"""The exception hierarchy: every error robodyn raises on purpose derives from RobodynError."""
+"""The exception hierarchy: every error robodyn raises on purpose derives from RobodynError.
+
+One rule decides between the two value errors (both are also ValueErrors):
+
+- ModelError (URDFError, MJCFError for files): the *model* is wrong. A model file, a builder call
+  or a ``with_*`` value that would become part of the model is malformed or physically
+  impossible; a name that is not a part of the model (body, joint, frame, geometry, calibration
+  parameter); or the model cannot do what is asked of it (dynamics without mass, a free joint
+  where a fixed base is needed, a chain that is not DH).
+- DataError: any other bad *argument*. An option string not among its choices (``loss``,
+  ``criterion``, ``measure``, ``integrator``, ``mimic``, ``meshes``, an unknown robot name...),
+  a number out of range, an array of the wrong shape or not finite, a data file (log,
+  measurements, poses, spec) that cannot be read. Command-line options are arguments too.
+
+SimulationError is a run that failed (not a bad input), with the partial result attached.
+"""
 
 from __future__ import annotations
 
 import difflib
 from collections.abc import Iterable
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from robodyn.simulation.result import Trajectory
 
 
 class RobodynError(Exception):
@@ -11,7 +30,8 @@ class RobodynError(Exception):
 
 
 class ModelError(RobodynError, ValueError):
-    """A robot model is malformed or physically invalid (names the body, joint or frame)."""
+    """A robot model is malformed or physically invalid, unsuited to the call, or lacks a named
+    part (names the body, joint or frame); see the module docstring for the rule."""
 
 
 class URDFError(ModelError):
@@ -23,13 +43,14 @@ class MJCFError(ModelError):
 
 
 class DataError(RobodynError, ValueError):
-    """An input array, log or measurement file is malformed (names the argument, row or column)."""
+    """A bad argument: an option not among its choices, a number out of range, a malformed array,
+    log or measurement file (names the argument, row or column); see the module docstring."""
 
 
 class SimulationError(RobodynError, RuntimeError):
     """A simulation failed; the partial result is attached as ``.result``."""
 
-    def __init__(self, message: str, result=None):
+    def __init__(self, message: str, result: Trajectory | None = None):
         super().__init__(message)
         self.result = result
 

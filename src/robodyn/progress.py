@@ -4,13 +4,15 @@ from __future__ import annotations
 
 import sys
 import time
+from typing import TextIO
 
 
 class ProgressBar:
     """Call with a fraction in [0, 1]; prints only once the run has lasted `delay` seconds, and
     redraws at most every `interval` seconds (and at the end), however often it is called."""
 
-    def __init__(self, label: str, delay: float = 1.0, stream=None, width: int = 30, interval: float = 0.1):
+    def __init__(self, label: str, delay: float = 1.0, stream: TextIO | None = None, width: int = 30,
+                 interval: float = 0.1):
         self.label, self.delay, self.width, self.interval = label, delay, width, interval
         self.stream = stream or sys.stderr
         self.start = time.perf_counter()

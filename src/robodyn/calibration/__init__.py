@@ -6,7 +6,7 @@
     model = robodyn.load("panda")
     plan = cal.select_poses(model, 50, measure="position", tool_reference=[0.05, 0.03, 0.1])
     plan.to_csv("poses.csv")                      # run these on the robot, measure the target
-    data = cal.read_measurements("measurements.csv", model, measure="position")
+    data = cal.read_measurements(model, "measurements.csv", measure="position")
     result = cal.calibrate(model, data)           # robust (cauchy) by default
     print(result.summary())
     result.write("out")                           # out/model.urdf, out/calibration.json, residuals.png

@@ -20,6 +20,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..model.spatial import skew
 
@@ -51,7 +52,7 @@ def parameter(axis: Array, prismatic: bool, index: int) -> Factor:
     return Factor(PARAMETER, axis=np.asarray(axis, dtype=float), prismatic=bool(prismatic), index=int(index))
 
 
-def elementary(axis: Array, prismatic: bool, value) -> Array:
+def elementary(axis: Array, prismatic: bool, value: ArrayLike) -> Array:
     """Rot(axis, value) or Trans(axis, value) as 4x4 (value scalar) or (N, 4, 4) (value (N,))."""
     v = np.asarray(value, dtype=float)
     T = np.zeros(v.shape + (4, 4))
@@ -98,7 +99,7 @@ class Chain:
         self.factors = _merged(list(factors))
         self.n_parameters = int(n_parameters)
 
-    def evaluate(self, Q: Array, p: Array, derivatives: bool = True):
+    def evaluate(self, Q: Array, p: Array, derivatives: bool = True) -> Array | tuple[Array, Array, Array]:
         """End poses E (N, 4, 4) and, with derivatives, dx/dp (N, 3, n) and dphi/dp (N, 3, n).
 
         Q: (N, nq) joint coordinates (rad or m); p: (n,) parameters (m or rad).

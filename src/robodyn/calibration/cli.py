@@ -14,11 +14,11 @@ from .measurements import LIMIT_TOLERANCE, QUATERNION_ORDERS
 from .plausibility import MAX_NOMINAL_ERROR
 
 
-def cmd_calibration_poses(args) -> int:
+def cmd_calibration_poses(args: argparse.Namespace) -> int:
     from .workflow import plan_poses
 
     selection = plan_poses(args.robot, args.n, args.out, frame=args.frame, measure=args.measure,
-                           criterion=args.criterion, n_candidates=args.candidates, rng=args.seed,
+                           criterion=args.criterion, n_candidates=args.candidates, seed=args.seed,
                            error_model=args.error_model, tool_reference=args.tool,
                            limit_margin=args.limit_margin,
                            singularity_margin=args.singularity_margin or None, mimic=args.mimic)
@@ -27,7 +27,7 @@ def cmd_calibration_poses(args) -> int:
     return 0
 
 
-def cmd_calibrate(args) -> int:
+def cmd_calibrate(args: argparse.Namespace) -> int:
     from .workflow import calibrate_files
 
     run = calibrate_files(args.robot, args.measurements, args.out, measure=args.measure, frame=args.frame,
@@ -57,7 +57,7 @@ def _common(p: argparse.ArgumentParser) -> None:
                         "kinematics only")
 
 
-def register(subparsers) -> None:
+def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `calibration-poses` and `calibrate` subcommands to an argparse subparsers object."""
     p = subparsers.add_parser("calibration-poses", help="choose calibration poses that make the errors observable")
     _common(p)

@@ -23,9 +23,9 @@ def run_calibration_demo(out_dir: str = "out/demo/calibration", seed: int = 2024
     tool = np.array([0.05, 0.03, 0.1])  # nominal target (a tracker ball) on panda_link7, off the last axis
     sim = perturbed_robot(model, seed, tool=tool)
     out = []
-    plan = select_poses(model, 50, measure="position", tool_reference=tool, n_candidates=1000, rng=seed)
+    plan = select_poses(model, 50, measure="position", tool_reference=tool, n_candidates=1000, seed=seed)
     out.append(plan.summary())
-    data = sim.measure(plan.q, "position", position_noise=5e-5, rng=seed + 1)
+    data = sim.measure(plan.q, "position", position_noise=5e-5, seed=seed + 1)
     result = calibrate(model, data)
     out.append(result.summary())
     held_out = candidate_poses(model, 500, seed + 2, singularity_margin=None)

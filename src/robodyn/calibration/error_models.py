@@ -27,11 +27,13 @@ the later one is removed, so the base frame's rotation is kept and the first joi
 from __future__ import annotations
 
 import fnmatch
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from ..errors import ModelError, suggest
+from ..errors import DataError, ModelError, suggest
 from ..model.joints import FREE
 from ..model.model import Model
 from ..model.spatial import transform
@@ -65,14 +67,14 @@ class Kinematics:
     tool: Array  # (4, 4) measured link frame -> target
     frame: str
 
-    def poses(self, Q) -> Array:
+    def poses(self, Q: ArrayLike) -> Array:
         """Target poses (N, 4, 4) in the device frame at configurations Q (N, nq)."""
         from ..kinematics import frame_pose
 
         Q = np.atleast_2d(np.asarray(Q, dtype=float))
         return self.base @ frame_pose(self.model, Q, self.frame) @ self.tool
 
-    def positions(self, Q) -> Array:
+    def positions(self, Q: ArrayLike) -> Array:
         """Target positions (N, 3) in metres in the device frame."""
         return self.poses(Q)[:, :3, 3]
 
@@ -159,7 +161,7 @@ def _rx_tx_rz_tz(P):
     return (alpha, a, theta, d) if _is(P, M) else None
 
 
-def dh_structure(model: Model, path: list[int], parallel_tolerance: float = np.radians(5.0)):
+def dh_structure(model: Model, path: list[int], parallel_tolerance: float = np.radians(5.0)) -> tuple[str, list[DHRow]]:
     """("standard" | "modified", [DHRow]) of the joints on `path`, or raise ModelError naming the joint."""
     for i in path:
         if model.joint_types[i] not in ("revolute", "continuous", "prismatic") or not _is(model.joint_axes[i], _Z):
@@ -240,7 +242,7 @@ class ErrorModel:
         except KeyError:
             raise ModelError(suggest(name, self.names, f"calibration parameter ({self.kind} error model):")) from None
 
-    def select(self, patterns) -> list[int]:
+    def select(self, patterns: str | Sequence[str]) -> list[int]:
         """Indices of the parameters matching names or glob patterns ("tool.*", "*.offset")."""
         if isinstance(patterns, str):
             patterns = [patterns]
@@ -255,7 +257,7 @@ class ErrorModel:
     def default_free(self) -> Array:
         return np.array([p.free for p in self.parameters], dtype=bool)
 
-    def free_mask(self, fixed=(), free=()) -> Array:
+    def free_mask(self, fixed: str | Sequence[str] = (), free: str | Sequence[str] = ()) -> Array:
         """Default free set, then `free` patterns freed and `fixed` patterns fixed."""
         mask = self.default_free()
         mask[self.select(free) if free else []] = True
@@ -304,7 +306,7 @@ class ErrorModel:
         """Predicted target poses (N, 4, 4) in the device frame (through the factor chain)."""
         return self.chain.evaluate(np.atleast_2d(Q), np.asarray(p, dtype=float), derivatives=False)
 
-    def jacobian(self, p: Array, Q: Array):
+    def jacobian(self, p: Array, Q: Array) -> tuple[Array, Array, Array]:
         """(poses (N, 4, 4), dx/dp (N, 3, n) in m per unit, dphi/dp (N, 3, n) in rad per unit, device axes)."""
         return self.chain.evaluate(np.atleast_2d(Q), np.asarray(p, dtype=float), derivatives=True)
 
@@ -313,7 +315,7 @@ class ErrorModel:
         base and tool at parameters p."""
         p = np.asarray(p, dtype=float)
         if p.shape != (self.n,) or not np.all(np.isfinite(p)):
-            raise ModelError(f"parameter vector needs {self.n} finite values, got shape {p.shape}")
+            raise DataError(f"parameter vector needs {self.n} finite values, got shape {p.shape}")
         jp = self.model.joint_placements.copy()
         bo = self.model.body_offsets.copy()
         for b in self._bodies:
@@ -356,10 +358,10 @@ def _as_transform(T, what: str) -> Array:
     if T.shape == (3,):
         T = _trans(T)
     if T.shape != (4, 4) or not np.all(np.isfinite(T)):
-        raise ModelError(f"{what} must be a finite 4x4 transform (or a 3-vector for a tool point), got shape {T.shape}")
+        raise DataError(f"{what} must be a finite 4x4 transform (or a 3-vector for a tool point), got shape {T.shape}")
     R = T[:3, :3]
     if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) <= 0:
-        raise ModelError(f"{what} transform has a rotation part that is not a rotation matrix")
+        raise DataError(f"{what} transform has a rotation part that is not a rotation matrix")
     return T
 
 
@@ -393,13 +395,13 @@ def error_model(model: Model, frame: str | None = None, measure: str = "position
     Axes closer to parallel than `parallel_tolerance` (rad) use Hayati's beta.
     """
     if measure not in MEASURES:
-        raise ModelError(f"measure must be 'position' or 'pose', got {measure!r}")
+        raise DataError(f"measure must be 'position' or 'pose', got {measure!r}")
     frame = default_frame(model) if frame is None else frame
     path = chain_path(model, frame)
     if kind == "auto":
         kind = "dh" if has_standard_dh_structure(model, frame) else "joint"
     if kind not in KINDS:
-        raise ModelError(f"error model kind must be 'joint', 'dh' or 'auto', got {kind!r}")
+        raise DataError(f"error model kind must be 'joint', 'dh' or 'auto', got {kind!r}")
     params = _frame_parameters(measure)
     bodies: list[_Body] = []
     dh = None
@@ -464,7 +466,7 @@ def error_model(model: Model, frame: str | None = None, measure: str = "position
             bodies.append(_Body(i, pre, q, post))
     L = _length_scale(model, path, frame) if length_scale is None else float(length_scale)
     if not (np.isfinite(L) and L > 0):
-        raise ModelError(f"length_scale must be a positive length in metres, got {length_scale!r}")
+        raise DataError(f"length_scale must be a positive length in metres, got {length_scale!r}")
     base = np.eye(4) if base_reference is None else _as_transform(base_reference, "base_reference")
     tool = np.eye(4) if tool_reference is None else _as_transform(tool_reference, "tool_reference")
     if measure == "position":

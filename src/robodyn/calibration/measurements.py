@@ -31,13 +31,16 @@ from __future__ import annotations
 
 import csv
 import io
+import os
 import warnings
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._files import atomic_write_text
+from .._inputs import model_first
 from ..errors import DataError, nearest_names
 from ..model.model import Model
 from ..model.spatial import matrix_to_quaternion, quaternion_to_matrix, skew, so3_exp, so3_log
@@ -98,7 +101,7 @@ class Measurements:
     def __len__(self) -> int:
         return int(np.shape(self.q)[0])
 
-    def subset(self, index) -> "Measurements":
+    def subset(self, index: ArrayLike) -> "Measurements":
         """The measurements at integer indices or a boolean mask."""
         idx = np.arange(len(self))[index]
         return replace(self, q=self.q[idx], position=self.position[idx],
@@ -143,13 +146,14 @@ class Measurements:
             w.writerow(row)
         return buf.getvalue()
 
-    def to_csv(self, path, rotation: str = "quaternion") -> Path:
+    def to_csv(self, path: str | os.PathLike, rotation: str = "quaternion") -> Path:
         """Write the measurements as CSV (atomically)."""
         return atomic_write_text(path, self.csv_text(rotation))
 
 
 # ---------------------------------------------------------------------- construction and checks
-def measurements(model: Model, q, position, orientation=None, weight=None, frame: str | None = None,
+def measurements(model: Model, q: ArrayLike, position: ArrayLike, orientation: ArrayLike | None = None,
+                 weight: ArrayLike | None = None, frame: str | None = None,
                  check: bool = True, limit_tolerance: float = LIMIT_TOLERANCE) -> Measurements:
     """Measurements from arrays: q (N, nq), position (N, 3) m, orientation (N, 3, 3) rotation
     matrices or (N, 4) quaternions (x, y, z, w), weight (N,). Checked against `model` by default
@@ -285,10 +289,13 @@ def _num(text: str, label: str, column: str) -> float:
         raise DataError(f"{label}: column {column!r} holds {text!r}, not a number") from None
 
 
-def read_measurements(path, model: Model, measure: str | None = None, frame: str | None = None,
+def read_measurements(model: Model, path: str | os.PathLike, measure: str | None = None, frame: str | None = None,
                       check: bool = True, limit_tolerance: float = LIMIT_TOLERANCE,
                       quaternion: str = "xyzw") -> Measurements:
-    """Measurements from a CSV file with the columns of the module docstring.
+    """Measurements for `model` from a CSV file with the columns of the module docstring.
+
+    The model comes first, as everywhere in robodyn; the old order (path, model) still works for
+    one release, with a DeprecationWarning.
 
     measure: "position" (orientation columns, if any, are ignored), "pose" (orientation columns
     required) or None (pose when the file has orientation columns). frame: the link carrying the
@@ -297,18 +304,21 @@ def read_measurements(path, model: Model, measure: str | None = None, frame: str
     quaternion: "xyzw" (default) or "wxyz": the order of the values in the columns qx, qy, qz, qw
     (files from scalar-first tools that label them qx..qw).
     """
+    model, path = model_first(model, path, "read_measurements")
     path = Path(path)
     if not path.is_file():
         raise DataError(f"measurement file not found: {str(path)!r}")
     text = path.read_text(encoding="utf-8-sig")
-    return parse_measurements(text, model, measure, frame, source=str(path), check=check,
+    return parse_measurements(model, text, measure, frame, source=str(path), check=check,
                               limit_tolerance=limit_tolerance, quaternion=quaternion)
 
 
-def parse_measurements(text: str, model: Model, measure: str | None = None, frame: str | None = None,
+def parse_measurements(model: Model, text: str, measure: str | None = None, frame: str | None = None,
                        source: str = "<text>", check: bool = True,
                        limit_tolerance: float = LIMIT_TOLERANCE, quaternion: str = "xyzw") -> Measurements:
-    """Measurements from CSV text (see :func:`read_measurements`)."""
+    """Measurements for `model` from CSV text (see :func:`read_measurements`; the old order
+    (text, model) works for one release, with a DeprecationWarning)."""
+    model, text = model_first(model, text, "parse_measurements", "text")
     if measure not in (None, "position", "pose"):
         raise DataError(f"measure must be 'position' or 'pose', got {measure!r}")
     if quaternion not in QUATERNION_ORDERS:
@@ -430,7 +440,7 @@ def _inverse_left_jacobian(phi: Array) -> Array:
 
 
 def residuals(m: Measurements, poses: Array, orientation_weight: float = 1.0, dx: Array | None = None,
-              dphi: Array | None = None):
+              dphi: Array | None = None) -> Array | tuple[Array, Array]:
     """Weighted residuals (N, d) (d = 3 or 6) of predicted target poses (N, 4, 4), and with the
     pose derivatives dx, dphi (N, 3, n) their Jacobian (N, d, n)."""
     sw = np.sqrt(m.weight)[:, None]

@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -21,6 +22,9 @@ from ..model.spatial import matrix_to_quaternion, quaternion_to_matrix
 from .error_models import ErrorModel
 from .measurements import Measurements
 from .report import pose_errors
+
+if TYPE_CHECKING:
+    from robodyn.calibration.report import PoseErrors
 
 Array = np.ndarray
 
@@ -86,7 +90,8 @@ def _better_quaternion(em: ErrorModel, m: Measurements, angle: float) -> str | N
     return other if trial < 0.25 * angle and trial < MAX_NOMINAL_ANGLE else None
 
 
-def check_nominal_fit(em: ErrorModel, m: Measurements, before, max_nominal_error: float = MAX_NOMINAL_ERROR) -> None:
+def check_nominal_fit(em: ErrorModel, m: Measurements, before: PoseErrors,
+                      max_nominal_error: float = MAX_NOMINAL_ERROR) -> None:
     """Raise CalibrationDataError when the registered nominal robot misses the data by more than
     `max_nominal_error` (m, RMS) or MAX_NOMINAL_ANGLE (rad, RMS); `before` are its PoseErrors."""
     rms = _rms(before.position)

@@ -18,13 +18,16 @@ exceed `singularity_margin`.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._files import atomic_write_text
-from ..errors import DataError, ModelError
+from .._inputs import Seed, generator, model_first
+from ..errors import DataError
 from ..model.model import Model
 from .error_models import ErrorModel
 from .error_models import error_model as _make_error_model
@@ -38,7 +41,7 @@ CRITERIA = ("product", "min_singular", "noise_amplification")
 def _check_criterion(criterion: str) -> str:
     c = criterion.replace("-", "_")
     if c not in CRITERIA:
-        raise ModelError(f"criterion must be one of {', '.join(CRITERIA)}, got {criterion!r}")
+        raise DataError(f"criterion must be one of {', '.join(CRITERIA)}, got {criterion!r}")
     return c
 
 
@@ -60,16 +63,17 @@ def _index_from_eigenvalues(ev: Array, k: int, criterion: str) -> Array | float:
     return smin if criterion == "min_singular" else smin**2 / smax
 
 
-def candidate_poses(model: Model, n: int, rng: np.random.Generator | int | None = 0, frame: str | None = None,
+def candidate_poses(model: Model, n: int, seed: Seed = 0, frame: str | None = None,
                     limit_margin: float = 0.05, singularity_margin: float | None = 0.02,
-                    length_scale: float = 1.0) -> Array:
+                    length_scale: float = 1.0, *, rng: Seed = None) -> Array:
     """n configurations (n, nq) uniform within the joint limits shrunk by limit_margin (rad or m,
     at most 10 % of a range; unlimited joints span +-pi), with the manipulator Jacobian of `frame`
-    at inverse condition number >= singularity_margin (None or 0: no filter)."""
+    at inverse condition number >= singularity_margin (None or 0: no filter). seed: an int or a
+    numpy Generator (rng= is its deprecated name)."""
     from ..kinematics import frame_jacobian
     from .error_models import default_frame
 
-    rng = np.random.default_rng(rng)
+    rng = generator(seed, "candidate_poses", rng, default=0)
     frame = default_frame(model) if frame is None else frame
     lo, hi = model.lower.copy(), model.upper.copy()
     lo[~np.isfinite(lo)], hi[~np.isfinite(hi)] = -np.pi, np.pi
@@ -131,7 +135,7 @@ class PoseSelection:
         lines += [",".join(repr(float(v)) for v in row) for row in self.q]
         return "\n".join(lines) + "\n"
 
-    def to_csv(self, path) -> Path:
+    def to_csv(self, path: str | os.PathLike) -> Path:
         """The poses as CSV with a q_<joint> column per joint (atomic)."""
         return atomic_write_text(path, self.csv_text())
 
@@ -204,10 +208,10 @@ def _exchange(info: Array, chosen: list[int], criterion: str, passes: int) -> li
 
 def select_poses(model: Model, k: int = 50, *, frame: str | None = None, measure: str = "position",
                  criterion: str = "product", candidates: Array | None = None, n_candidates: int = 1000,
-                 rng: np.random.Generator | int | None = 0, error_model: str | ErrorModel = "auto",
+                 seed: Seed = 0, error_model: str | ErrorModel = "auto",
                  tool_reference: Array | None = None, orientation_weight: float = 1.0,
                  limit_margin: float = 0.05, singularity_margin: float | None = 0.02, n_random: int = 20,
-                 passes: int | None = None) -> PoseSelection:
+                 passes: int | None = None, rng: Seed = None) -> PoseSelection:
     """Choose k calibration poses maximising an observability index (see the module docstring).
 
     tool_reference: the nominal target on the link (4x4 or a point, m); a target on the last
@@ -216,9 +220,10 @@ def select_poses(model: Model, k: int = 50, *, frame: str | None = None, measure
     :func:`candidate_poses`). Returns a :class:`PoseSelection` with the index achieved and that of
     n_random random sets of k candidates. passes: exchange passes (default 5 for the product
     index, whose exchange is cheap, and 2 for the eigenvalue indices, which gain < 1 % after that).
+    seed: an int or a numpy Generator (rng= is its deprecated name).
     """
     criterion = _check_criterion(criterion)
-    rng = np.random.default_rng(rng)
+    rng = generator(seed, "select_poses", rng, default=0)
     if isinstance(error_model, ErrorModel):
         em = error_model
     else:
@@ -245,7 +250,7 @@ def select_poses(model: Model, k: int = 50, *, frame: str | None = None, measure
     if criterion != "product":
         chosen = _exchange(info, chosen, criterion, 2 if passes is None else passes)
 
-    def indices(idx) -> dict:
+    def indices(idx: ArrayLike) -> dict:
         ev = np.linalg.eigvalsh(np.einsum("cdi,cdj->ij", G[idx], G[idx]))
         return {c: float(_index_from_eigenvalues(ev, len(idx), c)) for c in CRITERIA}
 
@@ -258,10 +263,13 @@ def select_poses(model: Model, k: int = 50, *, frame: str | None = None, measure
                          tuple(model.joint_names), em.measure)
 
 
-def read_poses(path, model: Model) -> Array:
-    """Configurations (N, nq) from a CSV with q_<joint> columns (other columns are ignored)."""
+def read_poses(model: Model, path: str | os.PathLike) -> Array:
+    """Configurations (N, nq) of `model` from a CSV with q_<joint> columns (other columns are ignored).
+
+    The old order (path, model) works for one release, with a DeprecationWarning."""
     import csv
 
+    model, path = model_first(model, path, "read_poses")
     path = Path(path)
     if not path.is_file():
         raise DataError(f"pose file not found: {str(path)!r}")

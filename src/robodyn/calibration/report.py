@@ -7,15 +7,21 @@ distance between target positions (m) and the angle between target orientations 
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._plots import pyplot, save_png
 from ..model.spatial import so3_log
 from .error_models import Kinematics
 from .measurements import Measurements
+
+if TYPE_CHECKING:
+    from robodyn.calibration.solver import CalibrationResult
 
 Array = np.ndarray
 
@@ -51,7 +57,7 @@ class PoseErrors:
         return float("nan") if self.orientation is None else float(np.sqrt(np.mean(self.orientation**2)))
 
 
-def pose_errors(predicted: Array, reference, orientation: bool | None = None) -> PoseErrors:
+def pose_errors(predicted: Array, reference: ArrayLike | Measurements, orientation: bool | None = None) -> PoseErrors:
     """Errors of predicted target poses (N, 4, 4) against reference poses (N, 4, 4) or Measurements.
 
     Orientation errors are computed when the reference has orientations (and `orientation` is not False).
@@ -99,12 +105,13 @@ class CalibrationReport:
     def to_dict(self) -> dict:
         return {"label": self.label, "before": self.before.stats(), "after": self.after.stats()}
 
-    def plot(self, path) -> Path:
+    def plot(self, path: str | os.PathLike) -> Path:
         """Histograms of the position (and orientation) errors before and after, as a PNG (atomic)."""
         return write_error_plot(path, self.before, self.after, self.label)
 
 
-def compare_to_truth(result, truth: Kinematics, Q: Array, label: str | None = None) -> CalibrationReport:
+def compare_to_truth(result: CalibrationResult, truth: Kinematics, Q: Array,
+                     label: str | None = None) -> CalibrationReport:
     """Errors of the nominal-registered and of the calibrated robot against the true robot at poses Q."""
     Q = np.atleast_2d(np.asarray(Q, dtype=float))
     true_poses = truth.poses(Q)
@@ -114,14 +121,14 @@ def compare_to_truth(result, truth: Kinematics, Q: Array, label: str | None = No
     return CalibrationReport(label or f"{len(Q)} held-out poses against the true robot", before, after)
 
 
-def validate(result, holdout: Measurements, label: str | None = None) -> CalibrationReport:
+def validate(result: CalibrationResult, holdout: Measurements, label: str | None = None) -> CalibrationReport:
     """Errors of the nominal-registered and of the calibrated robot against held-out measurements."""
     before = pose_errors(result.nominal_kinematics().poses(holdout.q), holdout)
     after = pose_errors(result.kinematics().poses(holdout.q), holdout)
     return CalibrationReport(label or f"{len(holdout)} held-out measurements", before, after)
 
 
-def write_error_plot(path, before: PoseErrors, after: PoseErrors, title: str = "") -> Path:
+def write_error_plot(path: str | os.PathLike, before: PoseErrors, after: PoseErrors, title: str = "") -> Path:
     """Histograms of error distributions before/after (position in mm; orientation in mrad)."""
     panels = [("position error (mm)", 1e3 * before.position, 1e3 * after.position)]
     if before.orientation is not None and after.orientation is not None:
@@ -142,13 +149,13 @@ def write_error_plot(path, before: PoseErrors, after: PoseErrors, title: str = "
     return save_png(fig, path)
 
 
-def write_residual_plot(path, result) -> Path:
+def write_residual_plot(path: str | os.PathLike, result: CalibrationResult) -> Path:
     """Histogram of the calibration residuals (per measurement) before and after the fit."""
     return write_error_plot(path, result.errors_before, result.errors_after,
                             f"residuals on the {len(result.measurements)} calibration measurements")
 
 
-def report_markdown(result, validation: CalibrationReport | None = None) -> str:
+def report_markdown(result: CalibrationResult, validation: CalibrationReport | None = None) -> str:
     """report.md of a CalibrationResult: errors, model selection (each candidate), parameters, notes."""
     from ..info import markdown_table
 

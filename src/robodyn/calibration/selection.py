@@ -28,13 +28,15 @@ effect is just below the noise); "bic" the smallest BIC; "none" the full model.
 
 from __future__ import annotations
 
+import os
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import scipy.linalg
 
-from ..errors import ModelError
+from ..errors import DataError
 
 Array = np.ndarray
 
@@ -97,7 +99,7 @@ class ModelSelection:
                 "selected": list(self.chosen.names), "dropped": list(self.dropped),
                 "explanation": self.explanation(), "candidates": [c.to_dict() for c in self.candidates]}
 
-    def plot(self, path) -> Path:
+    def plot(self, path: str | os.PathLike) -> Path:
         """Training and cross-validated error against the parameter count (PNG, atomic)."""
         from .._plots import pyplot, save_png
 
@@ -178,12 +180,13 @@ def choose(candidates: list[Candidate], rule: str) -> int:
 
 def check_rule(rule: str, folds: int) -> None:
     if rule not in RULES:
-        raise ModelError(f"selection must be one of {', '.join(RULES)}, got {rule!r}")
+        raise DataError(f"selection must be one of {', '.join(RULES)}, got {rule!r}")
     if int(folds) != folds or folds < 2:
-        raise ModelError(f"folds must be an integer >= 2, got {folds!r}")
+        raise DataError(f"folds must be an integer >= 2, got {folds!r}")
 
 
-def select_model(fit, names: tuple[str, ...], order: Array, always: Array, n: int, d: int, rule: str = "cv",
+def select_model(fit: Callable[[Array, Array | None], tuple[Array, Array, Array]], names: tuple[str, ...], order: Array,
+                 always: Array, n: int, d: int, rule: str = "cv",
                  folds: int = 5, seed: int = 0) -> tuple[ModelSelection, Array]:
     """Fit and score the nested candidates; (the selection, parameter indices of the chosen one).
 

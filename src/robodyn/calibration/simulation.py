@@ -14,6 +14,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from .._inputs import Seed, generator
+from ..errors import DataError
 from ..model.model import Model
 from ..model.spatial import so3_exp
 from .error_models import Kinematics, error_model
@@ -36,9 +38,9 @@ class SimulatedRobot:
         return self.truth.frame
 
     def measure(self, Q: Array, measure: str = "position", position_noise: float = 5e-5,
-                orientation_noise: float | None = None, rng: np.random.Generator | int | None = None) -> Measurements:
-        """Noisy measurements of the target at configurations Q (N, nq)."""
-        rng = np.random.default_rng(rng)
+                orientation_noise: float | None = None, seed: Seed = None, *, rng: Seed = None) -> Measurements:
+        """Noisy measurements of the target at configurations Q (N, nq); seed: an int or a numpy Generator."""
+        rng = generator(seed, "SimulatedRobot.measure", rng)
         Q = np.atleast_2d(np.asarray(Q, dtype=float))
         T = self.truth.poses(Q)
         P = T[:, :3, 3] + rng.normal(0.0, position_noise, (len(Q), 3))
@@ -47,15 +49,15 @@ class SimulatedRobot:
             s = position_noise / 1.0 if orientation_noise is None else orientation_noise
             R = so3_exp(rng.normal(0.0, s, (len(Q), 3))) @ T[:, :3, :3]
         elif measure != "position":
-            raise ValueError(f"measure must be 'position' or 'pose', got {measure!r}")
+            raise DataError(f"measure must be 'position' or 'pose', got {measure!r}")
         return Measurements(Q, P, R, None, tuple(self.nominal.joint_names), self.frame, "simulated")
 
 
 def add_outliers(m: Measurements, fraction: float = 0.05, size: float = 5e-3,
-                 rng: np.random.Generator | int | None = None) -> tuple[Measurements, Array]:
+                 seed: Seed = None, *, rng: Seed = None) -> tuple[Measurements, Array]:
     """A copy with round(fraction N) (at least one) positions moved by `size` m in random directions,
-    and the indices moved."""
-    rng = np.random.default_rng(rng)
+    and the indices moved; seed: an int or a numpy Generator."""
+    rng = generator(seed, "add_outliers", rng)
     n = max(1, int(round(fraction * len(m))))
     idx = np.sort(rng.choice(len(m), n, replace=False))
     d = rng.normal(size=(n, 3))
@@ -64,7 +66,7 @@ def add_outliers(m: Measurements, fraction: float = 0.05, size: float = 5e-3,
     return replace(m, position=P), idx
 
 
-def perturbed_robot(model: Model, rng: np.random.Generator | int | None = 0, frame: str | None = None, *,
+def perturbed_robot(model: Model, seed: Seed = 0, frame: str | None = None, *, rng: Seed = None,
                     length_error: float = 1e-3, angle_error: float = np.radians(0.1),
                     offset_error: float = np.radians(0.2), base: Array | None = None, base_error: float = 5e-3,
                     base_angle_error: float = np.radians(0.2), tool: Array | None = None, tool_error: float = 5e-3,
@@ -73,8 +75,9 @@ def perturbed_robot(model: Model, rng: np.random.Generator | int | None = 0, fra
 
     base: nominal device -> robot base (default identity); tool: nominal link -> target (4x4 or a
     point, default (0.05, 0.03, 0.1) m, off the last joint axis so that its offset is observable).
+    seed: an int or a numpy Generator (rng= is its deprecated name).
     """
-    rng = np.random.default_rng(rng)
+    rng = generator(seed, "perturbed_robot", rng, default=0)
     tool = (0.05, 0.03, 0.1) if tool is None else tool  # a point or a 4x4, as error_model takes it
     em = error_model(model, frame, "pose", "joint", base_reference=base, tool_reference=tool)
     errors = {}

@@ -23,16 +23,19 @@ Pipeline of :func:`calibrate`:
 from __future__ import annotations
 
 import json
+import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.optimize import least_squares
 from scipy.stats import chi2
 
 from .._files import atomic_write_text
-from ..errors import DataError, ModelError
+from ..errors import DataError
 from ..model.model import Model
 from ..model.spatial import transform
 from .error_models import ErrorModel, Kinematics, chain_path
@@ -126,7 +129,7 @@ def _robust_weights(loss: str, r: Array, f_scale: float | None) -> Array:
         return 1.0 / (1.0 + z)
     if loss == "arctan":
         return 1.0 / (1.0 + z**2)
-    raise ModelError(f"loss must be one of {', '.join(LOSSES)}, got {loss!r}")
+    raise DataError(f"loss must be one of {', '.join(LOSSES)}, got {loss!r}")
 
 
 SIGMA_FLOOR = 1e-9  # m: residual scale below which data count as noiseless
@@ -209,13 +212,15 @@ class _Problem:
             self._cache = (key, r.reshape(-1), J.reshape(r.size, len(self.sel)))
         return self._cache[1], self._cache[2]
 
-    def fun(self, x):
+    def fun(self, x: ArrayLike):
         return self._eval(x)[0]
 
-    def jac(self, x):
+    def jac(self, x: ArrayLike):
         return self._eval(x)[1]
 
-    def solve(self, x0, loss="linear", f_scale=1.0, bounds=(-np.inf, np.inf), x_scale=1.0, max_nfev=200, tol=1e-12):
+    def solve(self, x0: ArrayLike, loss: str = "linear", f_scale: float = 1.0,
+              bounds: tuple[ArrayLike, ArrayLike] = (-np.inf, np.inf), x_scale: ArrayLike = 1.0, max_nfev: int = 200,
+              tol: float = 1e-12):
         """least_squares from x0, solved for the step from x0: TRF's first trust radius is |x0 / x_scale|,
         which for a start a hair from zero (a registration correction of 1e-15) would stall it at x0."""
         x0 = np.asarray(x0, dtype=float)
@@ -232,7 +237,7 @@ def _bounds(em: ErrorModel, sel: Array, bounds) -> tuple[Array, Array]:
     pos = {j: k for k, j in enumerate(sel)}
     for pattern, (a, b) in (bounds or {}).items():
         if not a < b:
-            raise ModelError(f"bounds of {pattern!r}: lower {a} must be below upper {b}")
+            raise DataError(f"bounds of {pattern!r}: lower {a} must be below upper {b}")
         for j in em.select(pattern):
             if j in pos:
                 lo[pos[j]], hi[pos[j]] = float(a), float(b)
@@ -444,14 +449,14 @@ class CalibrationResult:
             d["dh_table"] = table
         return d
 
-    def write_json(self, path, validation: CalibrationReport | None = None) -> Path:
+    def write_json(self, path: str | os.PathLike, validation: CalibrationReport | None = None) -> Path:
         """calibration.json (atomic), with the held-out `validation` report when given."""
         d = self.to_dict()
         if validation is not None:
             d["validation"] = validation.to_dict()
         return atomic_write_text(path, json.dumps(_jsonable(d), indent=2, allow_nan=False) + "\n")
 
-    def write(self, out_dir, validation: CalibrationReport | None = None) -> list[Path]:
+    def write(self, out_dir: str | os.PathLike, validation: CalibrationReport | None = None) -> list[Path]:
         """out_dir/model.urdf (the calibrated robot), calibration.json, report.md, residuals.png,
         selection.png (with model selection) and, with a held-out `validation` report,
         validation.png (the report also goes into the JSON and report.md)."""
@@ -487,7 +492,8 @@ def _jsonable(x):
 
 # ---------------------------------------------------------------------- calibrate
 def calibrate(model: Model, measurements: Measurements, error_model: str | ErrorModel = "auto", *,
-              frame: str | None = None, fixed=(), free=(), bounds: dict | None = None, initial: dict | None = None,
+              frame: str | None = None, fixed: str | Sequence[str] = (), free: str | Sequence[str] = (),
+              bounds: dict | None = None, initial: dict | None = None,
               base_guess: Array | None = None, tool_guess: Array | None = None, loss: str = "cauchy",
               f_scale: float | None = None, orientation_weight: float = 1.0, length_scale: float | None = None,
               rank_tolerance: float = 1e-7, max_evaluations: int = 200, unit_check: bool = True,
@@ -518,9 +524,9 @@ def calibrate(model: Model, measurements: Measurements, error_model: str | Error
     need, or more than a quarter of them outliers of the robust fit.
     """
     if loss not in LOSSES:
-        raise ModelError(f"loss must be one of {', '.join(LOSSES)}, got {loss!r}")
+        raise DataError(f"loss must be one of {', '.join(LOSSES)}, got {loss!r}")
     if not (np.isfinite(orientation_weight) and orientation_weight > 0):
-        raise ModelError(f"orientation_weight must be positive (m/rad), got {orientation_weight!r}")
+        raise DataError(f"orientation_weight must be positive (m/rad), got {orientation_weight!r}")
     check_rule(selection, folds)
     if not (np.isfinite(max_nominal_error) and max_nominal_error > 0):
         raise DataError(f"max_nominal_error must be a positive length (m), got {max_nominal_error!r}")
@@ -535,7 +541,7 @@ def calibrate(model: Model, measurements: Measurements, error_model: str | Error
     else:
         em = _make_error_model(model, frame or m.frame, m.kind, error_model, length_scale=length_scale)
     if frame is not None and frame != em.frame:
-        raise ModelError(f"frame {frame!r} differs from the error model's frame {em.frame!r}")
+        raise DataError(f"frame {frame!r} differs from the error model's frame {em.frame!r}")
     tol = m.limit_tolerance if limit_tolerance is None else float(limit_tolerance)
     notes = check_measurements(model, m, tol, frame=em.frame, warn=False)
     on_chain = set(chain_path(model, em.frame))

@@ -3,6 +3,7 @@ commands run): plan poses into a CSV; calibrate from a measurement CSV into an o
 
 from __future__ import annotations
 
+import os
 import warnings
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -35,7 +36,8 @@ def load_robot(robot: str | Model, mimic: str = "independent") -> Model:
     return load(key, check_inertia=False, mimic=mimic)
 
 
-def plan_poses(robot: str | Model, n: int, out_csv=None, *, mimic: str = "independent", **options) -> PoseSelection:
+def plan_poses(robot: str | Model, n: int, out_csv: str | os.PathLike | None = None, *, mimic: str = "independent",
+               **options) -> PoseSelection:
     """Select n calibration poses (options as :func:`select_poses`) and write them to out_csv."""
     selection = select_poses(load_robot(robot, mimic), n, **options)
     if out_csv is not None:
@@ -59,8 +61,10 @@ class CalibrationRun:
         return "\n".join(out)
 
 
-def calibrate_files(robot: str | Model, measurements_csv, out_dir, *, measure: str | None = None,
-                    frame: str | None = None, holdout: float = 0.0, validation_csv=None, seed: int = 0,
+def calibrate_files(robot: str | Model, measurements_csv: str | os.PathLike, out_dir: str | os.PathLike, *,
+                    measure: str | None = None,
+                    frame: str | None = None, holdout: float = 0.0, validation_csv: str | os.PathLike | None = None,
+                    seed: int = 0,
                     mimic: str = "independent", limit_tolerance: float = LIMIT_TOLERANCE,
                     quaternion: str = "xyzw", accept_worse: bool = False, **options) -> CalibrationRun:
     """Calibrate `robot` from a measurement CSV and write the outputs to out_dir as one unit.
@@ -78,10 +82,10 @@ def calibrate_files(robot: str | Model, measurements_csv, out_dir, *, measure: s
     check_output(out_dir)  # before the fit
     model = load_robot(robot, mimic)
     read = dict(limit_tolerance=limit_tolerance, quaternion=quaternion)
-    data: Measurements = read_measurements(measurements_csv, model, measure, frame, **read)
+    data: Measurements = read_measurements(model, measurements_csv, measure, frame, **read)
     held = None
     if validation_csv is not None:
-        held = read_measurements(validation_csv, model, data.kind, frame, **read)
+        held = read_measurements(model, validation_csv, data.kind, frame, **read)
     elif holdout:
         data, held = data.split(holdout, seed)
     result = calibrate(model, data, frame=frame, **options)

@@ -16,8 +16,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..dynamics import mass_matrix
 from ..kinematics import forward_kinematics
@@ -26,11 +28,14 @@ from .jacobian import point_jacobian
 from .scene import collision_geometries
 from .soft import SoftContact
 
+if TYPE_CHECKING:
+    from robodyn.model.model import Geometry
+
 SAFETY = 1.0  # fraction of the stable step beyond which simulate warns
 STACKING = 4.0  # M^-1 scale for bodies that may rest on other moving bodies: a chain's fastest mode
 
 
-def extreme_points(g) -> np.ndarray:
+def extreme_points(g: Geometry) -> np.ndarray:
     """(m, 3) points of a geometry in its own frame where a contact can sit."""
     if g.kind == "box":
         h = 0.5 * np.asarray(g.size)
@@ -50,7 +55,7 @@ def semi_implicit_stable_step(Minv_K: np.ndarray, Minv_C: np.ndarray, upper: flo
     n = Minv_K.shape[0]
     eye = np.eye(n)
 
-    def stable(h):
+    def stable(h: float):
         S = np.block([[eye - h * h * Minv_K, h * (eye - h * Minv_C)], [-h * Minv_K, eye - h * Minv_C]])
         return np.abs(np.linalg.eigvals(S)).max() <= 1.0 + 1e-9
 
@@ -96,7 +101,7 @@ class ContactAdvice:
         return "\n".join(lines)
 
 
-def advise(model: Model, contact: SoftContact, q=None) -> ContactAdvice:
+def advise(model: Model, contact: SoftContact, q: ArrayLike | None = None) -> ContactAdvice:
     """The advice for `model` at configuration q (default: its initial configuration)."""
     q = model.initial_configuration() if q is None else np.asarray(q, dtype=float)
     Minv = np.linalg.inv(mass_matrix(model, q)) if model.nv else np.zeros((0, 0))
@@ -150,7 +155,7 @@ def advise(model: Model, contact: SoftContact, q=None) -> ContactAdvice:
     return advice
 
 
-def in_contact_step(model: Model, contact: SoftContact, q, Minv: np.ndarray,
+def in_contact_step(model: Model, contact: SoftContact, q: ArrayLike, Minv: np.ndarray,
                     weight: float) -> tuple[float, str, set[int], float]:
     """Stable step of the whole model with springs at the contacts it has at q (within 1 mm), a
     geometry in contact, the geometries in contact and the smallest effective mass (kg) at those
@@ -184,7 +189,7 @@ def in_contact_step(model: Model, contact: SoftContact, q, Minv: np.ndarray,
     return h, model.geometries[moving[0]].name if moving else "", set(found.geometry.ravel().tolist()), lightest
 
 
-def deep_pairs(model: Model, q, resting: dict) -> list[tuple[str, str, float]]:
+def deep_pairs(model: Model, q: ArrayLike, resting: dict) -> list[tuple[str, str, float]]:
     """Geometry pairs that start deeper than 10x the deepest resting penetration (at least 1 mm)."""
     from .detection import detect_contacts
 

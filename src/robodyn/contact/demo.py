@@ -57,8 +57,8 @@ def run_contact_demo(out_dir: str) -> str:
     scene, robot, ref, q0 = panda_push_motion()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the advisor's estimate for the hand is conservative here
-        push = simulate(scene, ComputedTorque.from_bandwidth(robot, omega=30.0), q0, None, 2.8, 1e-3, reference=ref,
-                        contact=SoftContact())
+        push = simulate(scene, ComputedTorque.from_bandwidth(robot, omega=30.0, friction=True), q0, None, 2.8, 1e-3, reference=ref,
+                        contact=SoftContact(), friction=True)
     hand = [i for i, g in enumerate(scene.geometries) if g.name == "panda_hand_box"][0]
     touching = np.isin(push.contacts.geometry, hand).any(axis=1)
     lines.append(f"Panda under computed torque pushes a 1 kg box: box x {push.q[0, 7]:.3f} -> {push.q[-1, 7]:.3f} m, "

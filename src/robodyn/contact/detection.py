@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._inputs import checked_states
 from ..model.model import Model
@@ -30,7 +31,7 @@ class Contacts:
         return len(self.gap)
 
 
-def detect_contacts(model: Model, q=None, margin: float = 0.0) -> Contacts:
+def detect_contacts(model: Model, q: ArrayLike | None = None, margin: float = 0.0) -> Contacts:
     """Every contact between the model's geometries at q (default: initial configuration) with a
     gap below `margin` (m). Pairs on one body, parent and child, and excluded pairs never touch."""
     q = model.initial_configuration() if q is None else q

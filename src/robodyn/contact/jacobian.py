@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._inputs import checked_states
 from ..kernels import kinematics as _kin
@@ -12,7 +13,7 @@ from . import collision as col
 Array = np.ndarray
 
 
-def point_jacobian(model: Model, q, body: int, point) -> Array:
+def point_jacobian(model: Model, q: ArrayLike, body: int, point: ArrayLike) -> Array:
     """(3, nv): d(world velocity of `point`)/d(v) for a point (m, in the user frame of `body`; -1 the
     world: zeros) moving with the body, in world axes."""
     (Q,), _ = checked_states(model, q=q)
@@ -28,14 +29,15 @@ def point_jacobian(model: Model, q, body: int, point) -> Array:
     return J[0, :3]
 
 
-def contact_frame(normal) -> Array:
+def contact_frame(normal: ArrayLike) -> Array:
     """(3, 3) rows [n, t1, t2]: the contact normal and the tangent basis the kernels use."""
     n = np.asarray(normal, dtype=float)
     t1, t2 = col.tangent_basis((float(n[0]), float(n[1]), float(n[2])))
     return np.array([n, t1, t2])
 
 
-def contact_jacobian(model: Model, q, geometry_a: int, geometry_b: int, point, normal) -> Array:
+def contact_jacobian(model: Model, q: ArrayLike, geometry_a: int, geometry_b: int, point: ArrayLike,
+                     normal: ArrayLike) -> Array:
     """(3, nv) Jacobian of the relative velocity of geometry b with respect to geometry a at world
     `point`, rows along [n, t1, t2] (n from a to b): positive first row = separating."""
     q = np.asarray(q, dtype=float)

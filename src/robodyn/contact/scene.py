@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import warnings
 from collections import namedtuple
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -12,13 +13,16 @@ from . import collision as col
 from . import stage as st
 from .stage import ContactWork, contact_work, grown  # noqa: F401  (the buffers live beside their kernels)
 
+if TYPE_CHECKING:
+    from robodyn.model.model import Geometry
+
 ContactScene = namedtuple("ContactScene", "active record gi gf is_static excluded law")
 ContactScene.__doc__ = "Static contact data of one simulation (see robodyn.contact.stage)."
 SHAPES = {"plane": col.PLANE, "sphere": col.SPHERE, "capsule": col.CAPSULE, "cylinder": col.CYLINDER, "box": col.BOX}
 SHAPE_NAMES = {code: name for name, code in SHAPES.items()}
 
 
-def kernel_size(g) -> tuple[float, float, float]:
+def kernel_size(g: Geometry) -> tuple[float, float, float]:
     """Model.Geometry sizes to the kernels' (radius, half length) and half extents."""
     if g.kind == "sphere":
         return (g.size[0], 0.0, 0.0)

@@ -18,8 +18,10 @@ from the simulated plant (to study model error). Gains are per joint (scalars br
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._inputs import per_joint
 from ..dynamics import mass_matrix
@@ -28,6 +30,9 @@ from ..kernels import simulation as _k
 from ..kernels.dynamics import JOINT_ARMATURE, JOINT_FRICTION
 from ..model.layout import HF, HI
 from ..model.model import Model
+
+if TYPE_CHECKING:
+    from robodyn.simulation.stepper import ControlLaw
 
 Array = np.ndarray
 
@@ -57,7 +62,7 @@ class Controller:
         return np.stack([self.per_joint(g, nv, k) for k, g in (("kp", self.kp), ("ki", getattr(self, "ki", 0.0)),
                                                               ("kd", self.kd))])
 
-    def per_joint(self, gains, nv: int, name: str) -> Array:
+    def per_joint(self, gains: ArrayLike, nv: int, name: str) -> Array:
         g = per_joint(gains, nv)
         if g is None:
             raise DataError(f"controller {self.name!r}: {name} has {np.size(gains)} values for a model with {nv} joints")
@@ -91,17 +96,19 @@ class Controller:
         self.gain_matrix(lead)  # gains of the wrong size name themselves
         return lead
 
-    def control_law(self, nv: int, period: float, control_every: int = 1, plant: Model | None = None):
+    def control_law(self, nv: int, period: float, control_every: int = 1, plant: Model | None = None) -> ControlLaw:
         """The compiled law's data (robodyn.simulation.stepper.ControlLaw) for nv joints, control period (s)."""
         from ..simulation.stepper import ControlLaw
 
         cmf, cmi = self._law_buffers(nv, plant)
         gains = self.gain_matrix(nv)
         ilimit = self.per_joint(getattr(self, "integral_limit", np.inf), nv, "integral_limit")
-        return ControlLaw(self.code, gains, ilimit, cmf, cmi, JOINT_FRICTION | JOINT_ARMATURE,
+        terms = (JOINT_FRICTION if getattr(self, "friction", False) else 0) | JOINT_ARMATURE
+        return ControlLaw(self.code, gains, ilimit, cmf, cmi, terms,
                           int(control_every), float(period), nv, nv)
 
-    def torque(self, q, v, q_d, v_d, a_d, period: float = 1e-3, torque_limit=np.inf, plant: Model | None = None) -> Array:
+    def torque(self, q: ArrayLike, v: ArrayLike, q_d: ArrayLike, v_d: ArrayLike, a_d: ArrayLike, period: float = 1e-3,
+               torque_limit: ArrayLike = np.inf, plant: Model | None = None) -> Array:
         """The torque (nv,) of this controller's compiled law, the one the simulator runs."""
         from ..simulation.stepper import workspace
 
@@ -119,7 +126,7 @@ class Controller:
         """The PID integral the law updates (a scratch array for laws without one)."""
         return np.zeros(nv)
 
-    def __call__(self, t, q, v, q_d, v_d, a_d) -> Array:
+    def __call__(self, t: float, q: ArrayLike, v: ArrayLike, q_d: ArrayLike, v_d: ArrayLike, a_d: ArrayLike) -> Array:
         """tau for the state and reference: the same compiled law as in the simulator."""
         return self.torque(q, v, q_d, v_d, a_d, getattr(self, "dt", 1e-3), getattr(self, "torque_limit", np.inf))
 
@@ -146,7 +153,8 @@ class PID(Controller):
         self.reset()
 
     @classmethod
-    def from_bandwidth(cls, model: Model, omega: float, zeta: float = 1.0, q_ref=None, integral_ratio: float = 0.1,
+    def from_bandwidth(cls, model: Model, omega: float, zeta: float = 1.0, q_ref: ArrayLike | None = None,
+                       integral_ratio: float = 0.1,
                        **kw) -> "PID":
         """Gains that give each joint, alone with its diagonal inertia M_ii(q_ref), natural frequency
         omega (rad/s) and damping ratio zeta; Ki = integral_ratio * omega * Kp."""
@@ -166,12 +174,18 @@ class PID(Controller):
 
 @dataclass
 class ModelBasedPD(Controller):
-    """Common part of the model-based controllers: the controller's model and per-joint PD gains."""
+    """Common part of the model-based controllers: the controller's model and per-joint PD gains.
+
+    friction: the law's inverse dynamics also cancels the model's joint friction. Off by default,
+    the convention of inverse_dynamics and simulate (rigid body plus armature, friction opt-in):
+    pass friction=True with a plant simulated with friction=True.
+    """
 
     model: Model
     kp: Array
     kd: Array
     name: str = "model-based-pd"
+    friction: bool = False
 
     def __post_init__(self):
         _fixed_base(self.model, self.name)
@@ -197,7 +211,7 @@ class ComputedTorque(ModelBasedPD):
     code = _k.CTRL_COMPUTED_TORQUE
 
     @classmethod
-    def from_bandwidth(cls, model: Model, omega, zeta=1.0, **kw) -> "ComputedTorque":
+    def from_bandwidth(cls, model: Model, omega: ArrayLike, zeta: ArrayLike = 1.0, **kw) -> "ComputedTorque":
         """Gains Kp = omega^2, Kd = 2 zeta omega: error dynamics e'' + 2 zeta omega e' + omega^2 e = 0."""
         omega = np.asarray(omega, dtype=float)
         return cls(model, omega**2, 2 * np.asarray(zeta, dtype=float) * omega, **kw)

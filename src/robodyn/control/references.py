@@ -7,12 +7,20 @@ the limit and the time of the first violation. Constructors check the limits the
 
 from __future__ import annotations
 
+import os
+from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._inputs import positive
 from ..errors import DataError
+
+if TYPE_CHECKING:
+    from robodyn.model.model import Model
 
 Array = np.ndarray
 
@@ -22,7 +30,7 @@ class Reference:
 
     duration: float
 
-    def evaluate(self, t) -> tuple[Array, Array, Array]:
+    def evaluate(self, t: ArrayLike) -> tuple[Array, Array, Array]:
         t_arr = np.asarray(t, dtype=float)
         q, v, a = self._evaluate(np.atleast_1d(t_arr).reshape(-1))
         if t_arr.ndim == 0:
@@ -34,7 +42,7 @@ class Reference:
         t = np.arange(0.0, self.duration + 0.5 * dt, dt)
         return (t, *self.evaluate(t))
 
-    def save_csv(self, path, dt: float = 1e-3, names=None):
+    def save_csv(self, path: str | os.PathLike, dt: float = 1e-3, names: Sequence[str] | None = None) -> Path:
         """Write t, q_<joint>, dq_<joint>, ddq_<joint> sampled every dt s over one duration (atomically)."""
         from .._files import write_csv
 
@@ -43,7 +51,9 @@ class Reference:
         header = ["t"] + [f"{p}_{n}" for p in ("q", "dq", "ddq") for n in names]
         return write_csv(path, header, np.column_stack([t, q, v, a]), fmt="%.12g")
 
-    def check_limits(self, lower=None, upper=None, velocity=None, acceleration=None, names=None,
+    def check_limits(self, lower: ArrayLike | None = None, upper: ArrayLike | None = None,
+                     velocity: ArrayLike | None = None, acceleration: ArrayLike | None = None,
+                     names: Sequence[str] | None = None,
                      samples: int = 2001) -> "Reference":
         """Raise DataError at the first sampled violation of a position, velocity or acceleration limit."""
         t = np.linspace(0.0, self.duration, samples)
@@ -67,7 +77,8 @@ class Reference:
                                 f"{values[k, j]:.6g} outside [{lo[j]:.6g}, {hi[j]:.6g}]")
         return self
 
-    def check_model_limits(self, model, velocity_scale: float = 1.0, acceleration=None) -> "Reference":
+    def check_model_limits(self, model: Model, velocity_scale: float = 1.0,
+                           acceleration: ArrayLike | None = None) -> "Reference":
         """check_limits against a model's position and (scaled) velocity limits."""
         return self.check_limits(model.lower, model.upper, model.velocity_limit * velocity_scale, acceleration,
                                  names=model.joint_names)
@@ -117,7 +128,8 @@ class QuinticReference(Reference):
         return q, np.where(after, 0.0, v), np.where(after, 0.0, a)
 
 
-def quintic(q0, q1, duration: float, v0=0.0, v1=0.0, a0=0.0, a1=0.0) -> QuinticReference:
+def quintic(q0: ArrayLike, q1: ArrayLike, duration: float, v0: ArrayLike = 0.0, v1: ArrayLike = 0.0,
+            a0: ArrayLike = 0.0, a1: ArrayLike = 0.0) -> QuinticReference:
     """Point-to-point quintic with given boundary velocities and accelerations (default at rest)."""
     return QuinticReference(q0, q1, duration, v0, v1, a0, a1)
 
@@ -144,7 +156,7 @@ class MinimumJerkReference(Reference):
         return q, v, a
 
 
-def minimum_jerk(q0, q1, duration: float) -> MinimumJerkReference:
+def minimum_jerk(q0: ArrayLike, q1: ArrayLike, duration: float) -> MinimumJerkReference:
     return MinimumJerkReference(q0, q1, duration)
 
 
@@ -183,7 +195,7 @@ class ViaPointReference(Reference):
         return q, np.where(after, 0.0, v), np.where(after, 0.0, a)
 
 
-def via_points(points, times) -> ViaPointReference:
+def via_points(points: ArrayLike, times: ArrayLike) -> ViaPointReference:
     return ViaPointReference(points, times)
 
 
@@ -228,7 +240,8 @@ class FourierReference(Reference):
         return q, v, a
 
 
-def fourier_series(q0, a, b, period: float, duration: float | None = None) -> FourierReference:
+def fourier_series(q0: ArrayLike, a: ArrayLike, b: ArrayLike, period: float,
+                   duration: float | None = None) -> FourierReference:
     return FourierReference(q0, a, b, period, duration)
 
 
@@ -251,7 +264,8 @@ def reference_from_coefficients(q_start: Array, a: Array, b: Array, period: floa
     return FourierReference(c, a, b, period)
 
 
-def scale_to_limits(ref: FourierReference, q_start: Array, lower, upper, velocity, acceleration,
+def scale_to_limits(ref: FourierReference, q_start: Array, lower: ArrayLike, upper: ArrayLike, velocity: ArrayLike,
+                    acceleration: ArrayLike,
                     samples: int = 1000, safety: float = 0.99) -> float:
     """The largest factor on (a, b) keeping the sampled motion about q_start within the limits,
     times `safety` (room for the peaks between samples)."""
@@ -266,7 +280,8 @@ def scale_to_limits(ref: FourierReference, q_start: Array, lower, upper, velocit
     return safety * float(np.nanmin(np.concatenate([up, down, sv, sa])))
 
 
-def fourier_at_rest(q_start: Array, shape: Array, period: float, lower, upper, velocity, acceleration,
+def fourier_at_rest(q_start: Array, shape: Array, period: float, lower: ArrayLike, upper: ArrayLike,
+                    velocity: ArrayLike, acceleration: ArrayLike,
                     harmonics: int) -> FourierReference:
     """A Fourier reference from q_start, at rest at t = 0 and every period, scaled to the limits."""
     n = len(q_start)

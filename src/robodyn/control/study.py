@@ -10,6 +10,7 @@ the controller does not know about.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -91,7 +92,7 @@ class Study:
                              f"model, {vs_pid:.1f}x below PID's under the same condition")
         return head + table(headers, lines, align="ll" + "r" * (len(headers) - 2)) + "\n" + "\n".join(notes)
 
-    def write_plots(self, out_dir) -> list[Path]:
+    def write_plots(self, out_dir: str | os.PathLike) -> list[Path]:
         out_dir = Path(out_dir)
         files = []
         for r in self.rows:
@@ -180,15 +181,18 @@ def compare_controllers(model: Model | str = "panda", omega: float = 20.0, zeta:
     cases = [
         ("pid", "none", model, pid),
         ("pid", f"{payload:g} kg payload", loaded, pid),
-        ("computed-torque", "none", model, ComputedTorque.from_bandwidth(model, omega, zeta)),
+        ("computed-torque", "none", model, ComputedTorque.from_bandwidth(model, omega, zeta, friction=True)),
         ("computed-torque", f"inertia +{100 * scale_error:.0f}%",
-         model, ComputedTorque.from_bandwidth(model.with_scaled_inertia(1 + scale_error), omega, zeta)),
+         model, ComputedTorque.from_bandwidth(model.with_scaled_inertia(1 + scale_error), omega, zeta,
+                                                friction=True)),
         ("computed-torque", f"inertia -{100 * scale_error:.0f}%",
-         model, ComputedTorque.from_bandwidth(model.with_scaled_inertia(1 - scale_error), omega, zeta)),
-        ("computed-torque", f"{payload:g} kg payload", loaded, ComputedTorque.from_bandwidth(model, omega, zeta)),
+         model, ComputedTorque.from_bandwidth(model.with_scaled_inertia(1 - scale_error), omega, zeta,
+                                                friction=True)),
+        ("computed-torque", f"{payload:g} kg payload", loaded, ComputedTorque.from_bandwidth(model, omega, zeta, friction=True)),
     ]
     rows = []
     for name, error, plant, controller in cases:
-        traj = simulate(plant, controller, q0, None, duration, dt, reference=reference, torque_limits=False)
+        traj = simulate(plant, controller, q0, None, duration, dt, reference=reference, torque_limits=False,
+                        friction=True)
         rows.append(StudyRow(name, error, traj))
     return Study(rows, reference, omega, zeta)

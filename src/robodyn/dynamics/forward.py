@@ -1,8 +1,9 @@
 """Forward dynamics by the articulated-body algorithm, O(n).
 
-    qdd = M(q)^-1 (tau + sum_i J_i^T f_ext_i - C(q, qd) qd - g(q) - viscous * qd - coulomb * sign(qd))
+    qdd = M(q)^-1 (tau + sum_i J_i^T f_ext_i - C(q, qd) qd - g(q) [- viscous * qd - coulomb * sign(qd)])
 
-with the armature added to M; joint terms switch off as in inverse_dynamics.
+with the armature added to M. The convention is inverse_dynamics': rigid body plus armature by
+default (Pinocchio's aba), the joint friction opt-in with ``friction=True``.
 """
 
 from __future__ import annotations
@@ -18,8 +19,13 @@ from ._common import NDARRAY, empty, require_inertia, run_state_kernel, state_ba
 Array = np.ndarray
 
 
-def forward_dynamics(model: Model, q: ArrayLike, v: ArrayLike, tau: ArrayLike, f_ext: ArrayLike | None = None, *, friction: bool = True, armature: bool = True) -> Array:
-    """Joint accelerations (nv,) or (N, nv) under torques `tau` at state (q, v)."""
+def forward_dynamics(model: Model, q: ArrayLike, v: ArrayLike, tau: ArrayLike, f_ext: ArrayLike | None = None, *,
+                     friction: bool = False, armature: bool = True) -> Array:
+    """Joint accelerations (nv,) or (N, nv) under torques `tau` at state (q, v).
+
+    Rigid body plus armature by default (the inverse of inverse_dynamics' defaults);
+    friction=True subtracts the joint friction, armature=False drops the rotor inertia.
+    """
     terms = (JOINT_FRICTION if friction else 0) | (JOINT_ARMATURE if armature else 0)
     fast = model._single_sample
     # fast path, one sample as contiguous 1-D float64 arrays: the kernel checks sizes and finiteness

@@ -1,9 +1,13 @@
 """Inverse dynamics by the recursive Newton-Euler algorithm, and the terms built from it.
 
-    tau = M(q) qdd + C(q, qd) qd + g(q) - sum_i J_i^T f_ext_i + armature * qdd + viscous * qd + coulomb * sign(qd)
+    tau = M(q) qdd + C(q, qd) qd + g(q) - sum_i J_i^T f_ext_i + armature * qdd [+ viscous * qd + coulomb * sign(qd)]
 
-The joint terms (armature and friction stored in the model) are on by default and can be
-switched off with ``armature=False`` / ``friction=False``.
+Convention (shared by inverse_dynamics, forward_dynamics, joint_torque_regressor and simulate):
+the rigid body by default, with the rotor inertia (armature) in M, as Pinocchio's rnea/aba do;
+the joint friction stored in the model (URDF damping and friction) is opt-in with
+``friction=True`` and the armature can be left out with ``armature=False``. So with default
+arguments ``inverse_dynamics(model, q, v, a)`` equals Pinocchio's ``rnea`` and
+``joint_torque_regressor(model, q, v, a) @ regressor_parameters(model)``.
 """
 
 from __future__ import annotations
@@ -26,8 +30,12 @@ def _rnea(model: Model, Q: Array, V: Array, A: Array, single: bool, f_ext: Array
     return run_state_kernel(model, rnea_batch, Q, V, A, "a", single, f_ext, gravity_scale, terms)
 
 
-def inverse_dynamics(model: Model, q: ArrayLike, v: ArrayLike, a: ArrayLike, f_ext: ArrayLike | None = None, *, friction: bool = True, armature: bool = True) -> Array:
+def inverse_dynamics(model: Model, q: ArrayLike, v: ArrayLike, a: ArrayLike, f_ext: ArrayLike | None = None, *,
+                     friction: bool = False, armature: bool = True) -> Array:
     """Joint torques (nv,) or (N, nv) that produce accelerations `a` at state (q, v).
+
+    Rigid body plus armature by default (Pinocchio's rnea); friction=True adds the joint
+    friction viscous * qd + coulomb * sign(qd), armature=False drops the rotor inertia.
 
     f_ext: external spatial forces on the bodies, (nb, 6) or (N, nb, 6), each [force; moment
     about the body origin] in body coordinates.

@@ -4,6 +4,11 @@ Columns of Y: the standard inertial parameters (10 per body, robodyn's order), t
 asked, per joint viscous friction, Coulomb friction and a constant offset, then armature;
 :func:`regressor_parameter_names` names them and :func:`regressor_parameters` gives the
 model's own values in the same order.
+
+The defaults follow inverse_dynamics' convention (rigid body plus armature, friction opt-in):
+the armature columns are in by default (``armature=False`` leaves them out, giving Pinocchio's
+10-per-body regressor), friction and offset columns are opt-in, so that with default arguments
+``joint_torque_regressor(model, q, v, a) @ regressor_parameters(model) == inverse_dynamics(model, q, v, a)``.
 """
 
 from __future__ import annotations
@@ -23,11 +28,12 @@ Array = np.ndarray
 
 
 def joint_torque_regressor(model: Model, q: ArrayLike, v: ArrayLike, a: ArrayLike, *, friction: bool = False, offset: bool = False,
-                           armature: bool = False) -> Array:
-    """Y (nv, p) or (N, nv, p) with inverse_dynamics = Y @ regressor_parameters(model, ...).
+                           armature: bool = True) -> Array:
+    """Y (nv, p) or (N, nv, p) with inverse_dynamics(model, q, v, a, friction=f, armature=r)
+    = Y @ regressor_parameters(model, friction=f, armature=r) for the same options.
 
     friction: append viscous (qd) and Coulomb (sign qd) columns per joint; offset: a constant
-    column per joint; armature: a rotor-inertia (qdd) column per joint.
+    column per joint; armature (default on): a rotor-inertia (qdd) column per joint.
     """
     mf, mi = model._buffers
     (Q, V, A), single = state_batches(model, q=q, v=v, a=a)
@@ -65,7 +71,7 @@ def parameter_maps(model: Model) -> Array:
 
 
 def regressor_parameter_names(model: Model, *, friction: bool = False, offset: bool = False,
-                              armature: bool = False) -> list[str]:
+                              armature: bool = True) -> list[str]:
     """Names of the regressor's columns, e.g. 'panda_link1.m', 'panda_joint1.viscous'."""
     names = [f"{body}.{p}" for body in model.body_names for p in PARAMETER_NAMES]
     joints = model.velocity_names
@@ -76,7 +82,7 @@ def regressor_parameter_names(model: Model, *, friction: bool = False, offset: b
 
 
 def regressor_parameters(model: Model, *, friction: bool = False, offset: bool = False,
-                         armature: bool = False) -> Array:
+                         armature: bool = True) -> Array:
     """The model's parameter vector in the regressor's column order (offsets are zero)."""
     parts = [model.inertial_parameters()]
     for on, values in ((friction, model.viscous), (friction, model.coulomb), (offset, np.zeros(model.nv)),

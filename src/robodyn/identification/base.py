@@ -108,7 +108,7 @@ def find_base_parameters(model: Model, *, friction: bool = False, offset: bool =
     rtol: a column is dependent when its pivot |R_kk| <= rtol * |R_00| (the rank tolerance).
     """
     rng = np.random.default_rng(seed)
-    Q = model.random_configuration(samples, rng=rng)
+    Q = model.random_configuration(samples, seed=rng)
     V, A = rng.normal(size=(samples, model.nv)), rng.normal(size=(samples, model.nv))
     opts = dict(friction=friction, offset=offset, armature=armature)
     Y = joint_torque_regressor(model, Q, V, A, **opts)

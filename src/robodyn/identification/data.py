@@ -16,13 +16,16 @@ Stale rows, jitter, outliers and gaps are handled by robodyn.identification.prep
 
 from __future__ import annotations
 
+import os
 import warnings
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._files import read_csv, write_csv, write_npz
+from .._inputs import model_first
 from ..errors import DataError, suggest
 from ..model.model import Model
 
@@ -71,13 +74,17 @@ class MotionLog:
         return write_csv(path, names, np.hstack(data))
 
 
-def load_log(path, model: Model, *, columns: dict[str, str] | None = None, torque_constants=None,
-             check_units: bool = True) -> MotionLog:
+def load_log(model: Model, path: str | os.PathLike, *, columns: dict[str, str] | None = None,
+             torque_constants: ArrayLike | None = None, check_units: bool = True) -> MotionLog:
     """Read a log for `model` (see the module docstring).
+
+    The model comes first, as everywhere in robodyn; the old order (path, model) still works for
+    one release, with a DeprecationWarning.
 
     columns: maps the default names (e.g. "tau_panda_joint1") to the file's names.
     torque_constants: per-joint N m / A when the file has currents `current_<joint>` instead of torques.
     """
+    model, path = model_first(model, path, "load_log")
     path = Path(path)
     if not path.is_file():
         raise DataError(f"log file not found: {str(path)!r}")
@@ -120,8 +127,9 @@ def load_log(path, model: Model, *, columns: dict[str, str] | None = None, torqu
             kt = np.broadcast_to(np.asarray(torque_constants, dtype=float), (len(joints),))
             tau = np.column_stack([column(f"current_{j}") for j in joints]) * kt
         rows = np.arange(1, len(t) + 1)
-    return check_log(MotionLog(np.asarray(t, float), np.asarray(q, float), None if dq is None else np.asarray(dq, float),
-                               np.asarray(tau, float), joints, str(path), rows), model, check_units=check_units)
+    log = MotionLog(np.asarray(t, float), np.asarray(q, float), None if dq is None else np.asarray(dq, float),
+                    np.asarray(tau, float), joints, str(path), rows)
+    return check_log(model, log, check_units=check_units)
 
 
 def _rows(rows: Array, idx: Array) -> str:
@@ -129,8 +137,11 @@ def _rows(rows: Array, idx: Array) -> str:
     return shown + (f" and {len(idx) - 8} more" if len(idx) > 8 else "")
 
 
-def check_log(log: MotionLog, model: Model, *, check_units: bool = True, min_samples: int | None = None) -> MotionLog:
-    """Validate a log (see the module docstring); returns it with non-finite rows removed."""
+def check_log(model: Model, log: MotionLog, *, check_units: bool = True, min_samples: int | None = None) -> MotionLog:
+    """Validate a log for `model` (see the module docstring); returns it with non-finite rows removed.
+
+    The old order (log, model) works for one release, with a DeprecationWarning."""
+    model, log = model_first(model, log, "check_log", "log")
     src = f"{log.source}: " if log.source else ""
     n = len(model.joint_names)
     for name, arr in (("q", log.q), ("tau", log.tau), ("dq", log.dq)):

@@ -19,8 +19,10 @@ from .excitation import design_excitation
 from .report import identify
 
 
-def perturbed_robot(model: Model, seed: int = 1) -> Model:
-    """A 'real' robot: masses +-10 %, centres of mass +-1 cm, inertias +-15 %, some joint friction."""
+def perturbed_plant(model: Model, seed: int | np.random.Generator | None = 1) -> Model:
+    """A 'real' robot: masses +-10 %, centres of mass +-1 cm, inertias +-15 %, some joint friction
+    (simulate it with friction=True). Not robodyn.calibration.perturbed_robot, which hides
+    kinematic errors."""
     rng = np.random.default_rng(seed)
     phi = []
     for p in model.inertial:
@@ -30,6 +32,14 @@ def perturbed_robot(model: Model, seed: int = 1) -> Model:
                                            np.sqrt(s)[:, None] * I * np.sqrt(s)[None, :]))
     return (model.with_inertial_parameters(np.concatenate(phi))
             .with_joint_friction(viscous=rng.uniform(0.01, 0.08, model.nv), coulomb=rng.uniform(0.15, 0.4, model.nv)))
+
+
+def perturbed_robot(model: Model, seed: int | np.random.Generator | None = 1) -> Model:
+    """Deprecated name of :func:`perturbed_plant` (robodyn.calibration.perturbed_robot is another function)."""
+    warnings.warn("robodyn.identification.demo.perturbed_robot is deprecated and will be removed in the next "
+                  "release; use perturbed_plant (robodyn.calibration.perturbed_robot is the kinematic one)",
+                  DeprecationWarning, stacklevel=2)
+    return perturbed_plant(model, seed)
 
 
 def recorded_log(plant: Model, traj, rng, torque_noise: float = 0.01, encoder_bits: int = 20) -> MotionLog:
@@ -43,15 +53,15 @@ def recorded_log(plant: Model, traj, rng, torque_noise: float = 0.01, encoder_bi
 
 def run_identification_demo(model: Model, out_dir, seed: int = 0) -> str:
     rng = np.random.default_rng(seed)
-    plant = perturbed_robot(model)
+    plant = perturbed_plant(model)
     excitation = design_excitation(model, period=10.0, harmonics=5, restarts=1, max_iterations=2, seed=seed)
     lines = [excitation.summary()]
-    ct_cad = ComputedTorque.from_bandwidth(model, 20.0, 1.0)
+    ct_cad = ComputedTorque.from_bandwidth(model, 20.0, 1.0, friction=True)
     period = excitation.reference.period
     # two periods of the excitation: the first to fit, the second to validate
     traj = simulate(plant, ct_cad, excitation.reference.evaluate(0.0)[0], None, 2 * period, 1e-3,
                     reference=FourierReference(excitation.reference.q0, excitation.reference.a, excitation.reference.b,
-                                               period, 2 * period))
+                                               period, 2 * period), friction=True)
     log = recorded_log(plant, traj, rng)
     first = log.t < period
     fit_log, val_log = log.select(first), log.select(~first, "simulated log, second period")
@@ -68,8 +78,8 @@ def run_identification_demo(model: Model, out_dir, seed: int = 0) -> str:
     rows = []
     noise = SensorNoise(q=1e-5, v=0.01, seed=seed)  # what the controller sees on a real arm
     for label, ctrl_model in (("CAD model", model), ("identified model", identified), ("true model", plant)):
-        t = simulate(plant, ComputedTorque.from_bandwidth(ctrl_model, 20.0, 1.0), q0, None, ref.duration + 0.3, 1e-3,
-                     reference=ref, noise=noise)
+        t = simulate(plant, ComputedTorque.from_bandwidth(ctrl_model, 20.0, 1.0, friction=True), q0, None, ref.duration + 0.3, 1e-3,
+                     reference=ref, noise=noise, friction=True)
         rms = t.rms_error()
         rows.append([label, f"{1e3 * np.sqrt(np.mean(rms ** 2)):.3f}", f"{1e3 * t.max_error().max():.3f}"])
     lines.append("computed-torque tracking of the study trajectory on the 'real' robot (sensor noise 1e-5 rad, "

@@ -49,7 +49,8 @@ def predictions(estimator: Estimator, samples: Samples, cad: Model | None = None
     """Torques (N, n) at the samples' states predicted by the identified model and by the CAD
     model (the estimator's model unless given; its friction included)."""
     cad = cad or estimator.model
-    return estimator.predict(samples), inverse_dynamics(cad, samples.q, samples.v, samples.a, armature=False)
+    return estimator.predict(samples), inverse_dynamics(cad, samples.q, samples.v, samples.a, friction=True,
+                                                                 armature=False)
 
 
 def validate(estimator: Estimator, samples: Samples, cad: Model | None = None,
@@ -97,9 +98,20 @@ def parameters_json(result: IdentificationResult, validation: Validation | None 
             for k, d in enumerate(base.descriptions())
         ],
         "friction": result.friction,
+        # the full (r, r) covariance of the base-parameter estimates, rows and columns in the order of
+        # "base_parameters" (its diagonal is their std squared): what robodyn.randomisation draws from
+        "base_parameter_covariance": None if result.covariance is None else [[float(x) for x in row] for row in
+                                                                              result.covariance],
         "residual_rms": dict(zip(result.model.joint_names, map(float, result.residual_rms))),
         "warnings": list(result.warnings),
     }
+    # the base-parameter relation (base = standard[independent] + K standard[dependent]) and the prior
+    # whose dependent part a draw keeps: enough to turn drawn base parameters into a model
+    out["base_parameter_map"] = {
+        "names": list(base.names), "independent": [int(i) for i in base.independent],
+        "dependent": [int(i) for i in base.dependent], "K": [[float(x) for x in row] for row in base.K],
+        "prior": None if result.standard is None else [float(x) for x in result.standard],
+        "relation": "base = standard[independent] + K @ standard[dependent]"}
     if preprocessing is not None:
         out["preprocessing"] = {k: preprocessing[k] for k in ("cutoff", "cutoff_rule", "rate", "trim", "decimate",
                                                               "min_speed") if k in preprocessing}
@@ -198,12 +210,12 @@ def identify(model: Model, log, *, method: str = "physical", validation_log=None
     opts = dict(cutoff=10.0, trim=0.2, decimate=5, min_speed=0.05) | (prepare_options or {})
     if tune or isinstance(friction, dict):
         opts["features"] = tuple(FEATURES)
-    raw = check_log(log, model) if isinstance(log, MotionLog) else load_log(log, model, columns=columns,
+    raw = check_log(model, log) if isinstance(log, MotionLog) else load_log(model, log, columns=columns,
                                                                              torque_constants=torque_constants)
     samples = prepare(raw, **opts)
     if validation_log is not None:
-        vraw = (check_log(validation_log, model) if isinstance(validation_log, MotionLog)
-                else load_log(validation_log, model, columns=columns, torque_constants=torque_constants))
+        vraw = (check_log(model, validation_log) if isinstance(validation_log, MotionLog)
+                else load_log(model, validation_log, columns=columns, torque_constants=torque_constants))
         fit, held = samples, prepare(vraw, **opts)
     elif validation_fraction > 0:
         fit, held = samples.split(1.0 - validation_fraction)

@@ -18,7 +18,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..errors import ModelError
+from ..errors import DataError, ModelError
 from ..model.builder import ModelBuilder
 from ..model.model import Model
 from ..model.spatial import rot_x, rot_z, transform
@@ -85,7 +85,7 @@ def model_from_dh(rows: Sequence[Mapping[str, object] | Sequence[object]], conve
     dynamics functions raise ModelError on it (the regressor, which needs no parameters, works).
     """
     if convention not in ("standard", "modified"):
-        raise ModelError(f"DH convention must be 'standard' or 'modified', got {convention!r}")
+        raise DataError(f"DH convention must be 'standard' or 'modified', got {convention!r}")
     rows = [_parse_row(k, r) for k, r in enumerate(rows)]
     if not rows:
         raise ModelError("DH table has no rows")

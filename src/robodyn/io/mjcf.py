@@ -57,8 +57,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from ..errors import MJCFError, ModelError, nearest_names
+from ..errors import DataError, MJCFError, ModelError, nearest_names
 from ..model.builder import ModelBuilder
 from ..model.inertia import parameters_from_inertia, physical_violations
 from ..model.model import Model
@@ -176,7 +177,8 @@ class _Context:
         self.dropped.append(str(self.error(el, what)) + " (dropped)")
 
     # -------------------------------------------------------------- attributes
-    def numbers(self, el: Element, attrs: dict, key: str, n: int | tuple[int, ...], default=None) -> Array | None:
+    def numbers(self, el: Element, attrs: dict, key: str, n: int | tuple[int, ...],
+                default: ArrayLike | None = None) -> Array | None:
         raw = attrs.get(key)
         if raw is None:
             return None if default is None else np.asarray(default, dtype=float)
@@ -194,7 +196,8 @@ class _Context:
         v = self.numbers(el, attrs, key, 1)
         return default if v is None else float(v[0])
 
-    def flag(self, el: Element, attrs: dict, key: str, default: str, allowed=("true", "false")) -> str:
+    def flag(self, el: Element, attrs: dict, key: str, default: str,
+             allowed: tuple[str, ...] = ("true", "false")) -> str:
         v = attrs.get(key, default)
         if v not in allowed:
             raise self.error(el, f"attribute {key}={v!r} must be one of {', '.join(allowed)}")
@@ -296,7 +299,7 @@ def _parse(source) -> tuple[Element, str, str]:
     return root, label, directory
 
 
-def mjcf_timestep(source) -> float:
+def mjcf_timestep(source: str | bytes | os.PathLike) -> float:
     """The simulation time step (s) of an MJCF file or string: ``<option timestep>``, default 0.002."""
     root, label, _ = _parse(source)
     ctx = _Context(label, "", "error")
@@ -309,8 +312,9 @@ def mjcf_timestep(source) -> float:
 
 
 # ---------------------------------------------------------------------- the loader
-def load_mjcf(source, *, unsupported: str = "error", check_inertia: bool = True, allow_massless: bool = False,
-              filter_parent: bool = True, gravity=None) -> Model:
+def load_mjcf(source: str | bytes | os.PathLike, *, unsupported: str = "error", check_inertia: bool = True,
+              allow_massless: bool = False,
+              filter_parent: bool = True, gravity: ArrayLike | None = None) -> Model:
     """Load an MJCF file path or XML string into a Model (see the module docstring for the mapping).
 
     unsupported: "error" (default) refuses physics robodyn cannot represent (tendons, equality
@@ -322,7 +326,7 @@ def load_mjcf(source, *, unsupported: str = "error", check_inertia: bool = True,
     gravity: override the file's gravity (m/s^2).
     """
     if unsupported not in ("error", "warn"):
-        raise MJCFError(f"unsupported must be 'error' or 'warn', got {unsupported!r}")
+        raise DataError(f"unsupported must be 'error' or 'warn', got {unsupported!r}")
     root, label, directory = _parse(source)
     ctx = _Context(label, directory, unsupported)
     for el in root.children:
@@ -550,7 +554,8 @@ class _Loader:
         self.children(el, name, np.eye(4), cc, parent_static and not joints, moving)
         self.add_geoms(name, geoms, parent_static and not joints, name)
 
-    def add_body(self, el, name, parent_link, T, joints, specs, phi, where, moving_parent) -> str | None:
+    def add_body(self, el: Element, name: str, parent_link: str, T: ArrayLike, joints: list[Element], specs: list[dict],
+                 phi: ArrayLike, where: str, moving_parent: str | None) -> str | None:
         """Links and joints of one MJCF body; returns the body's moving (weld-root) MJCF body."""
         ctx, b = self.ctx, self.b
         if any(s["type"] == "free" for s in specs):

@@ -39,14 +39,16 @@ Mapping (the inverse of robodyn.io.mjcf's loader)
 
 from __future__ import annotations
 
+import os
 import warnings
 from dataclasses import dataclass
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._files import atomic_write_text
-from ..errors import MJCFError
+from ..errors import DataError, MJCFError
 from ..model.inertia import mass_com_inertia
 from ..model.joints import FREE
 from ..model.model import Model
@@ -144,7 +146,7 @@ def _check_free_joints(model: Model) -> None:
             raise MJCFError(f"model {model.name!r}: free joint {name!r} has a body offset; MJCF cannot represent it")
 
 
-def mujoco_qpos(model: Model, q) -> Array:
+def mujoco_qpos(model: Model, q: ArrayLike) -> Array:
     """MuJoCo qpos of the file written by :func:`write_mjcf` for robodyn configuration(s) q
     (shape (nq,) or (N, nq)): joints in MuJoCo's tree order, free joints as world pose with the
     quaternion (w, x, y, z)."""
@@ -255,10 +257,10 @@ def mjcf_text(model: Model, *, meshes: str = "error", min_mass: float | None = N
               min_inertia: float | None = None, timestep: float | None = None) -> str:
     """MJCF XML of `model` (numbers with full precision); options as :func:`write_mjcf`."""
     if meshes not in MESH_POLICIES:
-        raise MJCFError(f"meshes must be one of {', '.join(MESH_POLICIES)}, got {meshes!r}")
+        raise DataError(f"meshes must be one of {', '.join(MESH_POLICIES)}, got {meshes!r}")
     for key, value in (("min_mass", min_mass), ("min_inertia", min_inertia), ("timestep", timestep)):
         if value is not None and not (np.isfinite(value) and value > 0):
-            raise MJCFError(f"{key} must be positive, got {value!r}")
+            raise DataError(f"{key} must be positive, got {value!r}")
     _check_free_joints(model)
     if model.root_name != "world" and "world" in model.body_names:
         raise MJCFError(f"model {model.name!r}: a body named 'world' clashes with MuJoCo's world body")
@@ -376,7 +378,8 @@ def mjcf_text(model: Model, *, meshes: str = "error", min_mass: float | None = N
     return "\n".join(out) + "\n"
 
 
-def write_mjcf(model: Model, path=None, *, meshes: str = "error", min_mass: float | None = None,
+def write_mjcf(model: Model, path: str | os.PathLike | None = None, *, meshes: str = "error",
+               min_mass: float | None = None,
                min_inertia: float | None = None, timestep: float | None = None) -> str:
     """MJCF text of `model` (see the module docstring); written atomically to `path` when given.
 

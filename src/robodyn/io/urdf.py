@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ModelError, URDFError
+from ..errors import DataError, ModelError, URDFError
 from ..model.builder import ModelBuilder
 from ..model.inertia import parameters_from_inertia, physical_violations
 from ..model.model import Model
@@ -134,6 +134,9 @@ def _geometries(ctx: _Context, builder: ModelBuilder, link: Element, name: str) 
             raise ctx.error(shape, f"unknown geometry {shape.tag!r} (box, sphere, cylinder, capsule, mesh)")
 
 
+MIMIC_OPTIONS = ("error", "independent", "fixed")
+
+
 def load_urdf(source: str | bytes | os.PathLike, *, floating_base: bool = False, mimic: str = "error",
               lock: Mapping[str, float] | None = None, check_inertia: bool = True, allow_massless: bool = False,
               gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)) -> Model:
@@ -151,6 +154,8 @@ def load_urdf(source: str | bytes | os.PathLike, *, floating_base: bool = False,
         with rotational inertia but no mass loads with a warning.
     allow_massless: accept moving bodies that make the mass matrix singular (add armature later).
     """
+    if mimic not in MIMIC_OPTIONS:
+        raise DataError(f"mimic must be 'error', 'independent' or 'fixed', got {mimic!r}")
     text, label, _ = _read_source(source)
     ctx = _Context(label)
     try:
@@ -235,7 +240,7 @@ def _add_joint(ctx: _Context, builder: ModelBuilder, j: Element, mimic: str) -> 
         if mimic == "fixed":
             jtype = "fixed"
         elif mimic != "independent":
-            raise URDFError(f"mimic must be 'error', 'independent' or 'fixed', got {mimic!r}")
+            raise DataError(f"mimic must be 'error', 'independent' or 'fixed', got {mimic!r}")
     axis_el = j.find("axis")
     axis = (1.0, 0.0, 0.0) if axis_el is None else ctx.floats(axis_el, "xyz", 3)
     limits = {"lower": -np.inf, "upper": np.inf, "velocity": np.inf, "effort": np.inf}

@@ -6,6 +6,7 @@ the body. Armature is not part of URDF and is not written.
 
 from __future__ import annotations
 
+import os
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
@@ -110,7 +111,7 @@ def urdf_text(model: Model) -> str:
     return "\n".join(out) + "\n"
 
 
-def write_urdf(model: Model, path=None) -> str:
+def write_urdf(model: Model, path: str | os.PathLike | None = None) -> str:
     """URDF text of `model`; written atomically to `path` when given."""
     text = urdf_text(model)
     if path is not None:

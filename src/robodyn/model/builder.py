@@ -15,6 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import ModelError, suggest
 from . import inertia as _inertia
@@ -58,7 +59,7 @@ def _where(s: str) -> str:
 class ModelBuilder:
     """Collects links and joints, then :meth:`build` makes an immutable :class:`Model`."""
 
-    def __init__(self, name: str = "robot", gravity=(0.0, 0.0, -9.81)):
+    def __init__(self, name: str = "robot", gravity: ArrayLike = (0.0, 0.0, -9.81)):
         self.name = name
         self.gravity = np.asarray(gravity, dtype=float)
         self.links: dict[str, LinkSpec] = {}
@@ -70,7 +71,7 @@ class ModelBuilder:
 
     # ------------------------------------------------------------------ input
     def add_link(self, name: str, inertial: Array | None = None, *, mass: float | None = None,
-                 com=(0.0, 0.0, 0.0), inertia=None, where: str = "") -> "ModelBuilder":
+                 com: ArrayLike = (0.0, 0.0, 0.0), inertia: ArrayLike | None = None, where: str = "") -> "ModelBuilder":
         """A link with standard parameters `inertial` (10, about the link origin) or mass/com/inertia (about the com)."""
         if name in self.links:
             raise ModelError(f"{_where(where)}link {name!r} is defined twice (first at {self.links[name].where or 'an earlier call'})")
@@ -86,7 +87,7 @@ class ModelBuilder:
         self.links[name] = LinkSpec(name, inertial, [], where)
         return self
 
-    def add_geometry(self, link: str, kind: str, placement: Array, size=(), filename: str | None = None,
+    def add_geometry(self, link: str, kind: str, placement: Array, size: ArrayLike = (), filename: str | None = None,
                      name: str | None = None, *, friction: float = 1.0, stiffness: float | None = None,
                      damping: float | None = None) -> "ModelBuilder":
         """A collision geometry on `link` at 4x4 `placement` in the link frame (see :class:`robodyn.Geometry`)."""
@@ -106,7 +107,7 @@ class ModelBuilder:
         return self
 
     def add_joint(self, name: str, type: str, parent: str, child: str, *, origin: Array | None = None,
-                  axis=(0.0, 0.0, 1.0), offset: Array | None = None, lower: float = -np.inf,
+                  axis: ArrayLike = (0.0, 0.0, 1.0), offset: Array | None = None, lower: float = -np.inf,
                   upper: float = np.inf, velocity: float = np.inf, effort: float = np.inf,
                   viscous: float = 0.0, coulomb: float = 0.0, armature: float = 0.0,
                   where: str = "") -> "ModelBuilder":

@@ -19,10 +19,15 @@ then per velocity dof [armature, viscous, coulomb, 0].
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from .inertia import transform_parameters
 from .joints import FREE, PRISMATIC
+
+if TYPE_CHECKING:
+    from robodyn.model.model import Model
 
 HI = 4  # int header
 BI = 8  # ints per body
@@ -47,7 +52,7 @@ def rotation_z_to(axis: np.ndarray) -> np.ndarray:
     return np.eye(3) + K + K @ K / (1.0 + c)
 
 
-def axis_rotations(model) -> np.ndarray:
+def axis_rotations(model: Model) -> np.ndarray:
     """Ra (nb, 4, 4): each joint frame turned so that its z axis is the joint axis."""
     Ra = np.tile(np.eye(4), (model.nbodies, 1, 1))
     for i in range(model.nbodies):
@@ -56,12 +61,12 @@ def axis_rotations(model) -> np.ndarray:
     return Ra
 
 
-def user_transforms(model, Ra: np.ndarray) -> np.ndarray:
+def user_transforms(model: Model, Ra: np.ndarray) -> np.ndarray:
     """U (nb, 4, 4): each body's user frame in its kernel frame."""
     return np.swapaxes(Ra, -1, -2) @ model.body_offsets
 
 
-def kernel_placements(model, U: np.ndarray, Ra: np.ndarray) -> np.ndarray:
+def kernel_placements(model: Model, U: np.ndarray, Ra: np.ndarray) -> np.ndarray:
     """Placement (nb, 4, 4) of each kernel frame in its parent's kernel frame (or the world)."""
     P = np.empty((model.nbodies, 4, 4))
     for i in range(model.nbodies):
@@ -71,7 +76,7 @@ def kernel_placements(model, U: np.ndarray, Ra: np.ndarray) -> np.ndarray:
     return P
 
 
-def pack(model) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def pack(model: Model) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(mf, mi, U) of a Model."""
     nb, nv = model.nbodies, model.nv
     Ra = axis_rotations(model)
@@ -100,7 +105,7 @@ def pack(model) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return mf, mi, U
 
 
-def pack_frames(model, U: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def pack_frames(model: Model, U: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Frame buffers: (bodies (nf + nb,) int64, placements (nf + nb, 12): R row-major then p).
 
     The first nf entries are the model's frames, placed in kernel frames; the last nb are the

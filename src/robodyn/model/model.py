@@ -14,11 +14,13 @@ follows the joint, so that the body frame is the link frame of the table.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+import os
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import ModelError, suggest
 from . import inertia as _inertia
@@ -88,10 +90,10 @@ def _frozen(a, dtype=float) -> Array:
 class FrozenMapping(Mapping):
     """A read-only name -> read-only array mapping (named configurations)."""
 
-    def __init__(self, items=()):
+    def __init__(self, items: Mapping[str, ArrayLike] | Iterable[tuple[str, ArrayLike]] = ()):
         self._items = {str(k): _frozen(v) for k, v in dict(items).items()}
 
-    def __getitem__(self, key):
+    def __getitem__(self, key: str):
         return self._items[key]
 
     def __iter__(self):
@@ -296,7 +298,8 @@ class Model:
             )
         return self.replace(inertial=phi.reshape(self.nbodies, 10))
 
-    def with_payload(self, frame: str, mass: float, com=(0.0, 0.0, 0.0), inertia=None) -> "Model":
+    def with_payload(self, frame: str, mass: float, com: ArrayLike = (0.0, 0.0, 0.0),
+                     inertia: ArrayLike | None = None) -> "Model":
         """A new model with a payload rigidly attached at `frame`: mass (kg), centre of mass in the
         frame (m), rotational inertia about the centre of mass in frame axes (default: a point mass)."""
         k = self.frame_id(frame)
@@ -377,7 +380,8 @@ class Model:
         k = self.frame_id(where)
         return int(self.frame_bodies[k]), self.frame_placements[k]
 
-    def with_geometry(self, attach: str, kind: str, size=(), placement: Array | None = None, *, name: str | None = None,
+    def with_geometry(self, attach: str, kind: str, size: ArrayLike = (), placement: Array | None = None, *,
+                      name: str | None = None,
                       friction: float = 1.0, stiffness: float | None = None, damping: float | None = None) -> "Model":
         """A new model with a collision geometry on body or frame `attach` ("world" for static geometry),
         at 4x4 `placement` in that frame; kind and size as in :class:`Geometry`."""
@@ -520,13 +524,17 @@ class Model:
         home = self.named_configurations.get("home")
         return np.array(home) if home is not None else self.neutral_configuration()
 
-    def random_configuration(self, n: int | None = None, rng: np.random.Generator | int | None = None) -> Array:
+    def random_configuration(self, n: int | None = None, seed: np.random.Generator | int | None = None, *,
+                             rng: np.random.Generator | int | None = None) -> Array:
         """Configurations drawn uniformly within limits (shape (nq,) or (n, nq)).
 
         Unlimited revolute joints draw from [-pi, pi], unlimited prismatic ones from [-1, 1] m,
         free joints a position in [-1, 1]^3 m and a uniformly random unit quaternion.
+        seed: an int or a numpy Generator (rng= is its deprecated name).
         """
-        rng = np.random.default_rng(rng)
+        from .._inputs import generator
+
+        rng = generator(seed, "random_configuration", rng)
         m = 1 if n is None else int(n)
         q = np.empty((m, self.nq))
         for i, t in enumerate(self.joint_types):
@@ -544,33 +552,34 @@ class Model:
 
     # ------------------------------------------------------------------ loaders
     @classmethod
-    def from_urdf(cls, source, **options) -> "Model":
+    def from_urdf(cls, source: str | bytes | os.PathLike, **options) -> "Model":
         """Load a URDF from a path or an XML string; see :func:`robodyn.io.urdf.load_urdf`."""
         from ..io.urdf import load_urdf
 
         return load_urdf(source, **options)
 
     @classmethod
-    def from_dh(cls, rows, convention: str = "standard", **options) -> "Model":
+    def from_dh(cls, rows: Sequence[Mapping[str, object] | Sequence[object]], convention: str = "standard",
+                **options) -> "Model":
         """Build a serial arm from a Denavit-Hartenberg table; see :func:`robodyn.io.dh.model_from_dh`."""
         from ..io.dh import model_from_dh
 
         return model_from_dh(rows, convention=convention, **options)
 
     @classmethod
-    def from_mjcf(cls, source, **options) -> "Model":
+    def from_mjcf(cls, source: str | bytes | os.PathLike, **options) -> "Model":
         """Load an MJCF scene from a path or an XML string; see :func:`robodyn.io.mjcf.load_mjcf`."""
         from ..io.mjcf import load_mjcf
 
         return load_mjcf(source, **options)
 
-    def to_urdf(self, path=None) -> str:
+    def to_urdf(self, path: str | os.PathLike | None = None) -> str:
         """URDF text of this model (written atomically to `path` when given)."""
         from ..io.urdf_writer import write_urdf
 
         return write_urdf(self, path)
 
-    def to_mjcf(self, path=None, **options) -> str:
+    def to_mjcf(self, path: str | os.PathLike | None = None, **options) -> str:
         """MJCF text of this model (written atomically to `path` when given); options as
         :func:`robodyn.io.mjcf_writer.write_mjcf`."""
         from ..io.mjcf_writer import write_mjcf

@@ -77,7 +77,7 @@ class Delayed:
         k = min(int(round(t / self.period)), len(self.ref[0]) - 1)
         a_cmd = self.ref[2][k] + self.kd * (self.ref[1][k] - vm) + self.kp * (self.ref[0][k] - qm)
         tau = np.zeros(self.nv)
-        tau[:n] = inverse_dynamics(self.model, qm, vm, a_cmd)
+        tau[:n] = inverse_dynamics(self.model, qm, vm, a_cmd, friction=True)
         return tau
 
 
@@ -112,7 +112,7 @@ class Scenario:
         """The controller for `gains` (default_gains filled in), built on the nominal plant."""
         g = {**self.default_gains, **(gains or {})}
         robot = self._nominal.data.get("robot", self._nominal.plant)
-        return ComputedTorque.from_bandwidth(robot, g["omega"], g["zeta"])
+        return ComputedTorque.from_bandwidth(robot, g["omega"], g["zeta"], friction=True)
 
     def run(self, world: World, gains: dict | None = None) -> Outcome:
         traj, diverged = self.simulate(world, gains)
@@ -132,7 +132,7 @@ class Scenario:
         try:
             traj = simulate(plant, ctrl, world.q0, world.v0, world.duration, world.dt, reference=ref,
                             control_dt=world.control_dt, noise=world.noise, torque_limits=limits,
-                            contact=world.contact_law())
+                            contact=world.contact_law(), friction=True)
         except SimulationError as e:
             return e.result, True
         if traj.meta.get("interrupted"):  # simulate returns a partial run on Ctrl-C; a sweep stops

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ModelError, suggest
+from ..errors import DataError, suggest
 from ..model.builder import ModelBuilder
 from ..model.inertia import parameters_from_inertia, transform_parameters
 from ..model.model import Model
@@ -95,7 +95,7 @@ def puma560(convention: str = "standard") -> Model:
         tool[:3, :3] = [[1.0, 0.0, 0.0], [0.0, ca, -sa], [0.0, sa, ca]]
         tool[0, 3] = last["a"]
     else:
-        raise ModelError(f"PUMA 560 convention must be 'standard' or 'modified', got {convention!r}")
+        raise DataError(f"PUMA 560 convention must be 'standard' or 'modified', got {convention!r}")
     model = model_from_dh(rows, convention, inertial_parameters=np.array(phi), name="puma560",
                           tool=None if convention == "standard" else tool, check_inertia=False)
     named = {k: np.array(v) for k, v in data["named_configurations"].items()}
@@ -136,7 +136,7 @@ def chain(n: int, link_length: float | None = None, mass: float = 1.0, axes: str
     `mass`; frames "link1".."linkn" and "tool" at the tip.
     """
     if int(n) < 1:
-        raise ModelError(f"a chain needs at least one joint, got n={n}")
+        raise DataError(f"a chain needs at least one joint, got n={n}")
     n = int(n)
     L = max(1.0 / n, 0.05) if link_length is None else float(link_length)
     unit = {"x": (1, 0, 0), "y": (0, 1, 0), "z": (0, 0, 1)}
@@ -156,14 +156,14 @@ def chain(n: int, link_length: float | None = None, mass: float = 1.0, axes: str
     return b.build()
 
 
-def tree(n: int, branching: int = 2, seed: int | None = None) -> Model:
+def tree(n: int, branching: int = 2, seed: int | np.random.Generator | None = None) -> Model:
     """Branched tree of n revolute bodies; body k's parent is body (k - 1) // branching.
 
     Without a seed, geometry and inertias are regular; with a seed, joint placements, axes and
     inertias are random (physically valid), for tests.
     """
     if int(n) < 1 or int(branching) < 1:
-        raise ModelError(f"a tree needs n >= 1 and branching >= 1, got n={n}, branching={branching}")
+        raise DataError(f"a tree needs n >= 1 and branching >= 1, got n={n}, branching={branching}")
     rng = np.random.default_rng(seed)
     b = ModelBuilder(f"tree{n}x{branching}")
     b.add_link("base")
@@ -186,10 +186,15 @@ def tree(n: int, branching: int = 2, seed: int | None = None) -> Model:
     return b.build()
 
 
-def random_inertial_parameters(rng: np.random.Generator) -> np.ndarray:
-    """A physically valid random body: mass in [0.5, 3] kg, com within 0.2 m, a random inertia."""
+def random_inertial_parameters(seed: int | np.random.Generator | None = None) -> np.ndarray:
+    """A physically valid random body: mass in [0.5, 3] kg, com within 0.2 m, a random inertia.
+
+    seed: an int or a numpy Generator (drawn from, so successive calls differ).
+    """
+    from .._inputs import generator
     from ..model.spatial import so3_exp
 
+    rng = generator(seed, "random_inertial_parameters")
     m = rng.uniform(0.5, 3.0)
     principal = rng.uniform(0.2, 1.0, 3) * 0.05 * m
     principal = np.minimum(principal, (principal.sum() - principal) * 0.999)  # triangle inequality
@@ -214,7 +219,7 @@ def load(name_or_path: str | Path, **options) -> Model:
         try:
             return BUILTIN[key](**options)
         except TypeError as e:
-            raise ModelError(f"robot {key!r} does not take options {sorted(options)}: {e}") from None
+            raise DataError(f"robot {key!r} does not take options {sorted(options)}: {e}") from None
     if key.startswith("chain") and key[5:].isdigit():
         return chain(int(key[5:]), **options)
     if key in SCENES:
@@ -228,7 +233,7 @@ def load(name_or_path: str | Path, **options) -> Model:
         from ..io.urdf import load_urdf
 
         return load_urdf(path, **options)
-    raise ModelError(suggest(key, list(BUILTIN) + list(SCENES) + ["chain<n>"], "robot or scene")
+    raise DataError(suggest(key, list(BUILTIN) + list(SCENES) + ["chain<n>"], "robot or scene")
                      + " (or give a URDF or MJCF path)")
 
 

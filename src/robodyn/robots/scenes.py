@@ -7,11 +7,16 @@ geometry, and the Panda pushing a box. Each is a plain Model (robodyn.Model.comb
 from __future__ import annotations
 
 import itertools
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..model.builder import ModelBuilder
 from ..model.model import Model
+
+if TYPE_CHECKING:
+    from robodyn.control.references import Reference
 
 
 def _placement(position=(0.0, 0.0, 0.0), rotation=None) -> np.ndarray:
@@ -22,7 +27,8 @@ def _placement(position=(0.0, 0.0, 0.0), rotation=None) -> np.ndarray:
     return T
 
 
-def free_box(name: str = "box", size=(0.1, 0.1, 0.1), mass: float = 1.0, position=(0.0, 0.0, 0.05),
+def free_box(name: str = "box", size: ArrayLike = (0.1, 0.1, 0.1), mass: float = 1.0,
+             position: ArrayLike = (0.0, 0.0, 0.05),
              friction: float = 1.0) -> Model:
     """A uniform box (full extents `size`, m; mass kg) on a free joint, starting at `position` (m)."""
     sx, sy, sz = size
@@ -38,7 +44,7 @@ def free_box(name: str = "box", size=(0.1, 0.1, 0.1), mass: float = 1.0, positio
     return b.build()
 
 
-def free_sphere(name: str = "ball", radius: float = 0.05, mass: float = 1.0, position=(0.0, 0.0, 0.05),
+def free_sphere(name: str = "ball", radius: float = 0.05, mass: float = 1.0, position: ArrayLike = (0.0, 0.0, 0.05),
                 friction: float = 1.0) -> Model:
     """A uniform sphere (radius m, mass kg) on a free joint, starting at `position` (m)."""
     b = ModelBuilder(name)
@@ -95,7 +101,8 @@ def panda_with_capsules(radius: float = 0.06, friction: float = 0.8) -> Model:
     return model
 
 
-def reach(model: Model, q, frame: str, position, down: bool = True, iterations: int = 100) -> np.ndarray:
+def reach(model: Model, q: ArrayLike, frame: str, position: ArrayLike, down: bool = True,
+          iterations: int = 100) -> np.ndarray:
     """Joint configuration near q putting `frame` at world `position` (m), its z axis pointing
     down when `down` (damped least squares; a model without free joints)."""
     from ..kinematics import frame_jacobian, frame_pose
@@ -122,7 +129,7 @@ def panda_push(box_mass: float = 1.0, friction: float = 0.5) -> Model:
     return scene.combined(ground(friction=friction))
 
 
-def panda_push_motion(duration: float = 2.8):
+def panda_push_motion(duration: float = 2.8) -> tuple[Model, Model, Reference, np.ndarray]:
     """The Panda pushing the box of `panda_push`: (scene, robot, reference, q0). The hand goes above
     the floor behind the box, down to 6 cm, then 0.24 m along +x (the box moves ~0.16 m)."""
     from ..control import via_points

@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .._plots import joint_grid, save_png
 
+if TYPE_CHECKING:
+    from robodyn.simulation.result import Trajectory
 
-def plot_trajectory(traj, out_dir: Path, prefix: str = "") -> list[Path]:
+
+def plot_trajectory(traj: Trajectory, out_dir: Path, prefix: str = "") -> list[Path]:
     """positions.png (q and q_des), error.png (q_des - q), torques.png, one panel per joint."""
     files = []
     n = traj.q_des.shape[1]
@@ -37,7 +41,7 @@ def plot_trajectory(traj, out_dir: Path, prefix: str = "") -> list[Path]:
     return files
 
 
-def plot_contacts(traj, out_dir: Path, prefix: str = "") -> list[Path]:
+def plot_contacts(traj: Trajectory, out_dir: Path, prefix: str = "") -> list[Path]:
     """contact_forces.png (total normal force per geometry pair over time) and penetration.png
     (histogram of the loaded contacts' penetration depth)."""
     import numpy as np

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import os
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._files import read_csv, read_npz, write_csv, write_npz
 from ..errors import DataError
@@ -36,7 +39,8 @@ class ContactRecord:
     body_names: tuple[str, ...] = ()  # "world" then the model's bodies
 
     @classmethod
-    def from_log(cls, log: Array, dt: float, geometry_names=(), geometry_bodies=(), body_names=()) -> "ContactRecord":
+    def from_log(cls, log: Array, dt: float, geometry_names: Sequence[str] = (), geometry_bodies: ArrayLike = (),
+                 body_names: Sequence[str] = ()) -> "ContactRecord":
         """From the compiled log's rows (robodyn.contact.stage LOG_* columns)."""
         step = log[:, 0].astype(np.int64)
         return cls(step, step * dt, log[:, 1:3].astype(np.int64), log[:, 3].astype(np.int64), log[:, 4:7],
@@ -215,7 +219,7 @@ class Trajectory:
             data.append(arr)
         return names, np.hstack(data)
 
-    def save(self, path) -> Path:
+    def save(self, path: str | os.PathLike) -> Path:
         """Write .npz or .csv (named columns t, q_<joint>, dq_, ddq_, tau_, q_des_, ...), atomically."""
         path = Path(path)
         if path.suffix == ".npz":
@@ -229,7 +233,7 @@ class Trajectory:
         raise DataError(f"trajectory files are .npz or .csv, got {str(path)!r}")
 
     @classmethod
-    def load(cls, path) -> "Trajectory":
+    def load(cls, path: str | os.PathLike) -> "Trajectory":
         path = Path(path)
         if not path.is_file():
             raise DataError(f"trajectory file not found: {str(path)!r}")
@@ -261,7 +265,7 @@ class Trajectory:
                    tuple(str(n) for n in z["joint_names"]), str(z["controller"]), {}, conf, contacts)
 
     # ------------------------------------------------------------------ plots
-    def plot(self, out_dir, prefix: str = "") -> list[Path]:
+    def plot(self, out_dir: str | os.PathLike, prefix: str = "") -> list[Path]:
         """PNG plots per joint: position vs desired, tracking error, torque. Returns the files."""
         from .plots import plot_contacts, plot_trajectory
 

@@ -5,6 +5,11 @@ Integrators: "semi-implicit-euler" (symplectic: v += dt qdd, then q moves with t
 Euler with the joint viscous damping taken implicitly, (M + dt D) qdd = tau - h - D v, stable
 for stiff damping; MuJoCo's implicit damping does the same).
 
+Joint terms follow inverse_dynamics' convention: the plant is the rigid body with its armature
+by default, and the model's joint friction (URDF damping and friction) acts only with
+``friction=True`` (pass it to simulate the real plant; "implicit-damping" then takes the viscous
+part implicitly); ``armature=False`` drops the rotor inertia.
+
 Joint position limits: "clamp" (default) stops a joint at its limit like an inelastic hard
 stop (position clamped, velocity into the limit zeroed); "error" stops the simulation with a
 SimulationError; "ignore" lets joints pass. Torques saturate at the model's effort limits
@@ -211,11 +216,13 @@ def _contact_setup(model: Model, contact, integrator: str, dt: float, q0: Array,
 def simulate(model: Model, controller: Controller | Callable | None = None, q0=None, v0=None,
              duration: float = 1.0, dt: float = 1e-3, *, integrator: str = "semi-implicit-euler",
              reference: Reference | None = None, control_dt: float | None = None, noise: SensorNoise | None = None,
-             position_limits: str = "clamp", torque_limits=True, friction: bool = True, armature: bool = True,
+             position_limits: str = "clamp", torque_limits=True, friction: bool = False, armature: bool = True,
              contact: SoftContact | RigidContact | None = None, progress: Callable[[float], None] | None = None) -> Trajectory:
     """Simulate `model` from (q0, v0) for `duration` s with physics step `dt` s (see module doc).
 
     q0 defaults to the model's initial configuration (an MJCF file's initial pose, else neutral).
+    friction: the model's joint friction acts on the plant (off by default: rigid body plus
+    armature, as in inverse_dynamics and forward_dynamics).
     """
     duration, dt = positive("duration", duration), positive("dt", dt)
     if integrator not in INTEGRATORS:
