@@ -105,6 +105,11 @@ def test_ols_recovers_well_excited_base_parameters(simulated):
     z = err / res.std
     assert np.mean(np.abs(z) < 3.0) > 0.9
     assert 0.3 < np.sqrt(np.mean(z**2)) < 3.0
+    # the full covariance: its diagonal is the reported variance, and the errors whiten with it
+    np.testing.assert_allclose(np.sqrt(np.diag(res.covariance)), res.std, rtol=1e-12)
+    np.testing.assert_allclose(np.diag(res.correlation), 1.0, rtol=1e-12)
+    whitened = np.linalg.solve(np.linalg.cholesky(res.covariance), err)
+    assert 0.3 < np.sqrt(np.mean(whitened**2)) < 3.0
     # friction, recovered too
     for j, name in enumerate(model.joint_names):
         assert abs(res.friction[name]["coulomb"] - plant.coulomb[j]) < 0.05
@@ -191,6 +196,8 @@ def test_shared_panda_log_end_to_end(tmp_path):
     assert len(params["base_parameters"]) == 64 and params["physically_consistent"] is True
     assert set(params["friction"]["panda_joint3"]) == {"viscous", "coulomb", "offset"}
     assert len(params["standard_parameters"]) == 70
+    cov = np.array(params["base_parameter_covariance"])
+    assert cov.shape == (64, 64) and np.allclose(cov, cov.T)
     model = robodyn.Model.from_urdf(tmp_path / "model.urdf")
     np.testing.assert_allclose(model.inertial_parameters(), params["standard_parameters"], rtol=1e-9, atol=1e-12)
     assert "## Base parameters" in (tmp_path / "report.md").read_text()

@@ -232,3 +232,21 @@ def test_bootstrap_interval_shrinks_with_more_blocks():
         _, ci, _, _ = sobol_indices(f(A), f(B), AB, bootstrap=200)
         widths.append(ci[1, 0] - ci[0, 0])
     assert widths[1] < 0.5 * widths[0]
+
+
+def test_widened_spec_is_recorded_as_widened():
+    """Workers and replays rebuild a spec from its recorded TOML: the widened family must be in it."""
+    from robodyn.randomisation import parse_spec
+
+    spec = spec_from_dict({"mass.*": {"distribution": "uniform", "low": 0.9, "high": 1.1, "mode": "scale"},
+                           "latency": {"distribution": "choice", "values": [0, 1, 2]}}, seed=3)
+    wide = spec.widened(2.0)
+    again = parse_spec(wide.source)
+    assert again.seed == wide.seed != spec.seed
+    for p, q in zip(wide.parameters, again.parameters):
+        assert p.name == q.name and p.mode == q.mode
+        assert p.distribution.kind == q.distribution.kind
+        for k, v in p.distribution.args.items():
+            np.testing.assert_allclose(np.asarray(v, float), np.asarray(q.distribution.args[k], float))
+    low, high = again.parameters[0].distribution.args["low"], again.parameters[0].distribution.args["high"]
+    assert (low, high) == pytest.approx((0.8, 1.2))

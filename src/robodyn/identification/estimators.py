@@ -214,6 +214,19 @@ class IdentificationResult:
     standard: Array | None = None  # full parameter vector (base.names order) when physically consistent
     warnings: list = field(default_factory=list)
     noise_correlation: float = 1.0  # variance inflation for correlated residuals, included in std
+    # (r, r) covariance of phi_b: noise_correlation * sigma^2 * (W^T W)^-1 of the (weighted) data, so
+    # std = sqrt(diag(covariance)). For the regularised and physically consistent fits it is the same
+    # least-squares covariance of the data, evaluated with that fit's residual variance (the prior and
+    # the constraints are not in it: it is the spread the data alone allow).
+    covariance: Array | None = None
+
+    @property
+    def correlation(self) -> Array | None:
+        """(r, r) correlation matrix of the base parameters (None without a covariance)."""
+        if self.covariance is None:
+            return None
+        d = np.sqrt(np.maximum(np.diag(self.covariance), 1e-300))
+        return self.covariance / np.outer(d, d)
 
     @property
     def relative_std(self) -> Array:
@@ -346,6 +359,7 @@ class Estimator:
         inflation = self._inflation(samples, phi_b)
         Rinv = scipy.linalg.solve_triangular(prob.R + np.eye(p) * rank_tol * (s[-1] <= rank_tol), np.eye(p))
         std = np.sqrt(inflation * sigma2 * np.sum(Rinv**2, axis=1))
+        covariance = inflation * sigma2 * (Rinv @ Rinv.T)  # (R^T R)^-1 = R^-1 R^-T; its diagonal is std^2
         rel = rms_j / torque_scale(samples.tau)
         if cond > 1e4:
             notes.append(f"condition number {cond:.3g}: the data excite some parameters poorly")
@@ -356,7 +370,7 @@ class Estimator:
         for note in notes:
             warnings.warn(note, IdentificationWarning, stacklevel=2)
         self.result_ = IdentificationResult(self.method, self.model, self.base, phi_b, std, cond, rms_j, rel,
-                                            len(samples), standard, notes, inflation)
+                                            len(samples), standard, notes, inflation, covariance)
         return self
 
     def _inflation(self, samples: Samples, phi_b: Array, max_samples: int = 50_000) -> float:

@@ -119,6 +119,15 @@ class Distribution:
             a["values"] = [low(c + factor * (v - c)) for v in a["values"]]
         return Distribution(self.kind, a)
 
+    def entry(self, mode: str | None = None) -> dict:
+        """The spec table of this distribution ({distribution, its arguments, mode})."""
+        out = {"distribution": self.kind, **{k: self.args[k] for k in _KEYS[self.kind]}}
+        if self.kind == "choice":
+            out["weights"] = list(self.args["weights"])
+        if mode is not None:
+            out["mode"] = mode
+        return out
+
     def describe(self) -> str:
         a = self.args
         if self.kind == "choice":
@@ -157,10 +166,13 @@ class Spec:
         return [p.name for p in self.parameters]
 
     def widened(self, factor: float, seed: int | None = None) -> "Spec":
-        """A wider family (every spread x factor) with another seed: held-out worlds outside this one."""
-        params = tuple(replace(p, distribution=p.distribution.widened(factor)) for p in self.parameters)
-        return replace(self, parameters=params, seed=self.seed + 1_000_003 if seed is None else seed,
-                       source=self.source + f"\n# widened x{factor:g}\n")
+        """A wider family (every spread x factor) with another seed: held-out worlds outside this one.
+        Its TOML is written anew, so that workers and replays, which read the recorded text, see the
+        widened family too."""
+        params = {p.name: p.distribution.widened(factor).entry(p.mode) for p in self.parameters}
+        wide = spec_from_dict(params, seed=self.seed + 1_000_003 if seed is None else seed, design=self.design,
+                              scenario=self.scenario)
+        return replace(wide, source=f"# widened x{factor:g} from {self.path}\n" + wide.source, path=self.path)
 
 
 def _line(text: str, key: str) -> int | None:
