@@ -21,6 +21,12 @@ one). MuJoCo's loop: the fastest of a Python loop over mj_step, mj_step(nstep=n)
 mujoco.rollout (a C loop that also records the state every step, as robodyn's run records q, v, a
 and tau); all three are printed.
 
+Rigid table: RigidContact() (solver "ncp", tolerance 1e-10 m/s) on the same scenes, each beside
+MuJoCo elliptic and default in the same run, with the max NCP residual, the share of steps that
+converged, sweeps per step and penetration; plus the Panda pushing the box under computed torque
+(robots.scenes.panda_push_motion; MuJoCo's figure there is the same scene passive). The rigid
+solver is not run on the pile: it stalls there (see the table).
+
 Steady state: robodyn's call also runs setup (packing the scene, the stability advisor, output
 arrays): its median time for a 1-step run is subtracted and printed. Medians of `repeat` runs.
 Contact counts and the sanity figures come from one more run per side (robodyn with the contact
@@ -110,12 +116,13 @@ def robodyn_side(model, q0, duration, repeat, law, dt=DT):
     n = int(round(duration / dt))
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # the advisor must not warn: dt is stable
-        run = lambda steps: robodyn.simulate(model, None, q0, None, steps * dt, dt, contact=law)  # noqa: E731
+        run = lambda steps: robodyn.simulate(model, None, q0, None, steps * dt, dt, contact=law,  # noqa: E731
+                                             friction=True)  # joint damping as in MuJoCo
         t_full = _timed(lambda: run(n), repeat)
         t_setup = _timed(lambda: run(1), repeat)
     rate = n / max(t_full - t_setup, 1e-12)
     traj = robodyn.simulate(model, None, q0, None, duration, dt, contact=SoftContact(
-        stiffness=law.stiffness, damping=law.damping))
+        stiffness=law.stiffness, damping=law.damping), friction=True)
     c = traj.contacts
     last = c.step.max() if len(c) else -1
     final = c.step == last
@@ -174,14 +181,20 @@ def mujoco_stats(m, qpos0, n):
     return dict(contacts=ncon / n, penetration=max(final, 0.0), max_penetration=deepest, pos=pos)
 
 
-def rigid_side(model, q0, duration, repeat, dt=DT):
+#: scenes the rigid solver is not run on, and why
+RIGID_SKIP = {"box_pile": "not run: Gauss-Seidel stalls once the boxes land (2 steps/s, 38 % of steps converged "
+                          "in a 1 s trial); a Newton-type NCP solver is the open work"}
+
+
+def rigid_side(model, q0, duration, repeat, dt=DT, controller=None, reference=None):
     """steps/s of RigidContact (ncp) at dt, its residuals and sweeps, and a soft run's steps/s at the same
     dt (detection + cheap forces: the difference is the Delassus assembly and the solver)."""
     n = int(round(duration / dt))
     law = robodyn.RigidContact(record=False)
+    kw = {} if reference is None else {"reference": reference}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        run = lambda steps, c=law: robodyn.simulate(model, None, q0, None, steps * dt, dt, contact=c)  # noqa: E731
+        run = lambda steps, c=law: robodyn.simulate(model, controller, q0, None, steps * dt, dt, contact=c, **kw)  # noqa: E731
         t_full, t_setup = _timed(lambda: run(n), repeat), _timed(lambda: run(1), repeat)
         soft = SoftContact(stiffness=1e3, damping=10.0, record=False)  # any law: only the stage cost matters
         t_soft = _timed(lambda: run(n, soft), repeat) - _timed(lambda: run(1, soft), repeat)
@@ -189,7 +202,33 @@ def rigid_side(model, q0, duration, repeat, dt=DT):
     s = traj.solver
     return dict(rate=n / max(t_full - t_setup, 1e-12), soft_rate=n / max(t_soft, 1e-12), residual=s.residual.max(),
                 converged=s.converged.mean(), sweeps=s.iterations.mean(), sweeps_max=s.iterations.max(),
-                contacts=s.contacts.mean(), penetration=s.penetration.max())
+                contacts=s.contacts.mean(), penetration=s.penetration.max(), duration=duration)
+
+
+def rigid_motion_row(repeat: int):
+    """The Panda pushing the box under computed torque (robots.scenes.panda_push_motion, omega 30),
+    2.8 s, against MuJoCo running the same scene passive from the same q0 (MuJoCo has no computed-torque
+    loop here; its passive rate bounds its controlled one from above)."""
+    from robodyn.control import ComputedTorque
+
+    scene, robot, ref, q0 = scenes.panda_push_motion()
+    ctrl = ComputedTorque.from_bandwidth(robot, omega=30.0)
+    rg = rigid_side(scene, q0, 2.8, repeat, controller=ctrl, reference=ref)
+    m = mujoco.MjModel.from_xml_string(scene.to_mjcf())
+    m.opt.timestep = DT
+    n = int(round(2.8 / DT))
+    qpos = mujoco_qpos(scene, q0)
+    mj = mujoco_loops(m, qpos, n, repeat)
+    best = max(mj, key=mj.get)
+    m.opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    return rg, mj[best], mujoco_loops(m, qpos, n, repeat)[best]
+
+
+def rigid_row(name, rg, mj_default, mj_elliptic):
+    return [name, f"{rg['duration']:g}", f"{rg['rate']:,.0f}", f"{mj_elliptic:,.0f}", f"{rg['rate'] / mj_elliptic:.2f}",
+            f"{mj_default:,.0f}", f"{rg['rate'] / mj_default:.2f}", f"{rg['soft_rate']:,.0f}",
+            f"{rg['residual']:.1e}", f"{100 * rg['converged']:.1f}", f"{rg['sweeps']:.1f} / {rg['sweeps_max']}",
+            f"{rg['contacts']:.1f}", f"{rg['penetration'] * 1e6:.3g}"]
 
 
 def main() -> None:
@@ -226,13 +265,15 @@ def main() -> None:
                              f"{st_elliptic['contacts']:.2f}", f"{rd['penetration'] * 1e3:.3f}",
                              f"{st['penetration'] * 1e3:.3f}", f"{rd['max_penetration'] * 1e3:.2f}",
                              f"{st['max_penetration'] * 1e3:.2f}"])
-        rg = rigid_side(model, q0, duration, args.repeat)
-        rigid_rows.append([name, f"{rg['rate']:,.0f}", f"{mj_elliptic:,.0f}", f"{rg['rate'] / mj_elliptic:.2f}",
-                           f"{rg['soft_rate']:,.0f}", f"{rg['residual']:.1e}", f"{100 * rg['converged']:.1f}",
-                           f"{rg['sweeps']:.1f} / {rg['sweeps_max']}", f"{rg['contacts']:.1f}",
-                           f"{rg['penetration'] * 1e6:.3g}"])
+        if name in RIGID_SKIP:
+            rigid_rows.append([name, RIGID_SKIP[name]] + ["-"] * 11)
+        else:
+            rg = rigid_side(model, q0, duration, args.repeat)
+            rigid_rows.append(rigid_row(name, rg, mj[best], mj_elliptic))
         label, fmt = SANITY[name]
         sanity_rows.append([name, label, fmt(rd["pos"]), fmt(st["pos"]), fmt(st_elliptic["pos"])])
+    rg, mj_default, mj_elliptic = rigid_motion_row(args.repeat)
+    rigid_rows.append(rigid_row("panda_push_motion (computed torque; MuJoCo passive)", rg, mj_default, mj_elliptic))
     print(f"machine: {machine()}")
     print(f"dt = {DT * 1e3:g} ms; robodyn soft contact (spring-damper, stiction friction) with the stiffest k whose "
           f"advisor allows 2 ms, b = 0.5 sqrt(k); semi-implicit Euler; median of {args.repeat} runs, one thread\n")
@@ -253,9 +294,10 @@ def main() -> None:
     print("\nRigid contact (RigidContact(), solver 'ncp', tolerance 1e-10 m/s) at dt = 2 ms against MuJoCo elliptic; "
           "soft steps/s = the same run's detection and cheap forces (the rigid - soft gap is Delassus assembly "
           "and solver)\n")
-    print(markdown_table(["scene", "rigid steps/s", "MuJoCo elliptic steps/s", "ratio", "soft steps/s (same dt)",
-                          "max NCP residual m/s", "steps converged %", "sweeps mean / max", "contacts / step",
-                          "max penetration um"], rigid_rows))
+    print(markdown_table(["scene", "rigid simulated s", "rigid steps/s", "MuJoCo elliptic steps/s", "ratio",
+                          "MuJoCo default steps/s", "ratio", "soft steps/s (same dt)",
+                          "max NCP residual m/s", "steps converged %", "sweeps mean / max (+1 per direct solve)",
+                          "contacts / step", "max penetration um"], rigid_rows))
     print("\nSanity at the end of the run\n")
     print(markdown_table(["scene", "figure", "robodyn", "MuJoCo default", "MuJoCo elliptic"], sanity_rows))
 
