@@ -132,7 +132,7 @@ class Scenario:
         try:
             traj = simulate(plant, ctrl, world.q0, world.v0, world.duration, world.dt, reference=ref,
                             control_dt=world.control_dt, noise=world.noise, torque_limits=limits,
-                            contact=world.contact_law(), friction=True)
+                            contact=world.contact_law(), friction=True, advise=False)  # the family checked dt
         except SimulationError as e:
             return e.result, True
         if traj.meta.get("interrupted"):  # simulate returns a partial run on Ctrl-C; a sweep stops

@@ -188,8 +188,10 @@ def _python_torque(model: Model, controller, name: str, step: int, dt: float, qm
     return tau
 
 
-def _contact_setup(model: Model, contact, integrator: str, dt: float, q0: Array, record: bool):
-    """(ContactScene, packed geometry ids) after the checks and the stability advice."""
+def _contact_setup(model: Model, contact, integrator: str, dt: float, q0: Array, record: bool,
+                   advise_first: bool = True):
+    """(ContactScene, packed geometry ids) after the checks and (unless the caller checked the step
+    already: `advise_first` False) the stability advice."""
     if contact is None:
         return pack_scene(model, None)
     if not isinstance(contact, (SoftContact, RigidContact)):
@@ -203,7 +205,7 @@ def _contact_setup(model: Model, contact, integrator: str, dt: float, q0: Array,
     if bad:
         raise DataError(f"model {model.name!r}: no collision test for the geometry pairs {', '.join(bad[:4])}"
                         f"{' ...' if len(bad) > 4 else ''}; exclude them (Model.with_contact_exclusion) or change a shape")
-    if isinstance(contact, RigidContact):
+    if isinstance(contact, RigidContact) or not advise_first:
         return scene, ids
     from ..contact.advisor import advise
 
@@ -217,10 +219,13 @@ def simulate(model: Model, controller: Controller | Callable | None = None, q0=N
              duration: float = 1.0, dt: float = 1e-3, *, integrator: str = "semi-implicit-euler",
              reference: Reference | None = None, control_dt: float | None = None, noise: SensorNoise | None = None,
              position_limits: str = "clamp", torque_limits=True, friction: bool = False, armature: bool = True,
-             contact: SoftContact | RigidContact | None = None, progress: Callable[[float], None] | None = None) -> Trajectory:
+             contact: SoftContact | RigidContact | None = None, progress: Callable[[float], None] | None = None,
+             advise: bool = True) -> Trajectory:
     """Simulate `model` from (q0, v0) for `duration` s with physics step `dt` s (see module doc).
 
     q0 defaults to the model's initial configuration (an MJCF file's initial pose, else neutral).
+    advise: run the soft contact's stability advisor first (False when the caller has checked the
+    step for a whole family of runs, as a randomisation sweep does).
     friction: the model's joint friction acts on the plant (off by default: rigid body plus
     armature, as in inverse_dynamics and forward_dynamics).
     """
@@ -256,7 +261,7 @@ def simulate(model: Model, controller: Controller | Callable | None = None, q0=N
     tau_limit = _torque_limits(model, torque_limits)
     pmf, pmi, pterms = _plant_buffers(model, dt, integrator == "implicit-damping", friction, armature)
     law, builtin, name = _controller(model, controller, pmf, pmi, tau_limit, control_every, dt)
-    scene, geometry_ids = _contact_setup(model, contact, integrator, dt, q0, True)
+    scene, geometry_ids = _contact_setup(model, contact, integrator, dt, q0, True, advise)
 
     plant = sp.Plant(pmf, pmi, pterms, model.lower, model.upper, tau_limit, LIMITS[position_limits],
                      INTEGRATORS[integrator], dt)
