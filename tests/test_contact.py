@@ -12,24 +12,20 @@ from scipy.spatial.transform import Rotation
 
 import robodyn
 from robodyn.contact import advise, contact_jacobian, detect_contacts, stable_step
-from robodyn.robots.scenes import free_box, free_sphere, ground, panda_push, panda_with_capsules, reach
+from robodyn.robots.scenes import (
+    free_box,
+    free_sphere,
+    ground,
+    incline_rotation,
+    on_incline,
+    panda_push,
+    panda_with_capsules,
+    reach,
+)
 
 G = 9.81
 
 
-def incline(theta: float) -> np.ndarray:
-    """Rotation of the ground tilted by theta about y (downhill +x)."""
-    c, s = np.cos(theta), np.sin(theta)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-
-
-def on_incline(model, theta, height):
-    """Initial configuration of a scene's single free body resting at `height` above the tilted plane."""
-    R = incline(theta)
-    q = model.initial_configuration()
-    q[:3] = R @ np.array([0.0, 0.0, height])
-    q[3:7] = Rotation.from_matrix(R).as_quat()
-    return q
 
 
 def quiet_simulate(*args, **kw):
@@ -86,7 +82,7 @@ def test_sphere_rolls_down_an_incline_at_five_sevenths_g_sin_theta():
     q0 = on_incline(scene, theta, r - G * np.cos(theta) / k)
     q0[3:7] = (0, 0, 0, 1)
     traj = quiet_simulate(scene, None, q0, None, 0.8, 2e-4, contact=robodyn.SoftContact(stiffness=k, damping=200.0))
-    downhill = incline(theta) @ np.array([1.0, 0.0, 0.0])
+    downhill = incline_rotation(theta) @ np.array([1.0, 0.0, 0.0])
     d = traj.q[:, :3] @ downhill
     sel = traj.t > 0.1
     a = 2 * np.polyfit(traj.t[sel], d[sel], 2)[0]

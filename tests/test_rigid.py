@@ -12,22 +12,11 @@ from scipy.spatial.transform import Rotation
 import robodyn
 from robodyn.contact import ContactSolverWarning, PainleveWarning, RigidContact
 from robodyn.model.builder import ModelBuilder
-from robodyn.robots.scenes import free_box, free_sphere, ground
+from robodyn.robots.scenes import free_box, free_sphere, ground, incline_rotation, on_incline
 
 G = 9.81
 
 
-def incline(theta: float) -> np.ndarray:
-    c, s = np.cos(theta), np.sin(theta)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-
-
-def on_incline(model, theta, height):
-    R = incline(theta)
-    q = model.initial_configuration()
-    q[:3] = R @ np.array([0.0, 0.0, height])
-    q[3:7] = Rotation.from_matrix(R).as_quat()
-    return q
 
 
 def quiet(*args, **kw):
@@ -70,7 +59,7 @@ def test_block_slides_down_an_incline_at_g_sin_minus_mu_cos():
     scene = free_box(friction=mu).combined(ground(friction=mu, incline=theta))
     q0 = on_incline(scene, theta, 0.05)
     traj = quiet(scene, None, q0, None, 1.0, 1e-3, contact=RigidContact())
-    downhill = incline(theta) @ np.array([1.0, 0.0, 0.0])
+    downhill = incline_rotation(theta) @ np.array([1.0, 0.0, 0.0])
     speed = traj.v[:, :3] @ np.array([1.0, 0.0, 0.0])  # body frame x = downhill
     a = np.polyfit(traj.t[10:], speed[10:], 1)[0]
     expected = G * (np.sin(theta) - mu * np.cos(theta))  # 2.356 m/s^2
@@ -102,7 +91,7 @@ def test_sphere_rolls_down_an_incline_at_five_sevenths_g_sin_theta():
     q0 = on_incline(scene, theta, r)
     q0[3:7] = (0, 0, 0, 1)
     traj = quiet(scene, None, q0, None, 0.8, 1e-3, contact=RigidContact())
-    d = traj.q[:, :3] @ (incline(theta) @ np.array([1.0, 0.0, 0.0]))
+    d = traj.q[:, :3] @ (incline_rotation(theta) @ np.array([1.0, 0.0, 0.0]))
     a = 2 * np.polyfit(traj.t, d, 2)[0]
     assert abs(a - 5 / 7 * G * np.sin(theta)) < 1e-3 * (5 / 7 * G * np.sin(theta))
     w = np.linalg.norm(traj.v[-1, 3:])

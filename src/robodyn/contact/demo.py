@@ -7,22 +7,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ..robots.scenes import free_box, ground, panda_push_motion
+from ..robots.scenes import free_box, ground, on_incline, panda_push_motion
 from ..simulation import simulate
 from .advisor import advise
 from .soft import SoftContact
 
 G = 9.81
-
-
-def _incline_start(scene, theta: float, height: float) -> np.ndarray:
-    from scipy.spatial.transform import Rotation
-
-    c, s = np.cos(theta), np.sin(theta)
-    R = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-    q = scene.initial_configuration()
-    q[:3], q[3:7] = R @ [0.0, 0.0, height], Rotation.from_matrix(R).as_quat()
-    return q
 
 
 def run_contact_demo(out_dir: str) -> str:
@@ -45,7 +35,7 @@ def run_contact_demo(out_dir: str) -> str:
 
     theta = np.radians(15.0)
     slope = free_box(friction=0.5).combined(ground(friction=0.5, incline=theta))
-    rest = simulate(slope, None, _incline_start(slope, theta, 0.05 - G * np.cos(theta) / (4 * k)), None, 10.5, 1e-3,
+    rest = simulate(slope, None, on_incline(slope, theta, 0.05 - G * np.cos(theta) / (4 * k)), None, 10.5, 1e-3,
                     contact=law)
     settled = rest.t.searchsorted(0.5)
     drift = np.linalg.norm(rest.q[-1, :3] - rest.q[settled, :3])

@@ -39,21 +39,6 @@ class Row:
     rate: float
 
 
-def _incline(theta):
-    c, s = np.cos(theta), np.sin(theta)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-
-
-def _on_incline(model, theta, height):
-    from scipy.spatial.transform import Rotation
-
-    R = _incline(theta)
-    q = model.initial_configuration()
-    q[:3] = R @ np.array([0.0, 0.0, height])
-    q[3:7] = Rotation.from_matrix(R).as_quat()
-    return q
-
-
 def _world_velocity(traj):
     from scipy.spatial.transform import Rotation
 
@@ -142,7 +127,7 @@ def _rel(x, ref):
 def suite(include_mujoco: bool = True, quick: bool = False) -> list[Row]:
     """Every case on every engine (MuJoCo when importable and `include_mujoco`); `quick` shortens
     the 10 s cases to 2 s."""
-    from ..robots.scenes import free_box, free_sphere, ground
+    from ..robots.scenes import free_box, free_sphere, ground, incline_rotation, on_incline
 
     try:
         import mujoco  # noqa: F401
@@ -155,7 +140,7 @@ def suite(include_mujoco: bool = True, quick: bool = False) -> list[Row]:
         # 1. incline, sticking
         theta, mu = np.radians(15.0), 0.5
         scene = free_box(friction=mu).combined(ground(friction=mu, incline=theta))
-        q0 = _on_incline(scene, theta, 0.05 - (G * np.cos(theta) / 2e5 if name.startswith("soft") else 0.0))
+        q0 = on_incline(scene, theta, 0.05 - (G * np.cos(theta) / 2e5 if name.startswith("soft") else 0.0))
         r = _run(engine, scene, q0, None, long + 0.5, 1e-3)
         k0 = int(round(0.5 / 1e-3))
         drift = np.linalg.norm(r.q[-1, :3] - r.q[k0, :3])
@@ -164,7 +149,7 @@ def suite(include_mujoco: bool = True, quick: bool = False) -> list[Row]:
         # 2. incline, sliding
         theta, mu = np.radians(30.0), 0.3
         scene = free_box(friction=mu).combined(ground(friction=mu, incline=theta))
-        q0 = _on_incline(scene, theta, 0.05 - (G * np.cos(theta) / 2e5 if name.startswith("soft") else 0.0))
+        q0 = on_incline(scene, theta, 0.05 - (G * np.cos(theta) / 2e5 if name.startswith("soft") else 0.0))
         r = _run(engine, scene, q0, None, 1.0, 1e-3)
         expected = G * (np.sin(theta) - mu * np.cos(theta))
         a = np.polyfit(r.t[100:], r.v[100:, 0], 1)[0]
@@ -195,10 +180,10 @@ def suite(include_mujoco: bool = True, quick: bool = False) -> list[Row]:
         # 4. sphere rolling down an incline
         theta, rad = np.radians(20.0), 0.05
         scene = free_sphere(radius=rad, friction=0.8).combined(ground(friction=0.8, incline=theta))
-        q0 = _on_incline(scene, theta, rad - (G * np.cos(theta) / 5e4 if name.startswith("soft") else 0.0))
+        q0 = on_incline(scene, theta, rad - (G * np.cos(theta) / 5e4 if name.startswith("soft") else 0.0))
         q0[3:7] = (0, 0, 0, 1)
         r = _run(engine, scene, q0, None, 0.8, 1e-3)
-        d = r.q[:, :3] @ (_incline(theta) @ np.array([1.0, 0.0, 0.0]))
+        d = r.q[:, :3] @ (incline_rotation(theta) @ np.array([1.0, 0.0, 0.0]))
         sel = r.t > 0.1
         a = 2 * np.polyfit(r.t[sel], d[sel], 2)[0]
         expected = 5 / 7 * G * np.sin(theta)

@@ -58,10 +58,27 @@ def free_sphere(name: str = "ball", radius: float = 0.05, mass: float = 1.0, pos
     return b.build()
 
 
+def incline_rotation(theta: float) -> np.ndarray:
+    """(3, 3) rotation by theta (rad) about the world y axis: the frame of a ground tilted downhill +x."""
+    c, s = np.cos(theta), np.sin(theta)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def on_incline(model: Model, theta: float, height: float) -> np.ndarray:
+    """Initial configuration of a scene whose first joint is a free body, placed `height` (m) above
+    a ground tilted by theta (rad), aligned with it."""
+    from scipy.spatial.transform import Rotation
+
+    R = incline_rotation(theta)
+    q = model.initial_configuration()
+    q[:3] = R @ np.array([0.0, 0.0, height])
+    q[3:7] = Rotation.from_matrix(R).as_quat()
+    return q
+
+
 def ground(friction: float = 1.0, incline: float = 0.0, name: str = "ground") -> Model:
     """A static half-space z <= 0, tilted by `incline` (rad) about the world y axis (downhill +x)."""
-    c, s = np.cos(incline), np.sin(incline)
-    R = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+    R = incline_rotation(incline)
     b = ModelBuilder(name)
     b.add_link("world")
     b.add_geometry("world", "plane", _placement(rotation=R), (), name=name, friction=friction)
