@@ -294,9 +294,9 @@ def _box_corner(R, p, h, k):
 
 
 @jit
-def _plane_box(Ra, pa, sb, Rb, pb, margin, out, row):
-    """The (up to) 4 deepest box corners below the margin, deepest first; feature = corner."""
-    n = _zaxis(Ra)
+def _deepest_four(n, pa, pts, margin, out, row):
+    """Contacts of the (up to) 4 of 8 candidate points `pts` deepest below the plane (normal n through
+    pa) and below the margin, deepest first; feature = the point's index."""
     used = 0
     count = 0
     for _ in range(4):
@@ -304,16 +304,24 @@ def _plane_box(Ra, pa, sb, Rb, pb, margin, out, row):
         for k in range(8):
             if used & (1 << k):
                 continue
-            g = dot(sub(_box_corner(Rb, pb, sb, k), pa), n)
+            g = dot(sub(pts[k], pa), n)
             if g < best:
                 best, kb = g, k
         if kb < 0:
             break
         used |= 1 << kb
-        c = _box_corner(Rb, pb, sb, kb)
-        _put(out, row + count, sub(c, scale(n, best)), n, best, float(kb))
+        _put(out, row + count, sub(pts[kb], scale(n, best)), n, best, float(kb))
         count += 1
     return count
+
+
+@jit
+def _plane_box(Ra, pa, sb, Rb, pb, margin, out, row):
+    """The (up to) 4 deepest box corners below the margin, deepest first; feature = corner."""
+    corners = (_box_corner(Rb, pb, sb, 0), _box_corner(Rb, pb, sb, 1), _box_corner(Rb, pb, sb, 2),
+               _box_corner(Rb, pb, sb, 3), _box_corner(Rb, pb, sb, 4), _box_corner(Rb, pb, sb, 5),
+               _box_corner(Rb, pb, sb, 6), _box_corner(Rb, pb, sb, 7))
+    return _deepest_four(_zaxis(Ra), pa, corners, margin, out, row)
 
 
 @jit
@@ -336,23 +344,11 @@ def _plane_cylinder(Ra, pa, sb, Rb, pb, margin, out, row):
     lu = math.sqrt(dot(u, u))
     e1 = scale(u, 1.0 / lu) if lu > 1e-3 else _xaxis(Rb)
     e2 = cross(a, e1)
-    used = 0
-    count = 0
-    for _ in range(4):
-        best, kb = margin, -1
-        for k in range(8):
-            if used & (1 << k):
-                continue
-            g = dot(sub(_cylinder_rim(a, e1, e2, pb, h, r, k), pa), n)
-            if g < best:
-                best, kb = g, k
-        if kb < 0:
-            break
-        used |= 1 << kb
-        x = _cylinder_rim(a, e1, e2, pb, h, r, kb)
-        _put(out, row + count, sub(x, scale(n, best)), n, best, float(kb))
-        count += 1
-    return count
+    rim = (_cylinder_rim(a, e1, e2, pb, h, r, 0), _cylinder_rim(a, e1, e2, pb, h, r, 1),
+           _cylinder_rim(a, e1, e2, pb, h, r, 2), _cylinder_rim(a, e1, e2, pb, h, r, 3),
+           _cylinder_rim(a, e1, e2, pb, h, r, 4), _cylinder_rim(a, e1, e2, pb, h, r, 5),
+           _cylinder_rim(a, e1, e2, pb, h, r, 6), _cylinder_rim(a, e1, e2, pb, h, r, 7))
+    return _deepest_four(n, pa, rim, margin, out, row)
 
 
 # ---------------------------------------------------------------- sphere and capsule pairs
