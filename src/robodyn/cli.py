@@ -190,30 +190,27 @@ def cmd_excite(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cutoff(value: str) -> float | str:
-    """argparse type of identify --cutoff: a positive frequency (Hz) or 'auto'."""
-    if value == "auto":
-        return value
-    try:
-        x = float(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a frequency in Hz or 'auto', got {value!r}") from None
-    if not (np.isfinite(x) and x > 0):
-        raise argparse.ArgumentTypeError(f"must be a positive frequency in Hz, got {value}")
-    return x
+def _number_or(keyword: str, noun: str, positive: bool) -> Callable[[str], float | str]:
+    """argparse type: `keyword` itself, or a finite number (a `noun`), positive (or >= 0 when not `positive`)."""
+    def parse(value: str) -> float | str:
+        if value == keyword:
+            return value
+        try:
+            x = float(value)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a {noun} or {keyword!r}, got {value!r}") from None
+        if not (np.isfinite(x) and (x > 0 if positive else x >= 0)):
+            sign = "positive" if positive else "non-negative"
+            raise argparse.ArgumentTypeError(f"must be a {sign} {noun}, got {value}")
+        return x
+
+    parse.__name__ = f"{noun} or {keyword!r}"
+    return parse
 
 
-def _strength(value: str) -> float | str:
-    """argparse type of identify --strength: a non-negative number or 'cv'."""
-    if value == "cv":
-        return value
-    try:
-        x = float(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number or 'cv', got {value!r}") from None
-    if not (np.isfinite(x) and x >= 0):
-        raise argparse.ArgumentTypeError(f"must be a non-negative number, got {value}")
-    return x
+#: identify --cutoff: a frequency (Hz) or 'auto'; --strength: a number >= 0 or 'cv'
+_cutoff = _number_or("auto", "frequency in Hz", positive=True)
+_strength = _number_or("cv", "number", positive=False)
 
 
 def cmd_identify(args: argparse.Namespace) -> int:
