@@ -243,7 +243,7 @@ def test_widened_spec_is_recorded_as_widened():
     wide = spec.widened(2.0)
     again = parse_spec(wide.source)
     assert again.seed == wide.seed != spec.seed
-    for p, q in zip(wide.parameters, again.parameters):
+    for p, q in zip(wide.parameters, again.parameters, strict=True):
         assert p.name == q.name and p.mode == q.mode
         assert p.distribution.kind == q.distribution.kind
         for k, v in p.distribution.args.items():

@@ -25,11 +25,14 @@ def pyplot():
     return plt
 
 
-def joint_grid(n: int, panel_width: float = 3.6):
-    """A figure with one panel per joint, at most 4 per row: (fig, flat array of axes)."""
-    cols = min(n, 4)
+def joint_grid(n: int, panel_width: float = 3.6, *, per_row: int = 4, panel_height: float = 2.6,
+               sharex: bool = True):
+    """A figure with one panel per joint (or parameter), at most `per_row` per row: (fig, flat array
+    of axes); panels beyond n are switched off."""
+    cols = min(n, per_row)
     rows = int(np.ceil(n / cols))
-    fig, axes = pyplot().subplots(rows, cols, figsize=(panel_width * cols, 2.6 * rows), squeeze=False, sharex=True)
+    fig, axes = pyplot().subplots(rows, cols, figsize=(panel_width * cols, panel_height * rows), squeeze=False,
+                                  sharex=sharex)
     for ax in axes.ravel()[n:]:
         ax.axis("off")
     return fig, axes.ravel()

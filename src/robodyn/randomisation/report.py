@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from .._files import atomic_write_text
-from .._plots import pyplot, save_png
+from .._plots import joint_grid, pyplot, save_png
 from ..info import markdown_table
 from .analysis import Sensitivity, sensitivity, success_by_parameter
 from .sweep import SweepResult
@@ -35,31 +35,30 @@ def plot_distribution(result: SweepResult, path: Path) -> Path:
     return save_png(fig, path)
 
 
+def _parameter_grid(names: list[str]):
+    """One panel per parameter, three to a row, each with its own x axis."""
+    return joint_grid(max(len(names), 1), panel_width=4.0, per_row=3, panel_height=3.0, sharex=False)
+
+
 def plot_scatter(result: SweepResult, names: list[str], path: Path) -> Path:
-    n = max(len(names), 1)
-    cols = min(n, 3)
-    rows = -(-n // cols)
-    fig, axes = pyplot().subplots(rows, cols, figsize=(4 * cols, 3 * rows), squeeze=False)
+    fig, axes = _parameter_grid(names)
     m = result.metric
-    for ax, name in zip(axes.ravel(), names):
+    for ax, name in zip(axes, names):
         x = result.columns[name].astype(float)
         ok = np.isfinite(m)
         ax.scatter(x[ok & result.success], m[ok & result.success], s=6, c="tab:green")
         ax.scatter(x[ok & ~result.success], m[ok & ~result.success], s=6, c="tab:red")
         ax.set_xlabel(name, fontsize=8)
         ax.set_ylabel(result.meta["metric"], fontsize=8)
-    for ax in axes.ravel()[len(names):]:
+    for ax in axes[len(names):]:
         ax.axis("off")
     fig.tight_layout()
     return save_png(fig, path)
 
 
 def plot_success(result: SweepResult, names: list[str], path: Path) -> Path:
-    n = max(len(names), 1)
-    cols = min(n, 3)
-    rows = -(-n // cols)
-    fig, axes = pyplot().subplots(rows, cols, figsize=(4 * cols, 3 * rows), squeeze=False)
-    for ax, name in zip(axes.ravel(), names):
+    fig, axes = _parameter_grid(names)
+    for ax, name in zip(axes, names):
         bins = success_by_parameter(result, name)
         centres = [0.5 * (b.low + b.high) for b in bins]
         rate = np.array([b.rate for b in bins])
@@ -68,7 +67,7 @@ def plot_success(result: SweepResult, names: list[str], path: Path) -> Path:
         ax.set_ylim(-0.05, 1.05)
         ax.set_xlabel(name, fontsize=8)
         ax.set_ylabel("success rate", fontsize=8)
-    for ax in axes.ravel()[len(names):]:
+    for ax in axes[len(names):]:
         ax.axis("off")
     fig.tight_layout()
     return save_png(fig, path)
