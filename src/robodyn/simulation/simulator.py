@@ -188,8 +188,7 @@ def _python_torque(model: Model, controller, name: str, step: int, dt: float, qm
     return tau
 
 
-def _contact_setup(model: Model, contact, integrator: str, dt: float, q0: Array, record: bool,
-                   advise_first: bool = True):
+def _contact_setup(model: Model, contact, integrator: str, dt: float, q0: Array, advise_first: bool = True):
     """(ContactScene, packed geometry ids) after the checks and (unless the caller checked the step
     already: `advise_first` False) the stability advice."""
     if contact is None:
@@ -200,7 +199,7 @@ def _contact_setup(model: Model, contact, integrator: str, dt: float, q0: Array,
     if integrator == "rk4":
         raise DataError("contact runs with the semi-implicit Euler integrators ('semi-implicit-euler', "
                         "'implicit-damping'); rk4 is for free space")
-    scene, ids = pack_scene(model, contact.law_array(), record and contact.record, warn=True)
+    scene, ids = pack_scene(model, contact.law_array(), contact.record, warn=True)
     bad = unsupported_pairs(model, scene, ids)
     if bad:
         raise DataError(f"model {model.name!r}: no collision test for the geometry pairs {', '.join(bad[:4])}"
@@ -261,7 +260,7 @@ def simulate(model: Model, controller: Controller | Callable | None = None, q0=N
     tau_limit = _torque_limits(model, torque_limits)
     pmf, pmi, pterms = _plant_buffers(model, dt, integrator == "implicit-damping", friction, armature)
     law, builtin, name = _controller(model, controller, pmf, pmi, tau_limit, control_every, dt)
-    scene, geometry_ids = _contact_setup(model, contact, integrator, dt, q0, True, advise)
+    scene, geometry_ids = _contact_setup(model, contact, integrator, dt, q0, advise)
 
     plant = sp.Plant(pmf, pmi, pterms, model.lower, model.upper, tau_limit, LIMITS[position_limits],
                      INTEGRATORS[integrator], dt)
