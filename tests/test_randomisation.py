@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -172,7 +173,7 @@ def test_delayed_controller_without_latency_is_the_compiled_one():
     ctrl = Delayed(sc.controller(), sc.reference(world), world.q0, 7, 0, world.dt, world.duration)
     python = robodyn.simulate(world.plant, ctrl, world.q0, None, world.duration, world.dt, friction=True)
     np.testing.assert_allclose(python.q, compiled.q, atol=1e-12)
-    late = sc.run(world.__class__(**{**world.__dict__, "latency": 4}), {"omega": 200.0, "zeta": 0.4})
+    late = sc.run(dataclasses.replace(world, latency=4), {"omega": 200.0, "zeta": 0.4})
     assert late.metric > 5 * sc.run(world, {"omega": 200.0, "zeta": 0.4}).metric
 
 
@@ -250,3 +251,140 @@ def test_widened_spec_is_recorded_as_widened():
             np.testing.assert_allclose(np.asarray(v, float), np.asarray(q.distribution.args[k], float))
     low, high = again.parameters[0].distribution.args["low"], again.parameters[0].distribution.args["high"]
     assert (low, high) == pytest.approx((0.8, 1.2))
+
+
+# ------------------------------------------------------------------ patched models (the runner's fast path)
+@pytest.mark.parametrize("scene", ["panda", "incline"])
+def test_patched_model_is_the_repacked_model(scene):
+    """patched_model rewrites only the changed packed entries: the buffers must be those a full
+    Model.replace packs (so the fast path simulates the same plant)."""
+    from robodyn.randomisation.world import Payload, patched_model, with_point_payload
+
+    m = robodyn.load("panda") if scene == "panda" else get_scenario("incline")._nominal.model
+    rng = np.random.default_rng(3)
+    phi = m.inertial * rng.uniform(0.8, 1.2, (m.nbodies, 1))
+    joints = 0.0 if m.has_free_joint else 1.0  # a free joint has no friction or armature
+    viscous, armature = m.viscous + joints * rng.uniform(0, 0.1, m.nv), m.armature + joints * rng.uniform(0, 0.1, m.nv)
+    fast = patched_model(m, inertial=phi, viscous=viscous, armature=armature, gravity=[0.1, 0.0, -9.7])
+    full = m.replace(inertial=phi, viscous=viscous, armature=armature, gravity=[0.1, 0.0, -9.7])
+    for a, b in zip(fast._buffers, full._buffers, strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-15)
+    assert (fast._single_sample is None) == (full._single_sample is None) and fast.has_inertia == full.has_inertia
+    np.testing.assert_array_equal(fast.inertial, full.inertial)
+    assert m._buffers[0] is not fast._buffers[0] and not fast.inertial.flags.writeable
+    if scene == "panda":
+        q = m.random_configuration(seed=1)
+        np.testing.assert_allclose(robodyn.mass_matrix(fast, q), robodyn.mass_matrix(full, q), rtol=1e-12)
+        payload = Payload(m.frame_names[-1], 1.7, (0.01, -0.02, 0.05))
+        np.testing.assert_allclose(with_point_payload(m, payload)._buffers[0],
+                                   m.with_payload(payload.frame, payload.mass, payload.com)._buffers[0], atol=1e-14)
+
+
+# ------------------------------------------------------------------ geometry sizes and restitution
+def test_geometry_sizes_and_restitution_reach_the_world_and_bounds_are_checked():
+    spec = spec_from_dict({"geometry.box.size": {"distribution": "choice", "values": [1.5]},
+                           "contact.restitution": {"distribution": "choice", "values": [0.4]}})
+    fam = Family(spec, "incline", rigid=True)
+    assert set(fam.names) == {"geometry.box.size.x", "geometry.box.size.y", "geometry.box.size.z",
+                              "contact.restitution"}
+    w = fam.world(0)
+    box = next(g for g in w.model.geometries if g.name == "box")
+    assert box.size == pytest.approx((0.15, 0.15, 0.15))
+    assert w.q0[2] == pytest.approx(0.5 * 0.15 * math.cos(fam.scenario.incline) - 1e-4 * math.cos(fam.scenario.incline),
+                                    abs=1e-3)  # finalise rests the larger box on the slope
+    assert w.contact_law().restitution == 0.4 and isinstance(w.contact_law(), robodyn.RigidContact)
+    with pytest.raises(SpecError, match=r"geometry.box.size.z.*can reach 0 m; it must stay > 0"):
+        Family(spec_from_dict({"geometry.box.size.z": {"distribution": "uniform", "low": 0.0, "high": 1.0}}), "incline")
+    with pytest.raises(SpecError, match=r"contact.restitution.*can reach 1.2; it must stay <= 1"):
+        Family(spec_from_dict({"contact.restitution": {"distribution": "uniform", "low": 0.0, "high": 1.2}}), "incline",
+               rigid=True)
+    with pytest.raises(SpecError, match=r"restitution is the rigid contact law's.*soft contact.*rigid=True"):
+        Family(spec_from_dict({"contact.restitution": {"distribution": "uniform", "low": 0.0, "high": 0.5}}), "incline")
+
+
+# ------------------------------------------------------------------ models drawn from an identification
+def _identification(tmp_path, noise: float = 0.002, samples: int = 400):
+    """A synthetic identification of the Panda (inertial parameters and friction) whose estimate is
+    the base projection of a physical model well inside the physical cone, with the least-squares
+    covariance of `samples` random states at torque noise `noise` (N m), written as parameters.json."""
+    import json
+
+    from robodyn.identification import IdentificationResult, find_base_parameters, parameters_json
+    from robodyn.identification.estimators import base_regressor
+
+    m = robodyn.load("panda")
+    base = find_base_parameters(m, friction=True)
+    rng = np.random.default_rng(5)
+    q = m.random_configuration(samples, seed=rng)
+    v, a = rng.normal(size=(samples, 7)), rng.normal(size=(samples, 7))
+    W = base_regressor(m, base, q, v, a).reshape(-1, base.count)
+    cov = noise**2 * np.linalg.inv(W.T @ W)
+    x = np.concatenate([m.inertial.reshape(-1) * 1.05, np.full(7, 0.5), np.full(7, 1.0)])  # friction well above 0
+    phi_b = base.from_standard(x)
+    result = IdentificationResult("ols", m, base, phi_b, np.sqrt(np.diag(cov)), 1.0, np.zeros(7), np.zeros(7),
+                                  samples, covariance=cov)
+    path = tmp_path / "parameters.json"
+    path.write_text(json.dumps(parameters_json(result)))
+    return m, result, path
+
+
+def test_identified_family_has_the_identifications_base_covariance(tmp_path):
+    from robodyn.randomisation.identified import Identified
+
+    m, result, path = _identification(tmp_path)
+    spec = parse_spec(f'seed = 4\n[parameters."payload.mass"]\ndistribution = "uniform"\nlow = 0.5\nhigh = 1.5\n\n'
+                      f'[identified]\nparameters = "{path.name}"\nsteps = 5\n', str(tmp_path / "spec.toml"))
+    fam = Family(spec, "panda-tracking")
+    assert fam.names[0] == "payload.mass" and fam.names[-1] == f"identified.pc{result.base.count - 1}"
+    ident = spec.identified
+    n = 150
+    draws = [fam.realisation(i) for i in range(n)]
+    for d in draws[:20]:  # every drawn body physical, and the base projection is what the scores say
+        assert not any(physical_violations(phi) for phi in d.inertial)
+        np.testing.assert_allclose(ident.whitened(ident.base_of(d.x)), d.scores, atol=1e-9)
+    z = np.array([d.scores for d in draws])
+    var = np.var(z, axis=0, ddof=1)  # the family's base covariance along Sigma's principal axes, over Sigma's
+    err = math.sqrt(2.0 / (n - 1))  # the sampling error of one variance ratio
+    assert abs(np.median(var) - 1.0) < 3 * err / math.sqrt(8), np.median(var)
+    assert np.all(np.abs(var - 1.0) < 4.5 * err), (var.min(), var.max())
+    assert np.abs(z.mean(axis=0)).max() < 4.5 / math.sqrt(n)
+    assert np.all(np.abs(np.corrcoef(z.T) - np.eye(len(var)))[np.triu_indices(len(var), 1)] < 5 / math.sqrt(n))
+    # the world: the drawn inertias plus the spec's payload; replayable from (seed, index)
+    w = fam.world(3)
+    np.testing.assert_array_equal(w.model.inertial, draws[3].inertial)
+    np.testing.assert_array_equal(Family(spec, "panda-tracking").world(3).model.inertial, draws[3].inertial)
+    assert w.plant.total_mass == pytest.approx(w.model.total_mass + fam.values(3)[0])
+    assert np.isfinite(fam.scenario.run(w).metric)
+    np.testing.assert_allclose(w.model.viscous, np.maximum(draws[3].x[[result.base.names.index(f"{j}.viscous")
+                                                                        for j in m.joint_names]], 0))
+    widened = Identified.from_dict(spec.widened(2.0).identified.to_dict())
+    assert widened.scale == 2.0 and widened.digest != ident.digest
+
+
+def test_identified_spec_errors_name_key_and_line(tmp_path):
+    _, _, path = _identification(tmp_path, samples=100)
+    where = str(tmp_path / "spec.toml")
+    with pytest.raises(SpecError, match=r"spec.toml:1: \[identified\]: unknown key 'step'.*'steps'"):
+        parse_spec(f'[identified]\nparameters = "{path.name}"\nstep = 3\n', where)
+    with pytest.raises(SpecError, match=r"\[identified\].*parameters file not found.*nothere.json"):
+        parse_spec('[identified]\nparameters = "nothere.json"\n', where)
+    with pytest.raises(SpecError, match=r'use design = "random", not \'saltelli\''):
+        parse_spec(f'design = "saltelli"\n[identified]\nparameters = "{path.name}"\n', where)
+    spec = parse_spec(f'[parameters."mass.panda_link3"]\ndistribution = "uniform"\nlow = 0.9\nhigh = 1.1\n'
+                      f'[identified]\nparameters = "{path.name}"\n', where)
+    with pytest.raises(SpecError, match=r"line 1.*'mass.panda_link3'.*takes its inertial parameters from \[identified\]"):
+        Family(spec, "panda-tracking")
+
+
+def test_sobol_rng_is_deprecated_for_seed():
+    rng = np.random.default_rng(0)
+    A, B = rng.random((40, 2)), rng.random((40, 2))
+    f = lambda x: x[:, 0] + x[:, 1] ** 2  # noqa: E731
+    AB = np.stack([f(np.column_stack([B[:, 0], A[:, 1]])), f(np.column_stack([A[:, 0], B[:, 1]]))], axis=1)
+    new = sobol_indices(f(A), f(B), AB, seed=np.random.default_rng(7), bootstrap=50)
+    with pytest.warns(DeprecationWarning, match="rng= is deprecated.*seed="):
+        old = sobol_indices(f(A), f(B), AB, rng=np.random.default_rng(7), bootstrap=50)
+    for a, b in zip(new, old, strict=True):
+        np.testing.assert_array_equal(a, b)
+    with pytest.raises(robodyn.RobodynError, match="give seed= only"):
+        sobol_indices(f(A), f(B), AB, seed=3, rng=np.random.default_rng(7), bootstrap=50)

@@ -62,6 +62,7 @@ def test_local_processes_give_the_serial_numbers(tmp_path):
     serial = SweepResult.load(tmp_path / "local")
     workers = set(local.columns["worker"].tolist())
     assert os.getpid() not in workers and 1 <= len(workers) <= 2  # in worker processes
+    assert set(local.columns["threads"].tolist()) == {1}  # one thread per worker: 2 workers on 2 CPUs
     ref = run_sweep(spec, "panda-tracking", 8, tmp_path / "serial", backend="serial")
     np.testing.assert_array_equal(local.metric, ref.metric)
     np.testing.assert_array_equal(serial.metric, ref.metric)
@@ -115,13 +116,41 @@ def _wait_for_parts(parts: Path, count: int, proc, timeout: float = 60.0) -> Non
         time.sleep(0.05)
 
 
+def _children(pid: int) -> set[int]:
+    """Process ids whose parent is `pid` (Linux /proc)."""
+    out = set()
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.add(int(stat.parent.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
 def test_sigkill_then_resume_loses_no_world_and_runs_none_twice(tmp_path):
     n = 400
     script = _KILLABLE.format(spec=INCLINE, n=n, backend="local")
     proc = subprocess.Popen([sys.executable, "-c", script, str(tmp_path)])
     _wait_for_parts(tmp_path / "parts", 4, proc)
+    workers = _children(proc.pid)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
+    if Path("/proc").is_dir():  # the workers notice their parent's death and exit (not left running batches)
+        assert len(workers) >= 2
+        t0 = time.time()
+        while any(_alive(p) for p in workers) and time.time() - t0 < 10:
+            time.sleep(0.05)
+        assert not [p for p in workers if _alive(p)], "worker processes outlived the killed sweep"
     before = {p.name: p.read_bytes() for p in (tmp_path / "parts").glob("part-*.parquet")}
     stored = Store(tmp_path, json.loads((tmp_path / "sweep.json").read_text()), resume=True).done_indices()
     assert 0 < len(stored) < n
@@ -197,6 +226,7 @@ def test_ray_backend_on_a_local_instance(tmp_path):
     ref = run_sweep(spec, "panda-tracking", 8, tmp_path / "serial", backend="serial")
     np.testing.assert_array_equal(res.metric, ref.metric)
     assert os.getpid() not in set(res.columns["worker"])
+    assert set(res.columns["threads"].tolist()) == {1}  # numba / robodyn threads per Ray worker
 
 
 def test_robust_tuning_against_nominal_with_a_transfer_gap_table(tmp_path):
@@ -214,3 +244,28 @@ def test_robust_tuning_against_nominal_with_a_transfer_gap_table(tmp_path):
     assert "transfer gap" in res.table()
     files = res.write(tmp_path)
     assert json.loads(files[0].read_text())["rows"][0]["gap"] == pytest.approx(robust.gap)
+
+
+def test_tuned_with_soft_contact_tested_with_rigid_contact():
+    """The transfer test of the book's claim: gains tuned on soft-contact push worlds, evaluated on
+    held-out worlds under rigid contact (robodyn.RigidContact) with uncertain restitution."""
+    from robodyn import RigidContact
+    from robodyn.randomisation import Family, SpecError
+    from robodyn.randomisation.tuning import evaluate
+
+    push = {"mass.box": {"distribution": "uniform", "low": 0.7, "high": 1.5},
+            "geometry.box.mu": {"distribution": "uniform", "low": 0.3, "high": 0.7}}
+    held = spec_from_dict({**push, "contact.restitution": {"distribution": "uniform", "low": 0.0, "high": 0.3}}, seed=6)
+    with pytest.raises(SpecError, match="restitution is the rigid contact law's"):
+        tune(held, "panda-push", trials=2, train=1, holdout=1)  # the soft training worlds have no restitution
+    res = tune(spec_from_dict(push, seed=5), "panda-push", trials=2, train=2, holdout=2, holdout_spec=held,
+               holdout_rigid=True)
+    assert res.holdout_kind.endswith("rigid contact") and "transfer gap" in res.table()
+    for r in res.rows:
+        assert 0 <= r.success_holdout <= 1 and r.holdout_low <= r.success_holdout <= r.holdout_high
+    same = spec_from_dict(push, seed=6)  # one world under both contact models
+    rigid = Family(same, "panda-push", rigid=True)
+    assert isinstance(rigid.world(0).contact_law(), RigidContact)
+    m_rigid, _ = evaluate(rigid, [0], res.rows[0].gains)
+    m_soft, _ = evaluate(Family(same, "panda-push"), [0], res.rows[0].gains)
+    assert np.isfinite(m_rigid[0]) and m_rigid[0] != m_soft[0]

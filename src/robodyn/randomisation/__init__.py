@@ -7,6 +7,7 @@ local processes or Ray, sensitivity analysis, robust tuning.
 """
 
 from .family import Family
+from .identified import Identified
 from .scenarios import SCENARIOS, Delayed, Incline, Outcome, PandaPush, PandaTracking, Scenario, get_scenario
 from .spec import Distribution, Parameter, Spec, SpecError, load_spec, parse_spec, spec_from_dict
 from .store import SweepError
@@ -14,7 +15,7 @@ from .sweep import SweepResult, run_sweep, wilson_interval
 from .world import KINDS, Payload, World
 
 __all__ = [
-    "Delayed", "Distribution", "Family", "Incline", "KINDS", "Outcome", "PandaPush", "PandaTracking", "Parameter",
+    "Delayed", "Distribution", "Family", "Identified", "Incline", "KINDS", "Outcome", "PandaPush", "PandaTracking", "Parameter",
     "Payload", "SCENARIOS", "Scenario", "Spec", "SpecError", "SweepError", "SweepResult", "World", "get_scenario",
     "load_spec", "parse_spec", "run_sweep", "spec_from_dict", "wilson_interval",
 ]

@@ -78,9 +78,14 @@ def sobol_blocks(result: SweepResult) -> tuple[Array, Array, Array]:
     return f[:, 0], f[:, 1], f[:, 2:]
 
 
-def sobol_indices(fA: Array, fB: Array, fAB: Array, rng: np.random.Generator | None = None,
-                  bootstrap: int = 500) -> tuple[Array, Array, Array, Array]:
-    """(S (d,), S interval (2, d), ST (d,), ST interval (2, d)) from Saltelli blocks."""
+def sobol_indices(fA: Array, fB: Array, fAB: Array, seed: int | np.random.Generator | None = 0,
+                  bootstrap: int = 500, *, rng: np.random.Generator | int | None = None
+                  ) -> tuple[Array, Array, Array, Array]:
+    """(S (d,), S interval (2, d), ST (d,), ST interval (2, d)) from Saltelli blocks; the bootstrap
+    resamples blocks with `seed` (an int or a numpy Generator; rng= is its deprecated name)."""
+    from .._inputs import generator
+
+    rng = generator(seed, "sobol_indices", rng, default=0)
     def estimate(a, b, ab):
         both = np.concatenate([a, b])
         V, mean = np.var(both), np.mean(both)
@@ -91,21 +96,20 @@ def sobol_indices(fA: Array, fB: Array, fAB: Array, rng: np.random.Generator | N
         return S, ST
 
     S, ST = estimate(fA, fB, fAB)
-    rng = rng or np.random.default_rng(0)
     K = len(fA)
     draws = [estimate(fA[k], fB[k], fAB[k]) for k in (rng.integers(0, K, K) for _ in range(bootstrap))]
     Sb, STb = np.array([x[0] for x in draws]), np.array([x[1] for x in draws])
     return S, np.nanpercentile(Sb, [2.5, 97.5], axis=0), ST, np.nanpercentile(STb, [2.5, 97.5], axis=0)
 
 
-def sensitivity(result: SweepResult) -> list[Sensitivity]:
-    """Spearman for every design, and Sobol indices with intervals for a Saltelli design of at least
-    8 whole blocks; strongest (by Sobol total, else |Spearman|) first."""
+def sensitivity(result: SweepResult, seed: int | np.random.Generator | None = 0) -> list[Sensitivity]:
+    """Spearman for every design, and Sobol indices with intervals (bootstrap `seed`) for a Saltelli
+    design of at least 8 whole blocks; strongest (by Sobol total, else |Spearman|) first."""
     rows = {s.parameter: s for s in spearman(result)}
     if result.meta.get("design") == "saltelli":
         fA, fB, fAB = sobol_blocks(result)
         if len(fA) >= 8:
-            S, Sci, ST, STci = sobol_indices(fA, fB, fAB)
+            S, Sci, ST, STci = sobol_indices(fA, fB, fAB, seed)
             for j, name in enumerate(result.parameters):
                 r = rows[name]
                 r.sobol, r.sobol_low, r.sobol_high = S[j], Sci[0, j], Sci[1, j]

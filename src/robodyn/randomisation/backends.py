@@ -31,12 +31,15 @@ BACKENDS = ("local", "serial", "ray")
 @dataclass(frozen=True)
 class Job:
     """What every worker needs: the spec's TOML text and path, the scenario (built-in name, or a
-    picklable Scenario), the controller gains (None: the scenario's defaults)."""
+    picklable Scenario), the controller gains (None: the scenario's defaults), rigid contact or
+    not, and the identification data of a spec with [identified] (recorded, so no file is read)."""
 
     spec_source: str
     spec_path: str
     scenario: Any
     gains: tuple[tuple[str, float], ...] | None = None
+    rigid: bool = False
+    identified: Any = None  # robodyn.randomisation.identified.Identified
 
 
 _FAMILIES: dict = {}
@@ -45,13 +48,15 @@ _FAMILIES: dict = {}
 def _family(job: Job):
     import pickle
 
-    key = (job.spec_source, job.spec_path, job.scenario if isinstance(job.scenario, str) else pickle.dumps(job.scenario))
+    key = (job.spec_source, job.spec_path, job.scenario if isinstance(job.scenario, str) else pickle.dumps(job.scenario),
+           job.rigid, None if job.identified is None else job.identified.digest)
     if key not in _FAMILIES:
         from .family import Family
         from .spec import parse_spec
 
         _FAMILIES.clear()
-        _FAMILIES[key] = Family(parse_spec(job.spec_source, job.spec_path), job.scenario, check=False)
+        spec = parse_spec(job.spec_source, job.spec_path, identified=job.identified)
+        _FAMILIES[key] = Family(spec, job.scenario, check=False, rigid=job.rigid)
     return _FAMILIES[key]
 
 
@@ -68,7 +73,7 @@ def evaluate_world(family, index: int, gains: dict | None) -> dict:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            out = family.scenario.run(family.world_at(values, seed), gains)
+            out = family.scenario.run(family.world_at(values, seed, family.realisation(index)), gains)
             row.update(metric=float(out.metric), success=bool(out.success), failed=False, error=None)
             row.update({f"x.{k}": float(v) for k, v in out.extra.items()})
         except Exception as e:  # a world that raises is that world's failure; the sweep goes on
@@ -77,7 +82,18 @@ def evaluate_world(family, index: int, gains: dict | None) -> dict:
     row["warnings"] = "; ".join(messages)[:1000] or None
     row["wall_s"] = time.perf_counter() - t0
     row["worker"] = os.getpid()
+    row["threads"] = _threads()
     return row
+
+
+def _threads() -> int:
+    """The threads a world may use in this process: the larger of robodyn's batch threads and
+    numba's (1 in sweep workers)."""
+    import numba
+
+    from .. import num_threads
+
+    return int(max(num_threads(), numba.get_num_threads()))
 
 
 def evaluate_batch(job: Job, indices: list[int]) -> list[dict]:
@@ -97,15 +113,31 @@ def died_rows(job: Job, batch: list[int], reason: str) -> list[dict]:
         row = {"index": int(i), "world_seed": world_seed(family.spec.seed, i)}
         row.update({n: float(v) for n, v in zip(family.names, family.values(i))})
         row.update(metric=math.nan, success=False, failed=True, error=reason, warnings=None, wall_s=math.nan,
-                   worker=-1)
+                   worker=-1, threads=-1)
         rows.append(row)
     return rows
 
 
-def _worker_init() -> None:
+def _worker_init(parent: int | None = None) -> None:
+    """One thread per worker (one world per core: no nested numba or BLAS threads); with `parent`
+    (the sweep's process id), a watchdog that ends this worker within WATCHDOG_S of the parent's
+    death, so that a killed sweep leaves no orphan workers running their batches."""
     from .. import set_num_threads
 
-    set_num_threads(1)  # one world per core: no nested numba threads
+    set_num_threads(1)
+    if parent is not None:
+        import threading
+
+        def watch():
+            while True:
+                time.sleep(WATCHDOG_S)
+                if os.getppid() != parent:  # re-parented: the sweep is gone
+                    os._exit(3)
+
+        threading.Thread(target=watch, name="robodyn-parent-watchdog", daemon=True).start()
+
+
+WATCHDOG_S = 0.25
 
 
 class SerialBackend:
@@ -129,7 +161,7 @@ class LocalBackend:
 
     def _pool(self) -> ProcessPoolExecutor:
         return ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"),
-                                   initializer=_worker_init)
+                                   initializer=_worker_init, initargs=(os.getpid(),))
 
     def run(self, job: Job, batches: list[list[int]]) -> Iterator[tuple[list[int], list[dict]]]:
         """As _run, with the workers started on one thread each (NUMBA_, OMP_, OPENBLAS_NUM_THREADS=1 in the
@@ -244,7 +276,9 @@ class RayBackend:
 
     def run(self, job: Job, batches: list[list[int]]) -> Iterator[tuple[list[int], list[dict]]]:
         ray, started = self._start()
-        remote = ray.remote(num_cpus=1, max_retries=MAX_TRIES)(_ray_batch)
+        # the workers start with one numba / BLAS / OpenMP thread each (read at import, so set in the
+        # environment Ray starts them with), so that 2 workers on 2 CPUs do not oversubscribe them
+        remote = ray.remote(num_cpus=1, max_retries=MAX_TRIES, runtime_env={"env_vars": dict(_ONE_THREAD)})(_ray_batch)
         job_ref = ray.put(job)
         pending, inflight = deque(batches), {}
         try:
@@ -270,9 +304,13 @@ class RayBackend:
                 ray.shutdown()
 
 
+_RAY_WORKER = {"ready": False}
+
+
 def _ray_batch(job: Job, indices: list[int]) -> list[dict]:
-    if not _FAMILIES:
+    if not _RAY_WORKER["ready"]:
         _worker_init()
+        _RAY_WORKER["ready"] = True
     return evaluate_batch(job, indices)
 
 

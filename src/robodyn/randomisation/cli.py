@@ -57,7 +57,7 @@ def cmd_randomise(args) -> int:
     spec, scenario = _spec_and_scenario(args)
     bar = ProgressBar(f"randomise {scenario}", delay=0.0)
     result = run_sweep(spec, scenario, args.n, args.out, backend=args.backend, workers=args.workers,
-                       address=args.address, resume=args.resume, gains=args.gains,
+                       address=args.address, resume=args.resume, gains=args.gains, rigid=args.rigid,
                        progress=lambda done, total: bar(done / total))
     if result.interrupted:
         print(f"interrupted: {result.n} worlds stored in {args.out}; run again with --resume", file=sys.stderr)
@@ -94,6 +94,8 @@ def register(sub) -> None:
     p.add_argument("--address", default=None, help="Ray cluster address host:port (default: a local instance)")
     p.add_argument("--resume", action="store_true", help="run only the worlds not yet stored in -o")
     p.add_argument("--gains", type=_gains, default=None, help="controller gains, e.g. omega=40,zeta=1")
+    p.add_argument("--rigid", action="store_true", help="the worlds run rigid contact (robodyn.RigidContact); "
+                                                        "contact.restitution becomes a parameter")
     p.add_argument("--example", default=None, help="print an example spec for a scenario and exit")
     p.add_argument("-o", "--out", default="out/randomise")
     p.set_defaults(func=cmd_randomise)
@@ -105,7 +107,7 @@ def register(sub) -> None:
     p.add_argument("--holdout", type=int, default=100, help="held-out worlds, default 100")
     p.add_argument("--widen", type=float, default=1.5, help="held-out family: spreads x this, default 1.5")
     p.add_argument("--holdout-spec", default=None, help="a spec of its own for the held-out worlds")
-    p.add_argument("--rigid", action="store_true", help="run the held-out worlds with rigid contact (contact part 2)")
+    p.add_argument("--rigid", action="store_true", help="run the held-out worlds with rigid contact (robodyn.RigidContact)")
     p.add_argument("--seed", type=int, default=0, help="optuna sampler seed")
     p.add_argument("-o", "--out", default="out/tune")
     p.set_defaults(func=cmd_tune)

@@ -8,6 +8,7 @@
 from __future__ import annotations
 
 import warnings
+from dataclasses import replace
 
 import numpy as np
 
@@ -22,39 +23,92 @@ _STIFF_HIGH = ("contact.stiffness", "geometry.stiffness", "contact.damping", "ge
 
 class Family:
     """The worlds of `spec` around `scenario`'s nominal world (checked before any run: names,
-    physical bounds, and the soft contact's stable step at the stiffest, lightest corner)."""
+    physical bounds, and the soft contact's stable step at the stiffest, lightest corner).
 
-    def __init__(self, spec: Spec, scenario: Scenario | str, check: bool = True):
-        self.spec, self.scenario = spec, get_scenario(scenario)
+    rigid: the worlds run rigid contact (robodyn.RigidContact) instead of the scenario's soft law,
+    and `contact.restitution` becomes a parameter. A spec with [identified] draws each world's
+    robot inertias (and joint friction) from the identification's posterior
+    (robodyn.randomisation.identified); its worlds record the drawn base parameters' scores
+    `identified.pc<k>` as parameters."""
+
+    def __init__(self, spec: Spec, scenario: Scenario | str, check: bool = True, rigid: bool = False):
+        self.spec, self.scenario, self.rigid = spec, get_scenario(scenario), bool(rigid)
         self.nominal = self.scenario._nominal
+        if self.rigid:
+            if self.nominal.contact is None:
+                raise SpecError(f"scenario {self.scenario.name!r} has no contact: rigid contact changes nothing")
+            self.nominal = replace(self.nominal, rigid=True)
         self.resolved = resolve(spec, self.nominal)
+        self.posterior = None
+        self._realised: dict[int, object] = {}
+        if spec.identified is not None:
+            self.posterior = spec.identified.posterior(self.nominal.model)
+            self._check_identified()
+            self.posterior.start  # noqa: B018  (the chains' start, found once, before any run)
         if check:
             self.check_contact()
 
+    def _check_identified(self) -> None:
+        post, ident = self.posterior, self.spec.identified
+        for j, n in enumerate(self.resolved.names):
+            kind, rest = kind_of(n), n.split(".", 1)[-1]
+            body = rest.split(".", 1)[0] if kind == "mass" else rest.rsplit(".", 1)[0]
+            if kind in ("mass", "com", "inertia") and body in post.body_names:
+                raise SpecError(f"{self.spec.path}: {self.resolved.origins[j].where}: {n!r}: body {body!r} takes its "
+                                "inertial parameters from [identified]; randomise the payload or other bodies instead")
+            if ident.friction and kind in ("viscous", "coulomb") and rest in post.friction_joints:
+                raise SpecError(f"{self.spec.path}: {self.resolved.origins[j].where}: {n!r}: joint {rest!r} takes its "
+                                "friction from [identified] (set friction = false there to randomise it here)")
+
     @property
     def names(self) -> list[str]:
-        return self.resolved.names
+        extra = [] if self.posterior is None else [f"identified.pc{k}" for k in range(self.spec.identified.count)]
+        return self.resolved.names + extra
+
+    def realisation(self, index: int):
+        """World `index`'s draw from the identification's posterior (None without [identified])."""
+        if self.posterior is None:
+            return None
+        if index not in self._realised:
+            if len(self._realised) > 64:
+                self._realised.clear()
+            self._realised[index] = self.posterior.realise([self.spec.seed, int(index), 0x1D])
+        return self._realised[index]
 
     def size(self, n: int) -> int:
         """Worlds a sweep of at least n runs (whole Saltelli blocks)."""
         return design_size(n, self.resolved.dimension, self.spec.design)
 
     def values(self, index: int) -> Array:
-        """Parameter values (d,) of world `index`."""
+        """Parameter values of world `index`: the spec's (d,), then with [identified] the scores of its
+        drawn base parameters."""
         u = uniforms(self.spec.seed, index, self.resolved.dimension, self.spec.design)
-        return self.resolved.values(u[None])[0]
+        values = self.resolved.values(u[None])[0]
+        real = self.realisation(index)
+        return values if real is None else np.concatenate([values, real.scores])
 
     def world(self, index: int) -> World:
-        return self.world_at(self.values(index), world_seed(self.spec.seed, index))
+        return self.world_at(self.values(index), world_seed(self.spec.seed, index), self.realisation(index))
 
-    def world_at(self, values: Array, seed: int = 0) -> World:
-        """The world with the parameters at `values` (d,) (not necessarily a drawn one)."""
-        return self.scenario.finalise(apply(self.nominal, self.resolved, values, seed))
+    def world_at(self, values: Array, seed: int = 0, realisation=None) -> World:
+        """The world with the spec's parameters at `values` (d,; further entries are ignored) and, with
+        [identified], the drawn model `realisation` (None: the chains' start, a physical model near the
+        posterior's mode)."""
+        if self.posterior is not None and realisation is None:
+            realisation = self._start_realisation
+        values = np.asarray(values, dtype=float)[: self.resolved.dimension]
+        return self.scenario.finalise(apply(self.nominal, self.resolved, values, seed, realisation))
+
+    @property
+    def _start_realisation(self):
+        if "_start" not in self.__dict__:
+            self.__dict__["_start"] = self.posterior.realise(np.random.default_rng(0), steps=0)
+        return self.__dict__["_start"]
 
     def check_contact(self) -> None:
         """SpecError when the soft contact of the stiffest world (stiffness and damping at their
         highest, masses at their lowest) needs a smaller step than the scenario's dt."""
-        if self.nominal.contact is None:
+        if self.nominal.contact is None or self.rigid:  # rigid contact has no stiffness to limit the step
             return
         from ..contact.advisor import advise
 

@@ -33,7 +33,7 @@ from ..dynamics import inverse_dynamics
 from ..errors import SimulationError, suggest
 from ..simulation.simulator import simulate
 from .spec import SpecError
-from .world import Payload, World
+from .world import Payload, World, patched_model
 
 Array = np.ndarray
 
@@ -91,6 +91,11 @@ class Scenario:
     tunable: dict[str, tuple[float, float, bool]] = {"omega": (5.0, 200.0, True), "zeta": (0.3, 2.0, False)}
     default_gains: dict[str, float] = {"omega": 20.0, "zeta": 1.0}
 
+    _CACHES = ("_nominal", "_reference", "_controllers", "_reference_cache")  # per process, never pickled
+
+    def __getstate__(self) -> dict:
+        return {k: v for k, v in self.__dict__.items() if k not in self._CACHES}
+
     def nominal(self) -> World:
         raise NotImplementedError
 
@@ -109,10 +114,23 @@ class Scenario:
         return self.nominal()
 
     def controller(self, gains: dict | None = None):
-        """The controller for `gains` (default_gains filled in), built on the nominal plant."""
+        """The controller for `gains` (default_gains filled in), built on the nominal plant once per
+        gains and process (a built-in controller is stateless between runs: simulate resets it)."""
         g = {**self.default_gains, **(gains or {})}
-        robot = self._nominal.data.get("robot", self._nominal.plant)
-        return ComputedTorque.from_bandwidth(robot, g["omega"], g["zeta"], friction=True)
+        key = tuple(sorted(g.items()))
+        cache = self.__dict__.setdefault("_controllers", {})
+        if key not in cache:
+            if len(cache) >= 64:  # a tuning study visits many gains: keep the cache small
+                cache.clear()
+            cache[key] = self.build_controller(g)
+        return cache[key]
+
+    def build_controller(self, gains: dict):
+        """A new controller for the complete `gains` (override for another controller): computed
+        torque on the nominal robot (world.data["robot"], else the nominal plant)."""
+        nominal = self._nominal
+        robot = nominal.data.get("robot", nominal.plant)  # the plant is cached on the world
+        return ComputedTorque.from_bandwidth(robot, gains["omega"], gains["zeta"], friction=True)
 
     def run(self, world: World, gains: dict | None = None) -> Outcome:
         traj, diverged = self.simulate(world, gains)
@@ -169,11 +187,23 @@ class PandaTracking(Scenario):
     def reference(self, world: World) -> Reference:
         return self._reference
 
+    def _reference_at(self, t: Array) -> Array:
+        """The reference positions at the trajectory's times (evaluated once per time grid)."""
+        key = (len(t), float(t[-1]) if len(t) else 0.0)
+        cache = self.__dict__.setdefault("_reference_cache", {})
+        if key not in cache:
+            cache.clear()
+            cache[key] = (np.array(t), self._reference.evaluate(t)[0])
+        times, q = cache[key]
+        return q if np.array_equal(times, t) else self._reference.evaluate(t)[0]
+
     def evaluate(self, world: World, traj) -> Outcome:
-        e = self._reference.evaluate(traj.t)[0] - traj.q  # the reference itself: a delayed controller's run has none
-        rms = float(np.sqrt(np.mean(e**2)))
-        return Outcome(rms, rms < self.threshold, {"max_error_rad": float(np.abs(e).max()),
-                                                   "peak_torque_nm": float(np.nanmax(np.abs(traj.tau)))})
+        e = self._reference_at(traj.t) - traj.q  # the reference itself: a delayed controller's run has none
+        rms = math.sqrt(float(np.einsum("ij,ij->", e, e)) / e.size)
+        tau = traj.tau[:-1] if len(traj.tau) > 1 else traj.tau  # the last sample's torque is never applied
+        peak = float(np.abs(tau).max()) if np.isfinite(tau).all() else float(np.nanmax(np.abs(traj.tau)))
+        return Outcome(rms, rms < self.threshold, {"max_error_rad": float(np.abs(e, out=e).max()),
+                                                   "peak_torque_nm": peak})
 
 
 class Incline(Scenario):
@@ -216,7 +246,7 @@ class Incline(Scenario):
         q0 = np.array(world.q0, dtype=float)
         q0[:3] = R @ np.array([0.0, 0.0, 0.5 * box.size[2] - 1e-4])
         q0[3:7] = (0.0, math.sin(theta / 2), 0.0, math.cos(theta / 2))
-        return replace(world, model=world.model.replace(geometries=tuple(geoms)), q0=q0)
+        return replace(world, model=patched_model(world.model, geometries=tuple(geoms)), q0=q0)
 
     def evaluate(self, world: World, traj) -> Outcome:
         theta = float(world.data["incline"])

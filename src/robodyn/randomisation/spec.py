@@ -22,6 +22,15 @@ A spec is a TOML file (read with tomllib)::
 
 Distributions are drawn through their inverse CDF from uniforms in [0, 1), so any sample
 design (random, Saltelli) maps onto them. Errors name the key and the line of the file.
+
+Models can also be drawn from an identification result (robodyn.randomisation.identified)::
+
+    [identified]
+    parameters = "ident/parameters.json"   # written by `robodyn identify` (relative to the spec)
+    scale = 1.0                            # x the standard deviations of the base parameters
+    prior_width = 0.5                      # the CAD prior's relative width (null space)
+    steps = 20                             # Markov chain sweeps per world
+    friction = true                        # apply the drawn joint viscous and Coulomb friction
 """
 
 from __future__ import annotations
@@ -31,18 +40,23 @@ import re
 import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy import special
 
 from ..errors import RobodynError, nearest_names
 
+if TYPE_CHECKING:
+    from .identified import Identified
+
 Array = np.ndarray
 
 DISTRIBUTIONS = ("uniform", "log-uniform", "normal", "truncated-normal", "choice")
 MODES = ("scale", "add", "set")
 DESIGNS = ("random", "saltelli")
-TOP_KEYS = ("seed", "scenario", "design", "parameters", "description")
+TOP_KEYS = ("seed", "scenario", "design", "parameters", "description", "identified")
+IDENTIFIED_KEYS = ("parameters", "scale", "prior_width", "steps", "friction")
 _KEYS = {"uniform": ("low", "high"), "log-uniform": ("low", "high"), "normal": ("mean", "std"),
          "truncated-normal": ("mean", "std", "low", "high"), "choice": ("values",)}
 _OPTIONAL = {"choice": ("weights",)}
@@ -160,6 +174,7 @@ class Spec:
     design: str = "random"
     source: str = ""  # the TOML text (recorded with every sweep)
     path: str = "<spec>"
+    identified: "Identified | None" = field(default=None, compare=False)  # robodyn.randomisation.identified
 
     @property
     def names(self) -> list[str]:
@@ -171,7 +186,8 @@ class Spec:
         widened family too."""
         params = {p.name: p.distribution.widened(factor).entry(p.mode) for p in self.parameters}
         wide = spec_from_dict(params, seed=self.seed + 1_000_003 if seed is None else seed, design=self.design,
-                              scenario=self.scenario)
+                              scenario=self.scenario,
+                              identified=None if self.identified is None else self.identified.widened(factor))
         return replace(wide, source=f"# widened x{factor:g} from {self.path}\n" + wide.source, path=self.path)
 
 
@@ -228,8 +244,10 @@ def _distribution(entry: dict, where: str) -> Distribution:
     return Distribution(kind, args)
 
 
-def parse_spec(text: str, path: str = "<spec>") -> Spec:
-    """A Spec from TOML text; SpecError names the key and line of what is wrong."""
+def parse_spec(text: str, path: str = "<spec>", identified=None) -> Spec:
+    """A Spec from TOML text; SpecError names the key and line of what is wrong. `identified`
+    (an Identified) supplies the data of an [identified] table instead of its parameters file
+    (workers and replays pass the data recorded with the sweep)."""
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
@@ -260,9 +278,54 @@ def parse_spec(text: str, path: str = "<spec>") -> Spec:
         if mode is not None and mode not in MODES:
             raise SpecError(f"{where}: mode must be one of {', '.join(MODES)}, got {mode!r}")
         params.append(Parameter(name, _distribution(entry, where), mode, line))
-    if not params:
-        raise SpecError(f"{path}: the spec has no [parameters]: it changes nothing")
-    return Spec(tuple(params), seed, scenario, design, text, path)
+    ident = _identified(data.get("identified"), text, path, identified)
+    if not params and ident is None:
+        raise SpecError(f"{path}: the spec has no [parameters] and no [identified]: it changes nothing")
+    if ident is not None and design != "random":
+        raise SpecError(f"{path}:{_line(text, 'design')}: [identified] draws each world's model by a Markov chain, not "
+                        f"from the design's uniforms: use design = \"random\", not {design!r}")
+    return Spec(tuple(params), seed, scenario, design, text, path, ident)
+
+
+def _identified(table, text: str, path: str, given=None):
+    """The Identified of an [identified] table (None without one)."""
+    if table is None:
+        return None
+    from .identified import Identified
+
+    line = _line(text, "identified")
+    where = f"{path}:{line}: [identified]" if line else f"{path}: [identified]"
+    if not isinstance(table, dict):
+        raise SpecError(f"{where} must be a table (parameters, scale, prior_width, steps, friction)")
+    for key in table:
+        if key not in IDENTIFIED_KEYS:
+            raise SpecError(f"{where}: unknown key {key!r}; {nearest_names(key, IDENTIFIED_KEYS)}")
+    settings = {}
+    for key in ("scale", "prior_width"):
+        if key in table:
+            settings[key] = _number(table[key], key, where)
+    if "steps" in table:
+        steps = table["steps"]
+        if isinstance(steps, bool) or not isinstance(steps, int) or steps < 1:
+            raise SpecError(f"{where}: steps must be a positive integer, got {steps!r}")
+        settings["steps"] = steps
+    if "friction" in table:
+        if not isinstance(table["friction"], bool):
+            raise SpecError(f"{where}: friction must be true or false, got {table['friction']!r}")
+        settings["friction"] = table["friction"]
+    try:
+        if given is not None:
+            return replace(given, **settings)
+        source = table.get("parameters")
+        if not isinstance(source, str) or source == "<memory>":
+            raise SpecError(f"{where}: parameters must name the parameters.json of an identification "
+                            f"(robodyn identify), got {source!r}")
+        file = Path(source)
+        if not file.is_absolute() and path != "<spec>":
+            file = Path(path).parent / file
+        return Identified.from_json(file, **settings)
+    except SpecError as e:
+        raise SpecError(f"{where}: {e}") from None
 
 
 def load_spec(path) -> Spec:
@@ -273,14 +336,29 @@ def load_spec(path) -> Spec:
     return parse_spec(p.read_text(encoding="utf-8"), str(p))
 
 
-def spec_from_dict(parameters: dict, seed: int = 0, design: str = "random", scenario: str | None = None) -> Spec:
-    """A Spec from Python: {name: {distribution, ..., mode}} (written out as TOML, so it is recorded)."""
+def spec_from_dict(parameters: dict, seed: int = 0, design: str = "random", scenario: str | None = None,
+                   identified=None) -> Spec:
+    """A Spec from Python: {name: {distribution, ..., mode}} (written out as TOML, so it is recorded).
+    identified: a parameters.json path, an IdentificationResult or an Identified (its settings kept)."""
     lines = [f"seed = {int(seed)}", f'design = "{design}"'] + ([f'scenario = "{scenario}"'] if scenario else [])
     for name, entry in parameters.items():
         lines.append(f'\n[parameters."{name}"]')
         for k, v in entry.items():
             lines.append(f"{k} = {_toml_value(v)}")
-    return parse_spec("\n".join(lines) + "\n")
+    given = None
+    if identified is not None:
+        from .identified import Identified
+
+        if isinstance(identified, (str, Path)):
+            given = Identified.from_json(identified)
+        elif isinstance(identified, Identified):
+            given = identified
+        else:
+            given = Identified.from_result(identified)
+        lines += ["\n[identified]", f"parameters = {_toml_value(given.source if isinstance(identified, (str, Path)) else '<memory>')}",
+                  f"scale = {given.scale!r}", f"prior_width = {given.prior_width!r}", f"steps = {int(given.steps)}",
+                  f"friction = {'true' if given.friction else 'false'}"]
+    return parse_spec("\n".join(lines) + "\n", identified=given)
 
 
 def _toml_value(v) -> str:
@@ -306,7 +384,21 @@ class Resolved:
         return len(self.names)
 
     def values(self, u: Array) -> Array:
-        """Parameter values (n, d) at uniforms u (n, d)."""
+        """Parameter values (n, d) at uniforms u (n, d) (one inverse CDF call per distinct distribution:
+        a wildcard's names share theirs)."""
         u = np.atleast_2d(u)
-        return np.column_stack([d.ppf(u[:, j]) for j, d in enumerate(self.distributions)]) if self.names else \
-            np.zeros((len(u), 0))
+        out = np.empty(u.shape[:1] + (self.dimension,))
+        for d, cols in self._groups:
+            out[:, cols] = d.ppf(u[:, cols].reshape(-1)).reshape(len(u), len(cols))
+        return out
+
+    @property
+    def _groups(self) -> list:
+        groups = self.__dict__.get("_grouped")
+        if groups is None:
+            by: dict[int, tuple] = {}
+            for j, d in enumerate(self.distributions):
+                by.setdefault(id(d), (d, []))[1].append(j)
+            groups = [(d, np.array(cols)) for d, cols in by.values()]
+            self.__dict__["_grouped"] = groups
+        return groups

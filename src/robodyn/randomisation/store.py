@@ -53,8 +53,8 @@ class Store:
                              "(resume=True) or choose another output directory")
         if resume and meta_path.exists():
             old = json.loads(meta_path.read_text(encoding="utf-8"))
-            for key in ("spec", "seed", "scenario", "design", "gains"):
-                if old.get(key) != meta.get(key):
+            for key in ("spec", "seed", "scenario", "design", "gains", "rigid", "identified"):
+                if (old.get(key) or None) != (meta.get(key) or None):  # a missing key is the default
                     raise SweepError(f"cannot resume the sweep in {str(self.dir)!r}: its {key} differs from this "
                                      f"run's (stored {str(old.get(key))[:80]!r})")
             meta = {**old, "n": max(int(old.get("n", 0)), int(meta["n"]))}

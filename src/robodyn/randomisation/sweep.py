@@ -47,25 +47,26 @@ def _batches(indices: Array, size: int) -> list[list[int]]:
 
 def run_sweep(spec: Spec, scenario: Scenario | str, n: int, out_dir, *, backend: str = "local",
               workers: int | None = None, address: str | None = None, resume: bool = False,
-              gains: dict | None = None, batch: int | None = None,
+              gains: dict | None = None, batch: int | None = None, rigid: bool = False,
               progress: Callable[[int, int], None] | None = None) -> "SweepResult":
     """Run worlds 0..N-1 (N = n rounded up to whole Saltelli blocks) and store them in out_dir.
 
     backend: "local" (processes, default `workers` = CPU count), "serial" or "ray" (`address`
-    of a cluster, else the running or a new local instance). progress(done, total) after each
-    batch. Ctrl-C stops after writing what has finished (resume later); a full disk stops with a
+    of a cluster, else the running or a new local instance). rigid: the worlds run rigid contact
+    (robodyn.RigidContact). progress(done, total) after each batch. Ctrl-C stops after writing what has finished (resume later); a full disk stops with a
     SweepError, keeping every part already written.
     """
     if not isinstance(n, (int, np.integer)) or n < 1:
         raise SweepError(f"the number of worlds must be a positive integer, got {n!r}")
-    family = Family(spec, scenario)  # names, physical bounds and contact stability, before any run
+    family = Family(spec, scenario, rigid=rigid)  # names, physical bounds and contact stability, before any run
     total = family.size(int(n))
     from .. import __version__
 
     meta = {"spec": spec.source, "spec_path": spec.path, "seed": spec.seed, "design": spec.design,
             "scenario": _scenario_key(scenario), "n": total, "parameters": family.names,
             "metric": family.scenario.metric_name, "gains": sorted((gains or {}).items()) or None,
-            "robodyn_version": __version__, "created": time.strftime("%Y-%m-%dT%H:%M:%S")}
+            "robodyn_version": __version__, "created": time.strftime("%Y-%m-%dT%H:%M:%S"), "rigid": bool(rigid),
+            "identified": None if spec.identified is None else spec.identified.to_dict()}
     store = Store(out_dir, meta, resume=resume)
     done = store.done_indices()
     if len(np.unique(done)) != len(done):
@@ -73,7 +74,8 @@ def run_sweep(spec: Spec, scenario: Scenario | str, n: int, out_dir, *, backend:
     todo = np.setdiff1d(np.arange(total), done)
     runner = make_backend(backend, workers, address)
     size = batch or max(1, min(32, -(-len(todo) // (8 * max(getattr(runner, "workers", 1), workers or 1, 1)))))
-    job = Job(spec.source, spec.path, scenario, tuple(sorted(gains.items())) if gains else None)
+    job = Job(spec.source, spec.path, scenario, tuple(sorted(gains.items())) if gains else None, bool(rigid),
+              spec.identified)
     count = len(done)
     if progress:
         progress(count, total)
@@ -151,10 +153,14 @@ class SweepResult:
         return [self.row(int(self.columns["index"][i])) for i in order[:k]]
 
     def family(self, scenario: Scenario | str | None = None) -> Family:
+        from .identified import Identified
         from .spec import parse_spec
 
         scenario = scenario or self.scenario or self.meta["scenario"]
-        return Family(parse_spec(self.meta["spec"], self.meta.get("spec_path", "<spec>")), scenario, check=False)
+        ident = self.meta.get("identified")
+        spec = parse_spec(self.meta["spec"], self.meta.get("spec_path", "<spec>"),
+                          identified=None if ident is None else Identified.from_dict(ident))
+        return Family(spec, scenario, check=False, rigid=bool(self.meta.get("rigid", False)))
 
     def replay(self, index: int, scenario: Scenario | str | None = None) -> tuple[Outcome, object]:
         """(outcome, trajectory) of world `index` run again in this process: the same seed, parameters

@@ -1,7 +1,7 @@
 """Robust tuning: controller gains that maximise the success rate over a randomised family
 (optuna's TPE sampler), against gains tuned on the nominal world alone, both tested on held-out
-"real" worlds drawn outside the family (every spread widened, another seed; or, once rigid
-contact is available, the same worlds under rigid contact: `holdout_rigid=True`).
+"real" worlds drawn outside the family (every spread widened, another seed) and/or run with the
+other contact model (tuned with soft contact, tested with rigid contact: `holdout_rigid=True`).
 
     result = tune(load_spec("spec.toml"), "panda-tracking", trials=40, train=64, holdout=200)
     print(result.summary())      # the transfer gap table
@@ -127,14 +127,16 @@ def tune(spec: Spec, scenario: Scenario | str, *, trials: int = 30, train: int =
          seed: int = 0) -> TuningResult:
     """Tune the scenario's `tunable` gains robustly and on the nominal world; compare on held-out worlds.
 
-    Held out: `holdout_spec` if given, else the spec widened `widen` x with another seed; with
-    `holdout_rigid` those worlds run under rigid contact (contact part 2, when available).
+    Held out: `holdout_spec` if given, else the spec widened `widen` x with another seed (widen=1:
+    the same family, other worlds); with `holdout_rigid` those worlds run rigid contact
+    (robodyn.RigidContact) where the training ran the scenario's soft contact, and the spec may
+    randomise contact.restitution.
     """
     scenario = get_scenario(scenario)
     if not scenario.tunable:
         raise SpecError(f"scenario {scenario.name!r} has no tunable controller gains")
     family = Family(spec, scenario)
-    held = Family(holdout_spec or spec.widened(widen), scenario)
+    held = Family(holdout_spec or spec.widened(widen), scenario, rigid=holdout_rigid)
     thr = _threshold(scenario)
     train_idx, hold_idx = np.arange(train), np.arange(holdout)
 
@@ -153,10 +155,12 @@ def tune(spec: Spec, scenario: Scenario | str, *, trials: int = 30, train: int =
         gains, hist = _study(objective, scenario.tunable, trials, seed, scenario.default_gains)
         history[name] = hist
         m_train, s_train = evaluate(family, train_idx, gains)
-        m_hold, s_hold = evaluate(held, hold_idx, gains, rigid=holdout_rigid)
+        m_hold, s_hold = evaluate(held, hold_idx, gains)
         tuned = s_train.mean() if name == "randomised family" else float(scenario.run(nominal_world, gains).success)
         lo, hi = wilson_interval(int(s_hold.sum()), len(s_hold))
         rows.append(Row(name, gains, float(tuned), float(s_hold.mean()), lo, hi, float(s_train.mean())))
-    kind = "rigid contact" if holdout_rigid else (f"spec {holdout_spec.path}" if holdout_spec else
-                                                  f"spreads x{widen:g}, another seed")
+    kind = f"spec {holdout_spec.path}" if holdout_spec else (f"spreads x{widen:g}, another seed" if widen != 1 else
+                                                           "the same family, other worlds")
+    if holdout_rigid:
+        kind += ", rigid contact"
     return TuningResult(scenario.name, rows, trials, train, holdout, kind, history)

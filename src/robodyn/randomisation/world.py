@@ -13,7 +13,9 @@ part, e.g. "com.box", expands to all of them):
 | payload.mass, payload.com.x/y/z | kg, m | set | mass >= 0 |
 | viscous.<joint>, coulomb.<joint>, armature.<joint> | N m s/rad, N m, kg m^2 | add | >= 0 |
 | geometry.<geometry>.mu / .stiffness / .damping | -, N/m, N s/m | set, scale, scale | >= 0, > 0, >= 0 |
+| geometry.<geometry>.size.<radius/length/x/y/z> | m | scale | > 0 |
 | contact.stiffness, contact.damping | N/m, N s/m | scale | > 0, >= 0 |
+| contact.restitution | - (rigid contact only) | set | [0, 1] |
 | pose.<free body>.x/y/z/yaw | m, rad | add | |
 | noise.q, noise.v | rad, rad/s (std) | set | >= 0 |
 | latency | whole control steps | set | integer >= 0 |
@@ -22,7 +24,12 @@ part, e.g. "com.box", expands to all of them):
 | scenario.<key> | the scenario's (e.g. scenario.incline, rad) | set | |
 
 Mass, centre of mass and inertia move in log-Cholesky coordinates (robodyn.randomisation.sampling),
-so every sampled body is physical. Restitution and geometry sizes are not randomised yet.
+so every sampled body is physical. Geometry sizes change the collision shape only (a sphere's
+radius; a capsule's or cylinder's radius and length; a box's full extents x, y, z), not the
+body's inertia (randomise that with inertia.<body>.*); their bounds must keep every size positive.
+Restitution is the rigid contact law's (robodyn.RigidContact, one value for every contact); the
+soft law has none (its damping sets the energy lost), so contact.restitution exists only in
+worlds that run rigid contact (Family(..., rigid=True), `robodyn randomise --rigid`).
 """
 
 from __future__ import annotations
@@ -30,12 +37,14 @@ from __future__ import annotations
 import fnmatch
 import math
 from dataclasses import dataclass, field, replace
-from functools import lru_cache
+from functools import cached_property, lru_cache
 
 import numpy as np
 
 from ..contact.soft import SoftContact
+from ..dynamics.regressor import parameter_maps
 from ..model.joints import FREE
+from ..model.layout import BF, DF, F_ARMATURE, F_COULOMB, F_PHI, F_VISCOUS, HF
 from ..model.model import Model
 from ..simulation.simulator import SensorNoise
 from .sampling import SHAPE_COORDINATES, from_log_cholesky, length_scale, log_cholesky
@@ -43,6 +52,8 @@ from .spec import Parameter, Resolved, Spec, SpecError
 
 Array = np.ndarray
 AXES = ("x", "y", "z")
+SIZE_LABELS = {"sphere": ("radius",), "capsule": ("radius", "length"), "cylinder": ("radius", "length"),
+               "box": ("x", "y", "z")}  # Geometry.size, by kind (meshes and planes have none to randomise)
 
 
 @dataclass(frozen=True)
@@ -53,6 +64,7 @@ class Kind:
     open_low: bool = False  # domain excludes `low` itself
     modes: tuple[str, ...] = ("scale", "add", "set")
     integer: bool = False
+    high: float = math.inf  # the domain's upper bound
 
 
 KINDS = {
@@ -62,6 +74,7 @@ KINDS = {
     "geometry.mu": Kind("set", "", 0.0), "geometry.stiffness": Kind("scale", "N/m", 0.0, True),
     "geometry.damping": Kind("scale", "N s/m", 0.0), "contact.stiffness": Kind("scale", "N/m", 0.0, True),
     "contact.damping": Kind("scale", "N s/m", 0.0), "pose": Kind("add", "m or rad"),
+    "geometry.size": Kind("scale", "m", 0.0, True), "contact.restitution": Kind("set", "", 0.0, high=1.0),
     "noise": Kind("set", "rad or rad/s", 0.0), "latency": Kind("set", "control steps", 0.0, integer=True),
     "torque_limit": Kind("scale", "N m", 0.0, True), "gravity": Kind("add", "m/s^2"),
     "scenario": Kind("set", "scenario units"),
@@ -93,25 +106,120 @@ class World:
     latency: int = 0  # whole control steps between measuring and acting
     torque_limits: Array | None = None  # (nv,) N m; None: the model's effort limits
     payload: Payload | None = None
-    rigid: bool = False  # hook: run with robodyn.RigidContact instead of `contact` (contact part 2)
+    rigid: bool = False  # run with rigid contact (`rigid_contact`, default robodyn.RigidContact()) instead of `contact`
+    rigid_contact: object = None  # a robodyn.RigidContact, or None for its defaults
     seed: int = 0
     data: dict = field(default_factory=dict)
 
-    @property
+    @cached_property
     def plant(self) -> Model:
+        """The simulated model: `model` with the payload (a point mass) added to its frame's body."""
         if self.payload is None or self.payload.mass <= 0:
             return self.model
-        return self.model.with_payload(self.payload.frame, self.payload.mass, self.payload.com)
+        return with_point_payload(self.model, self.payload)
 
     def contact_law(self):
-        """The contact law to simulate with: `contact`, or a rigid law when `rigid` is set."""
+        """The contact law to simulate with: `contact`, or the rigid law when `rigid` is set."""
         if not self.rigid:
             return self.contact
-        try:
-            from ..contact import RigidContact
-        except ImportError:
-            raise SpecError("rigid contact (contact part 2) is not available in this robodyn") from None
-        return RigidContact()
+        return self.rigid_law
+
+    @property
+    def rigid_law(self):
+        from ..contact.rigid import RigidContact
+
+        return self.rigid_contact if self.rigid_contact is not None else RigidContact()
+
+
+def patched_model(model: Model, *, inertial: Array | None = None, viscous: Array | None = None,
+                  coulomb: Array | None = None, armature: Array | None = None, gravity: Array | None = None,
+                  geometries: tuple | None = None) -> Model:
+    """`model` with some dynamic parameters changed, built by patching the changed entries of its
+    packed kernel buffers instead of validating and packing a whole new Model (what Model.replace
+    does, ~1.5 ms for the Panda; this takes ~20 us). Only for values already validated by the
+    spec (physical inertias from log-Cholesky coordinates, non-negative friction and armature, the
+    same shapes); tests/test_randomisation.py checks the result against Model.replace.
+
+    The kinematic fields (and so the frame buffers and the parameter maps of
+    robodyn.dynamics.regressor.parameter_maps) are shared with `model`.
+    """
+    new = object.__new__(Model)  # a shallow copy (copy.copy without its reduce protocol)
+    new.__dict__.update(model.__dict__)
+    mf, mi = model._buffers
+    mf = mf.copy()
+    put = object.__setattr__
+    nb, nv = model.nbodies, model.nv
+    if inertial is not None:
+        phi = np.array(inertial, dtype=float).reshape(nb, 10)
+        maps = parameter_maps(model)  # (nb, 10, 10), cached on the nominal model and shared by its copies
+        bodies = mf[HF:HF + BF * nb].reshape(nb, BF)  # views into mf
+        bodies[:, F_PHI:F_PHI + 10] = np.matmul(maps, phi[:, :, None])[:, :, 0]
+        phi.flags.writeable = False
+        put(new, "inertial", phi)
+        put(new, "has_inertia", bool(phi.any()))
+    dofs = mf[HF + BF * nb:].reshape(nv, DF)
+    for name, value, column in (("viscous", viscous, F_VISCOUS), ("coulomb", coulomb, F_COULOMB),
+                                ("armature", armature, F_ARMATURE)):
+        if value is not None:
+            x = np.array(value, dtype=float).reshape(nv)
+            dofs[:, column] = x
+            x.flags.writeable = False
+            put(new, name, x)
+    if gravity is not None:
+        g = np.array(gravity, dtype=float).reshape(3)
+        mf[:3] = g
+        g.flags.writeable = False
+        put(new, "gravity", g)
+    if geometries is not None:
+        put(new, "geometries", tuple(geometries))
+    put(new, "_buffers", (mf, mi))
+    fast = not new.has_free_joint and new.has_inertia
+    put(new, "_single_sample", (mf, mi, nv, (nv, nv)) if fast else None)
+    return new
+
+
+def with_point_payload(model: Model, payload: Payload) -> Model:
+    """Model.with_payload for a point mass, through patched_model (the same numbers to rounding):
+    a mass m at r in the body frame adds [m, m r, m (|r|^2 E - r r^T)] to the body's parameters."""
+    body, unit = _unit_payload(model, payload.frame, tuple(payload.com))
+    delta = float(payload.mass) * unit
+    inertial = model.inertial.copy()
+    inertial[body] += delta
+    inertial.flags.writeable = False
+    new = object.__new__(Model)  # patched_model for one body: only its 10 packed entries move
+    new.__dict__.update(model.__dict__)
+    mf, mi = model._buffers
+    mf = mf.copy()
+    row = HF + BF * body + F_PHI
+    mf[row:row + 10] += parameter_maps(model)[body] @ delta
+    put = object.__setattr__
+    put(new, "inertial", inertial)
+    put(new, "has_inertia", True)
+    put(new, "_buffers", (mf, mi))
+    put(new, "_single_sample", None if new.has_free_joint else (mf, mi, model.nv, (model.nv, model.nv)))
+    return new
+
+
+_PAYLOADS: dict = {}
+
+
+def _unit_payload(model: Model, frame: str, com: tuple) -> tuple[int, Array]:
+    """(body, parameters of 1 kg at `com` in `frame`, in the body frame), cached per model structure."""
+    key = (id(model._user_transforms), frame, com)
+    hit = _PAYLOADS.get(key)
+    if hit is not None and hit[0] is model._user_transforms:
+        return hit[1], hit[2]
+    k = model.frame_id(frame)
+    body = int(model.frame_bodies[k])
+    if body < 0:
+        raise SpecError(f"payload frame {frame!r} is fixed to the world; a payload there does not move")
+    T = model.frame_placements[k]
+    x, y, z = T[:3, :3] @ np.asarray(com, dtype=float) + T[:3, 3]
+    unit = np.array([1.0, x, y, z, y * y + z * z, -x * y, x * x + z * z, -x * z, -y * z, x * x + y * y])
+    if len(_PAYLOADS) > 64:
+        _PAYLOADS.clear()
+    _PAYLOADS[key] = (model._user_transforms, body, unit)  # holding the transforms keeps the id unique
+    return body, unit
 
 
 def _joint_dofs(model: Model) -> dict[str, int]:
@@ -144,6 +252,10 @@ def nominal_values(world: World) -> dict[str, float]:
             out[f"geometry.{g.name}.mu"] = g.friction
             out[f"geometry.{g.name}.stiffness"] = law.stiffness if g.stiffness is None else g.stiffness
             out[f"geometry.{g.name}.damping"] = law.damping if g.damping is None else g.damping
+            out.update({f"geometry.{g.name}.size.{label}": float(v) for label, v in zip(SIZE_LABELS.get(g.kind, ()),
+                                                                                         g.size)})
+        if world.rigid:
+            out["contact.restitution"] = float(world.rigid_law.restitution)
     for i in np.flatnonzero(m.joint_codes == FREE):
         qi = int(m.q_index[i])
         out.update({f"pose.{m.body_names[i]}.{a}": float(world.q0[qi + k]) for k, a in enumerate(AXES)})
@@ -157,6 +269,8 @@ def nominal_values(world: World) -> dict[str, float]:
 
 def kind_of(name: str) -> str:
     head = name.split(".", 1)[0]
+    if head == "geometry" and ".size." in name:
+        return "geometry.size"
     if head in ("payload", "geometry", "contact"):
         key = f"{head}.{'mass' if name == 'payload.mass' else name.rsplit('.', 1)[-1]}"
         return "payload.com" if head == "payload" and name != "payload.mass" else key
@@ -183,6 +297,11 @@ def resolve(spec: Spec, world: World) -> Resolved:
         matches = [n for n in valid if fnmatch.fnmatchcase(n, p.name)] or \
             [n for n in valid if n.startswith(p.name + ".")]
         if not matches:
+            if p.name.endswith("restitution") and not world.rigid:
+                raise SpecError(f"{spec.path}: {p.where}: {p.name!r}: restitution is the rigid contact law's "
+                                "(robodyn.RigidContact); this world runs soft contact, whose damping sets the energy "
+                                "lost: randomise contact.damping, or run rigid worlds (Family(..., rigid=True), "
+                                "robodyn randomise --rigid)")
             raise SpecError(f"{spec.path}: {p.where}: unknown parameter {p.name!r} for scenario world "
                             f"{world.model.name!r}; {_hint(p.name, valid)}")
         for n in matches:
@@ -220,50 +339,109 @@ def _check_domain(spec: Spec, p: Parameter, n: str, kind: Kind, mode: str, nomin
         bound = f"> {kind.low:g}" if kind.open_low else f">= {kind.low:g}"
         raise SpecError(f"{where} can reach {min(ends):g} {kind.unit}; it must stay {bound} for every world "
                         "(use bounds that keep it physical: truncated-normal, log-uniform or a narrower range)")
+    if max(ends) > kind.high:
+        raise SpecError(f"{where} can reach {max(ends):g}; it must stay <= {kind.high:g} for every world")
     if ends[0] == ends[1] == nominal:
         raise SpecError(f"{where} changes nothing" + (": scaling a nominal 0; use mode add or set" if
                                                     mode == "scale" and nominal == 0 else ""))
 
 
-def apply(world: World, resolved: Resolved, values: Array, seed: int = 0) -> World:
-    """The world with every resolved parameter applied at its drawn value (values (d,))."""
+def _plan(resolved: Resolved, world: World) -> dict:
+    """How each resolved parameter is applied, worked out once per family (names split, bodies and
+    dofs looked up): the inertial changes by body index, the per-dof array entries, and the rest."""
+    plan = resolved.__dict__.get("_plan")
+    if plan is not None and plan["world"] is world:
+        return plan
     m = world.model
-    bodies: dict[str, list] = {}
-    phi = m.inertial.copy()
-    dofs = _joint_dofs(m)
-    viscous, coulomb, armature = m.viscous.copy(), m.coulomb.copy(), m.armature.copy()
-    limits = (m.effort_limit if world.torque_limits is None else world.torque_limits).copy()
-    gravity = m.gravity.copy()
-    geoms = {g.name: g for g in m.geometries}
-    law = world.contact
-    law_changes: dict[str, float] = {}
-    q0 = np.array(world.q0, dtype=float)
-    payload = world.payload
-    noise = world.noise or SensorNoise()
-    noise_q, noise_v, latency = noise.q, noise.v, world.latency
-    yaw: dict[int, float] = {}
-    data = dict(world.data)
     nominal = resolved.nominal or nominal_values(world)
-    for n, mode, v in zip(resolved.names, resolved.modes, values):
-        v = float(v)
+    dofs = _joint_dofs(m)
+    bodies: dict[int, list] = {}
+    arrays: list[tuple] = []
+    other: list[tuple] = []
+    for j, (n, mode) in enumerate(zip(resolved.names, resolved.modes)):
         head, rest = n.split(".", 1) if "." in n else (n, "")
         if head in ("mass", "com", "inertia"):
             body = rest.split(".", 1)[0] if head == "mass" else rest.rsplit(".", 1)[0]
-            bodies.setdefault(body, []).append((head, rest.rsplit(".", 1)[-1], mode, v))
-            continue
-        x = _combine(mode, nominal[n], v)
+            bodies.setdefault(m.body_id(body), []).append((j, head, rest.rsplit(".", 1)[-1], mode))
+        elif head in ("viscous", "coulomb", "armature", "torque_limit"):
+            arrays.append((j, head, dofs[rest], mode, nominal[n]))
+        else:
+            other.append((j, n, head, rest, mode, nominal[n]))
+    plan = {"world": world, "bodies": bodies, "arrays": arrays, "other": other}
+    resolved.__dict__["_plan"] = plan
+    return plan
+
+
+def apply(world: World, resolved: Resolved, values: Array, seed: int = 0, base=None) -> World:
+    """The world with every resolved parameter applied at its drawn value (values (d,)); `base` (a
+    robodyn.randomisation.identified.Realisation) replaces the nominal inertias and joint friction
+    first. Only what changes is copied; the model is patched (patched_model), not rebuilt."""
+    m = world.model
+    plan = _plan(resolved, world)
+    values = [float(v) for v in values]
+    changed: dict = {}
+    if base is not None:
+        changed["inertial"] = np.array(base.inertial, dtype=float)
+        if base.viscous is not None:
+            changed["viscous"] = np.array(base.viscous, dtype=float)
+            changed["coulomb"] = np.array(base.coulomb, dtype=float)
+    if plan["bodies"]:
+        phi = changed.setdefault("inertial", m.inertial.copy())
+        for b, changes in plan["bodies"].items():
+            phi[b] = _moved_body(phi[b], [(head, key, mode, values[j]) for j, head, key, mode in changes])
+    limits = world.torque_limits
+    for j, head, dof, mode, nominal in plan["arrays"]:
+        if head == "torque_limit":
+            if limits is world.torque_limits:
+                limits = np.array(m.effort_limit if limits is None else limits, dtype=float)
+            limits[dof] = _combine(mode, nominal, values[j])
+        else:
+            if head not in changed:
+                changed[head] = getattr(m, head).copy()
+            changed[head][dof] = _combine(mode, nominal, values[j])
+    out: dict = {"seed": seed}
+    if plan["other"]:
+        out.update(_apply_other(world, plan["other"], values, changed))
+    noise = out.pop("_noise", world.noise)  # each world its own noise stream, from its seed
+    noise = SensorNoise(noise.q, noise.v, seed) if noise is not None and (noise.q or noise.v) else None
+    model = patched_model(m, **changed) if changed else m
+    new = object.__new__(World)  # dataclasses.replace without re-running __init__ (World has no checks)
+    new.__dict__.update({k: v for k, v in world.__dict__.items() if k != "plant"})
+    new.__dict__.update(model=model, noise=noise, torque_limits=limits, **out)
+    return new
+
+
+def _apply_other(world: World, other: list, values: list, changed: dict) -> dict:
+    """The world fields that parameters other than inertias and per-dof arrays change."""
+    m = world.model
+    geoms = {g.name: g for g in m.geometries}
+    sizes: dict[str, list] = {}
+    law_changes: dict[str, float] = {}
+    q0 = np.array(world.q0, dtype=float)
+    payload, rigid_law, latency = world.payload, world.rigid_contact, world.latency
+    noise = world.noise or SensorNoise()
+    noise_q, noise_v = noise.q, noise.v
+    yaw: dict[int, float] = {}
+    data = dict(world.data)
+    gravity = None
+    for j, n, head, rest, mode, nominal in other:
+        x = _combine(mode, nominal, values[j])
         if head == "payload":
-            com = list(payload.com)
             if n == "payload.mass":
                 payload = replace(payload, mass=x)
             else:
+                com = list(payload.com)
                 com[AXES.index(rest[-1])] = x
                 payload = replace(payload, com=tuple(com))
-        elif head in ("viscous", "coulomb", "armature", "torque_limit"):
-            {"viscous": viscous, "coulomb": coulomb, "armature": armature, "torque_limit": limits}[head][dofs[rest]] = x
+        elif head == "geometry" and ".size." in rest:
+            gname, label = rest.split(".size.", 1)
+            g = geoms[gname]
+            sizes.setdefault(gname, list(g.size))[SIZE_LABELS[g.kind].index(label)] = x
         elif head == "geometry":
             gname, key = rest.rsplit(".", 1)
             geoms[gname] = replace(geoms[gname], **{"friction" if key == "mu" else key: x})
+        elif n == "contact.restitution":
+            rigid_law = replace(world.rigid_law, restitution=x)
         elif head == "contact":
             law_changes[rest] = x
         elif head == "pose":
@@ -278,22 +456,23 @@ def apply(world: World, resolved: Resolved, values: Array, seed: int = 0) -> Wor
         elif head == "latency":
             latency = int(round(x))
         elif head == "gravity":
+            gravity = m.gravity.copy() if gravity is None else gravity
             gravity[AXES.index(rest)] = x
         elif head == "scenario":
             data[rest] = x
-    for body, changes in bodies.items():
-        b = m.body_id(body)
-        phi[b] = _moved_body(phi[b], changes)
+    for gname, size in sizes.items():
+        geoms[gname] = replace(geoms[gname], size=tuple(size))
     for b, angle in yaw.items():
         qi = int(m.q_index[b]) + 3
         q0[qi:qi + 4] = _yawed(q0[qi:qi + 4], angle)
-    model = m.replace(inertial=phi, viscous=viscous, coulomb=coulomb, armature=armature, gravity=gravity,
-                      geometries=tuple(geoms[g.name] for g in m.geometries))
-    if law is not None and law_changes:
-        law = replace(law, **law_changes)
-    noise_out = SensorNoise(noise_q, noise_v, seed) if (noise_q or noise_v) else None
-    return replace(world, model=model, q0=q0, contact=law, payload=payload, noise=noise_out, latency=latency,
-                   torque_limits=limits, seed=seed, data=data)
+    if gravity is not None:
+        changed["gravity"] = gravity
+    new_geoms = tuple(geoms[g.name] for g in m.geometries)
+    if any(a is not b for a, b in zip(new_geoms, m.geometries)):
+        changed["geometries"] = new_geoms
+    law = replace(world.contact, **law_changes) if world.contact is not None and law_changes else world.contact
+    return {"q0": q0, "contact": law, "payload": payload, "latency": latency, "data": data,
+            "rigid_contact": rigid_law, "_noise": SensorNoise(noise_q, noise_v)}
 
 
 @lru_cache(maxsize=256)
@@ -305,6 +484,11 @@ def _theta(phi_bytes: bytes) -> Array:
 
 def _moved_body(phi: Array, changes: list) -> Array:
     """One body's parameters after mass / com / inertia changes in log-Cholesky coordinates."""
+    if all(head == "mass" for head, *_ in changes):  # alpha alone scales the pseudo-inertia: phi x m'/m
+        mass = float(phi[0])
+        for _, _, mode, v in changes:
+            mass = _combine(mode, float(phi[0]), v)
+        return phi * (mass / float(phi[0]))
     theta = _theta(np.ascontiguousarray(phi).tobytes()).copy()
     ell = length_scale(theta)
     for head, key, mode, v in changes:
