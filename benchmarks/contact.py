@@ -1,6 +1,6 @@
 """Benchmark: steps per second of robodyn's soft contact against MuJoCo on contact scenes, same run.
 
-    python benchmarks/contact.py [--repeat 5] [--quick]
+    python benchmarks/contact.py [--repeat 5] [--quick] [--rigid-only]
 
 Scenes: the package MJCF scenes box_on_plane, box_stack and box_pile (robodyn loads them with
 Model.from_mjcf, MuJoCo with MjModel.from_xml_path, its time step set to 2 ms), and the Panda
@@ -21,11 +21,13 @@ one). MuJoCo's loop: the fastest of a Python loop over mj_step, mj_step(nstep=n)
 mujoco.rollout (a C loop that also records the state every step, as robodyn's run records q, v, a
 and tau); all three are printed.
 
-Rigid table: RigidContact() (solver "ncp", tolerance 1e-10 m/s) on the same scenes, each beside
-MuJoCo elliptic and default in the same run, with the max NCP residual, the share of steps that
-converged, sweeps per step and penetration; plus the Panda pushing the box under computed torque
-(robots.scenes.panda_push_motion; MuJoCo's figure there is the same scene passive). The rigid
-solver is not run on the pile: it stalls there (see the table).
+Rigid table: RigidContact(solver=s) for each solver s in RIGID_SOLVERS (tolerance 1e-10 m/s on
+each solver's own residual: "ncp" the exact cone's de Saxce residual, "pgs" and "lcp" the 8-edge
+polyhedral LCP's natural residual, "relaxed" the cone QP's) on the same scenes, each beside MuJoCo
+elliptic and default in the same run, with the max residual, the share of steps that converged,
+iterations per step (sweeps; Lemke: pivots) and penetration; plus the Panda pushing the box under
+computed torque (robots.scenes.panda_push_motion; MuJoCo's figure there is the same scene
+passive). The rigid solvers are not run on the pile: they stall there (see the table).
 
 Steady state: robodyn's call also runs setup (packing the scene, the stability advisor, output
 arrays): its median time for a 1-step run is subtracted and printed. Medians of `repeat` runs.
@@ -181,28 +183,46 @@ def mujoco_stats(m, qpos0, n):
     return dict(contacts=ncon / n, penetration=max(final, 0.0), max_penetration=deepest, pos=pos)
 
 
-#: scenes the rigid solver is not run on, and why
-RIGID_SKIP = {"box_pile": "not run: Gauss-Seidel stalls once the boxes land (2 steps/s, 38 % of steps converged "
-                          "in a 1 s trial); a Newton-type NCP solver is the open work"}
+#: the rigid solvers benchmarked, one row set each
+RIGID_SOLVERS = ("ncp", "pgs", "lcp", "relaxed")
+#: scenes the rigid solvers are not run on, and why
+RIGID_SKIP = {"box_pile": "not run: every solver stalls once the boxes land (0.6 s trials at 2 ms, ~47 contacts: "
+                          "pgs 14 steps/s with 52 % of steps converged, relaxed 2 steps/s / 45 %, lcp (470 unknowns > "
+                          "LEMKE_MAX: PGS) 20 steps/s / 54 %; ncp 2 steps/s / 38 % in a 1 s trial); a Newton-type "
+                          "solver is the open work"}
 
 
-def rigid_side(model, q0, duration, repeat, dt=DT, controller=None, reference=None):
-    """steps/s of RigidContact (ncp) at dt, its residuals and sweeps, and a soft run's steps/s at the same
-    dt (detection + cheap forces: the difference is the Delassus assembly and the solver)."""
+def rigid_side(model, q0, duration, repeat, dt=DT, controller=None, reference=None, solver="ncp", soft_rate=None):
+    """steps/s of RigidContact(solver) at dt, its residuals and iterations, and a soft run's steps/s at the
+    same dt (detection + cheap forces: the difference is the Delassus assembly and the solver; measured
+    unless soft_rate is given)."""
     n = int(round(duration / dt))
-    law = robodyn.RigidContact(record=False)
+    law = robodyn.RigidContact(solver=solver, record=False)
     kw = {} if reference is None else {"reference": reference}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         run = lambda steps, c=law: robodyn.simulate(model, controller, q0, None, steps * dt, dt, contact=c, **kw)  # noqa: E731
         t_full, t_setup = _timed(lambda: run(n), repeat), _timed(lambda: run(1), repeat)
-        soft = SoftContact(stiffness=1e3, damping=10.0, record=False)  # any law: only the stage cost matters
-        t_soft = _timed(lambda: run(n, soft), repeat) - _timed(lambda: run(1, soft), repeat)
+        if soft_rate is None:
+            soft = SoftContact(stiffness=1e3, damping=10.0, record=False)  # any law: only the stage cost matters
+            t_soft = _timed(lambda: run(n, soft), repeat)
+            t_soft_run = t_soft - _timed(lambda: run(1, soft), repeat)
+            soft_rate = n / t_soft_run if t_soft_run > 0.1 * t_soft else float("nan")  # nan: lost in the setup's noise
         traj = run(n)
     s = traj.solver
-    return dict(rate=n / max(t_full - t_setup, 1e-12), soft_rate=n / max(t_soft, 1e-12), residual=s.residual.max(),
+    return dict(rate=n / max(t_full - t_setup, 1e-12), soft_rate=soft_rate, residual=s.residual.max(),
                 converged=s.converged.mean(), sweeps=s.iterations.mean(), sweeps_max=s.iterations.max(),
-                contacts=s.contacts.mean(), penetration=s.penetration.max(), duration=duration)
+                contacts=s.contacts.mean(), penetration=s.penetration.max(), duration=duration, solver=solver)
+
+
+def rigid_rows(name, model, q0, duration, repeat, mj_default, mj_elliptic, **kw):
+    """One row per solver in RIGID_SOLVERS (the soft stage rate measured once)."""
+    out, soft_rate = [], None
+    for solver in RIGID_SOLVERS:
+        rg = rigid_side(model, q0, duration, repeat, solver=solver, soft_rate=soft_rate, **kw)
+        soft_rate = rg["soft_rate"]
+        out.append(rigid_row(name, rg, mj_default, mj_elliptic))
+    return out
 
 
 def rigid_motion_row(repeat: int):
@@ -213,7 +233,6 @@ def rigid_motion_row(repeat: int):
 
     scene, robot, ref, q0 = scenes.panda_push_motion()
     ctrl = ComputedTorque.from_bandwidth(robot, omega=30.0)
-    rg = rigid_side(scene, q0, 2.8, repeat, controller=ctrl, reference=ref)
     m = mujoco.MjModel.from_xml_string(scene.to_mjcf())
     m.opt.timestep = DT
     n = int(round(2.8 / DT))
@@ -221,22 +240,55 @@ def rigid_motion_row(repeat: int):
     mj = mujoco_loops(m, qpos, n, repeat)
     best = max(mj, key=mj.get)
     m.opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
-    return rg, mj[best], mujoco_loops(m, qpos, n, repeat)[best]
+    mj_elliptic = mujoco_loops(m, qpos, n, repeat)[best]
+    return rigid_rows("panda_push_motion (computed torque; MuJoCo passive)", scene, q0, 2.8, repeat, mj[best],
+                      mj_elliptic, controller=ctrl, reference=ref)
 
 
 def rigid_row(name, rg, mj_default, mj_elliptic):
-    return [name, f"{rg['duration']:g}", f"{rg['rate']:,.0f}", f"{mj_elliptic:,.0f}", f"{rg['rate'] / mj_elliptic:.2f}",
-            f"{mj_default:,.0f}", f"{rg['rate'] / mj_default:.2f}", f"{rg['soft_rate']:,.0f}",
+    return [name, rg["solver"], f"{rg['duration']:g}", f"{rg['rate']:,.0f}", f"{mj_elliptic:,.0f}", f"{rg['rate'] / mj_elliptic:.2f}",
+            f"{mj_default:,.0f}", f"{rg['rate'] / mj_default:.2f}", f"{rg['soft_rate']:,.0f}" if np.isfinite(rg["soft_rate"]) else "-",
             f"{rg['residual']:.1e}", f"{100 * rg['converged']:.1f}", f"{rg['sweeps']:.1f} / {rg['sweeps_max']}",
             f"{rg['contacts']:.1f}", f"{rg['penetration'] * 1e6:.3g}"]
+
+
+RIGID_HEADER = ["scene", "solver", "rigid simulated s", "rigid steps/s", "MuJoCo elliptic steps/s", "ratio",
+                "MuJoCo default steps/s", "ratio", "soft steps/s (same dt)", "max residual m/s", "steps converged %",
+                "iterations mean / max (sweeps, +1 per direct solve; lcp: pivots)", "contacts / step",
+                "max penetration um"]
+RIGID_CAPTION = ("Rigid contact (RigidContact(solver=...), tolerance 1e-10 m/s on each solver's own residual) at dt = 2 ms "
+                 "against MuJoCo elliptic; soft steps/s = the same run's detection and cheap forces (the rigid - soft gap "
+                 "is Delassus assembly and solver)")
+
+
+def rigid_only(args) -> None:
+    """The rigid table alone: each scene's MuJoCo loops (default and elliptic) and every solver's rows."""
+    table = []
+    for name, model, q0, m, qpos0, duration in scene_list(args.quick):
+        if name in RIGID_SKIP:
+            table.append([name, "all", RIGID_SKIP[name]] + ["-"] * 11)
+            continue
+        n = int(round(duration / DT))
+        mj = mujoco_loops(m, qpos0, n, args.repeat)
+        best = max(mj, key=mj.get)
+        m.opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+        mj_elliptic = mujoco_loops(m, qpos0, n, args.repeat)[best]
+        table += rigid_rows(name, model, q0, duration, args.repeat, mj[best], mj_elliptic)
+    table += rigid_motion_row(args.repeat)
+    print(f"machine: {machine()}; median of {args.repeat} runs, one thread\n")
+    print(RIGID_CAPTION + "\n")
+    print(markdown_table(RIGID_HEADER, table))
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--quick", action="store_true", help="a fifth of the simulated time (a smoke run)")
+    parser.add_argument("--rigid-only", action="store_true", help="only the rigid table (with its MuJoCo columns)")
     args = parser.parse_args()
-    speed, loops, contact_rows, sanity_rows, stiff_rows, rigid_rows = [], [], [], [], [], []
+    if args.rigid_only:
+        return rigid_only(args)
+    speed, loops, contact_rows, sanity_rows, stiff_rows, rigid_table = [], [], [], [], [], []
     for name, model, q0, m, qpos0, duration in scene_list(args.quick):
         n = int(round(duration / DT))
         law = stable_law(model, q0)
@@ -266,14 +318,12 @@ def main() -> None:
                              f"{st['penetration'] * 1e3:.3f}", f"{rd['max_penetration'] * 1e3:.2f}",
                              f"{st['max_penetration'] * 1e3:.2f}"])
         if name in RIGID_SKIP:
-            rigid_rows.append([name, RIGID_SKIP[name]] + ["-"] * 11)
+            rigid_table.append([name, "all", RIGID_SKIP[name]] + ["-"] * 11)
         else:
-            rg = rigid_side(model, q0, duration, args.repeat)
-            rigid_rows.append(rigid_row(name, rg, mj[best], mj_elliptic))
+            rigid_table += rigid_rows(name, model, q0, duration, args.repeat, mj[best], mj_elliptic)
         label, fmt = SANITY[name]
         sanity_rows.append([name, label, fmt(rd["pos"]), fmt(st["pos"]), fmt(st_elliptic["pos"])])
-    rg, mj_default, mj_elliptic = rigid_motion_row(args.repeat)
-    rigid_rows.append(rigid_row("panda_push_motion (computed torque; MuJoCo passive)", rg, mj_default, mj_elliptic))
+    rigid_table += rigid_motion_row(args.repeat)
     print(f"machine: {machine()}")
     print(f"dt = {DT * 1e3:g} ms; robodyn soft contact (spring-damper, stiction friction) with the stiffest k whose "
           f"advisor allows 2 ms, b = 0.5 sqrt(k); semi-implicit Euler; median of {args.repeat} runs, one thread\n")
@@ -291,13 +341,8 @@ def main() -> None:
     print(markdown_table(["scene", "robodyn contacts", "robodyn loaded", "MuJoCo contacts", "MuJoCo elliptic contacts",
                           "robodyn final depth", "MuJoCo final depth", "robodyn max depth", "MuJoCo max depth"],
                          contact_rows))
-    print("\nRigid contact (RigidContact(), solver 'ncp', tolerance 1e-10 m/s) at dt = 2 ms against MuJoCo elliptic; "
-          "soft steps/s = the same run's detection and cheap forces (the rigid - soft gap is Delassus assembly "
-          "and solver)\n")
-    print(markdown_table(["scene", "rigid simulated s", "rigid steps/s", "MuJoCo elliptic steps/s", "ratio",
-                          "MuJoCo default steps/s", "ratio", "soft steps/s (same dt)",
-                          "max NCP residual m/s", "steps converged %", "sweeps mean / max (+1 per direct solve)",
-                          "contacts / step", "max penetration um"], rigid_rows))
+    print("\n" + RIGID_CAPTION + "\n")
+    print(markdown_table(RIGID_HEADER, rigid_table))
     print("\nSanity at the end of the run\n")
     print(markdown_table(["scene", "figure", "robodyn", "MuJoCo default", "MuJoCo elliptic"], sanity_rows))
 

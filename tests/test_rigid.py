@@ -130,11 +130,16 @@ def test_redundant_contacts_give_unique_velocities():
     scene = free_box(friction=mu).combined(ground(friction=mu))
     v = np.array([0.5, 0.2, 0.0, 0.0, 0.0, 0.0])
     runs = [quiet(scene, None, None, v, 0.3, dt, contact=RigidContact(warm_start=w)) for w in (True, False)]
-    np.testing.assert_allclose(runs[0].v, runs[1].v, atol=1e-9)
+    # equal within what the tolerance (1e-10 m/s at the contacts) allows: a spin of 2e-9 rad/s moves
+    # the corners (0.05 m from the centre) by 1e-10 m/s
+    spin_bound = 2 * 1e-10 / 0.05
+    np.testing.assert_allclose(runs[0].v[:, :3], runs[1].v[:, :3], atol=1e-9)
+    np.testing.assert_allclose(runs[0].v[:, 3:], runs[1].v[:, 3:], atol=spin_bound)
     speed = np.linalg.norm(runs[0].v[:, :2], axis=1)
     expected = np.maximum(np.linalg.norm(v[:2]) - mu * G * runs[0].t, 0.0)
     np.testing.assert_allclose(speed, expected, atol=mu * G * dt + 1e-9)
-    np.testing.assert_allclose(runs[0].v[:, 2:], 0.0, atol=1e-9)  # no rocking, no spin
+    np.testing.assert_allclose(runs[0].v[:, 2:3], 0.0, atol=1e-9)  # no rocking, no spin
+    np.testing.assert_allclose(runs[0].v[:, 3:], 0.0, atol=spin_bound)
 
 
 def test_bouncing_ball_apex_heights_are_e_to_the_2k_h0():
@@ -181,8 +186,12 @@ def test_painleve_rod_is_reported_and_still_solved():
 
 
 def test_solver_that_stops_short_warns_with_the_step():
+    # boxes sliding and spinning on each other: one iteration does not find the contact modes
+    scene = stack(3)
+    v0 = np.zeros(scene.nv)
+    v0[6:12], v0[12:18] = [-0.5, 0.2, 0.0, 0.0, 0.0, -3.0], [0.8, 0.3, 0.0, 0.0, 0.0, 6.0]
     with pytest.warns(ContactSolverWarning, match=r"did not reach its tolerance 1e-10 m/s.*first at step 0"):
-        traj = robodyn.simulate(stack(3), None, None, None, 0.01, 2e-3, contact=RigidContact(max_iterations=1))
+        traj = robodyn.simulate(scene, None, None, v0, 0.01, 2e-3, contact=RigidContact(max_iterations=1))
     assert not traj.solver.converged[0]
 
 
@@ -197,7 +206,7 @@ def test_free_space_with_rigid_contact_on_is_free_space_exactly():
 
 
 def test_bad_rigid_contact_parameters_are_named():
-    with pytest.raises(robodyn.DataError, match="solver must be one of \\['ncp'\\], got 'magic'"):
+    with pytest.raises(robodyn.DataError, match="solver must be one of \\['lcp', 'ncp', 'pgs', 'relaxed'\\], got 'magic'"):
         RigidContact(solver="magic")
     with pytest.raises(robodyn.DataError, match="restitution"):
         RigidContact(restitution=1.5)
@@ -205,3 +214,40 @@ def test_bad_rigid_contact_parameters_are_named():
         RigidContact(max_iterations=0)
     with pytest.raises(robodyn.DataError, match="rk4"):
         robodyn.simulate(free_box(), None, integrator="rk4", contact=RigidContact())
+
+
+def two_link(lower: float = -0.5):
+    """A planar double pendulum (gravity along -y in its plane) whose first joint stops at `lower`."""
+    b = robodyn.ModelBuilder("two_link", gravity=(0.0, -9.81, 0.0))
+    b.add_link("base")
+    b.add_link("upper", mass=1.0, com=(0.25, 0, 0), inertia=np.diag([1e-3, 5e-3, 5e-3]))
+    b.add_link("lower", mass=0.5, com=(0.2, 0, 0), inertia=np.diag([1e-3, 3e-3, 3e-3]))
+    b.add_joint("shoulder", "revolute", "base", "upper", axis=(0, 0, 1), lower=lower, upper=2.0)
+    b.add_joint("elbow", "revolute", "upper", "lower", origin=robodyn.robots.scenes._placement((0.5, 0, 0)),
+                axis=(0, 0, 1))
+    return b.build()
+
+
+def test_joint_limit_is_a_unilateral_constraint_with_the_impulse_through_the_tree():
+    """The shoulder swings down onto its stop: the impact is a generalised impulse lambda e_1 with
+    v+ = v- + M^-1 e_1 lambda and v+_1 = 0 (so the elbow jerks by (M^-1)_21 lambda, which the
+    clamp's v_1 = 0 misses); then the arm rests on the stop, never passing it."""
+    model, dt = two_link(), 1e-3
+    traj = quiet(model, None, np.array([0.3, 0.0]), None, 1.0, dt, contact=RigidContact())
+    assert traj.q[:, 0].min() >= -0.5 - 1e-9
+    # the step before lands the joint exactly on its stop (the linearised gap closes within the step);
+    # the step from the stop removes the rest of its speed
+    k = int(np.flatnonzero(traj.q[:, 0] <= -0.5 + 1e-9)[0])
+    assert traj.v[k, 0] < -1.0
+    v_free = traj.v[k] + dt * robodyn.forward_dynamics(model, traj.q[k], traj.v[k], np.zeros(2))
+    Minv = np.linalg.inv(robodyn.mass_matrix(model, traj.q[k]))
+    impulse = -v_free[0] / Minv[0, 0]
+    assert impulse > 0
+    np.testing.assert_allclose(traj.v[k + 1], v_free + Minv[:, 0] * impulse, atol=1e-8)
+    assert traj.solver.residual.max() <= 1e-10
+    # the clamp zeroes the shoulder's speed and leaves the elbow's
+    clamp = quiet(model, None, np.array([0.3, 0.0]), None, 1.0, dt)
+    kc = int(np.flatnonzero(clamp.q[:, 0] <= -0.5 + 1e-9)[0])
+    jump = clamp.v[kc, 1] - (clamp.v[kc - 1, 1] + dt * robodyn.forward_dynamics(
+        model, clamp.q[kc - 1], clamp.v[kc - 1], np.zeros(2))[1])
+    assert abs(jump) < 1e-9 and abs(Minv[1, 0] * impulse) > 0.5

@@ -102,16 +102,19 @@ def _contact_law(args):
         return None
     if args.contact == "rigid":
         return RigidContact(solver=args.solver, tolerance=args.tolerance, max_iterations=args.max_iterations,
-                            restitution=args.restitution)
+                            restitution=args.restitution, friction_edges=args.friction_edges)
     return SoftContact(stiffness=args.stiffness, damping=args.damping, friction=args.friction_model)
 
 
 def cmd_contact_suite(args: argparse.Namespace) -> int:
     from .contact.rigid_suite import suite, table
 
-    rows = suite(include_mujoco=not args.no_mujoco, quick=args.quick)
+    rows = suite(include_mujoco=not args.no_mujoco, quick=args.quick, solvers=tuple(args.solvers))
     print(table(rows))
-    return 0 if all(r.ok is not False for r in rows if r.engine.startswith("rigid")) else 1
+    if args.detail:
+        print()
+        print(table(rows, detail=True))
+    return 0 if all(r.ok is not False for r in rows if r.engine.startswith("rigid") and r.gate) else 1
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
@@ -267,8 +270,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--noise-v", type=float, default=0.0, help="velocity sensor noise std (rad/s)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--contact", default="none", choices=["none", "soft", "rigid"], help="contact between geometries")
-    p.add_argument("--solver", default="ncp", choices=["ncp"], help="rigid contact solver (exact Coulomb cone)")
-    p.add_argument("--tolerance", type=float, default=1e-10, help="rigid contact NCP residual tolerance (m/s)")
+    p.add_argument("--solver", default="ncp", choices=["ncp", "lcp", "pgs", "relaxed"],
+                   help="rigid contact solver: ncp (exact Coulomb cone, default), lcp (polyhedral cone, Lemke), "
+                        "pgs (polyhedral cone, projected Gauss-Seidel), relaxed (Anitescu's convex relaxation)")
+    p.add_argument("--friction-edges", type=int, default=8, help="edges of the polyhedral cone (lcp, pgs), default 8")
+    p.add_argument("--tolerance", type=float, default=1e-10, help="rigid contact solver's residual tolerance (m/s)")
     p.add_argument("--max-iterations", type=int, default=2000, help="rigid contact solver sweeps per step")
     p.add_argument("--restitution", type=float, default=0.0, help="rigid contact restitution coefficient")
     p.add_argument("--stiffness", type=float, default=5e4, help="soft contact stiffness (N/m), default 5e4")
@@ -276,9 +282,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--friction-model", default="stiction", choices=["stiction", "regularized"])
     p.add_argument("-o", "--out", default="out/simulate")
     p.set_defaults(func=cmd_simulate)
-    p = sub.add_parser("contact-suite", help="the analytic contact oracles on the rigid solver, soft contact, MuJoCo")
+    p = sub.add_parser("contact-suite", help="the analytic contact oracles on the rigid solvers, soft contact, MuJoCo")
     p.add_argument("--quick", action="store_true", help="2 s instead of 10 s for the long cases")
     p.add_argument("--no-mujoco", action="store_true", help="skip MuJoCo even when installed")
+    p.add_argument("--solvers", nargs="+", default=["ncp", "pgs", "lcp", "relaxed"],
+                   choices=["ncp", "pgs", "lcp", "relaxed"], help="rigid solvers to run (default: all four)")
+    p.add_argument("--detail", action="store_true", help="also one row per case and engine with the measured values")
     p.set_defaults(func=cmd_contact_suite)
     p = sub.add_parser("compare-controllers", help="PID against computed torque, with and without model error")
     p.add_argument("robot", nargs="?", default="panda")

@@ -7,8 +7,8 @@
 from .advisor import ContactAdvice, advise
 from .detection import Contacts, detect_contacts
 from .jacobian import contact_frame, contact_jacobian, point_jacobian
-from .rigid import ContactSolverWarning, PainleveWarning, RigidContact
+from .rigid import ContactSolverWarning, LemkeWarning, PainleveWarning, RigidContact
 from .soft import SoftContact, stable_step
 
-__all__ = ["ContactAdvice", "ContactSolverWarning", "Contacts", "PainleveWarning", "RigidContact", "SoftContact", "advise", "contact_frame", "contact_jacobian",
+__all__ = ["ContactAdvice", "ContactSolverWarning", "Contacts", "LemkeWarning", "PainleveWarning", "RigidContact", "SoftContact", "advise", "contact_frame", "contact_jacobian",
            "detect_contacts", "point_jacobian", "stable_step"]

@@ -18,7 +18,7 @@ LOCAL_TAKEOFF, LOCAL_STICK, LOCAL_SLIDE = 0, 1, 2
 def cone_projection(zn, z1, z2, mu):
     """Euclidean projection of z onto the cone ||z_t|| <= mu z_n."""
     nt = math.sqrt(z1 * z1 + z2 * z2)
-    if nt <= mu * zn:
+    if nt <= mu * zn and zn >= 0.0:  # (zn >= 0: with mu = 0 the cone is the half-line z_t = 0, z_n >= 0)
         return zn, z1, z2
     if mu * nt <= -zn:
         return 0.0, 0.0, 0.0

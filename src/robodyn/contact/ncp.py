@@ -7,196 +7,352 @@ import math
 
 import numpy as np
 
-from ..kernels.spatial import jit
-from .coulomb import R_ITER, cone_projection, local_coulomb, residuals
-from .trees import local_velocity, tree_axpy, tree_dot, velocity_from_impulses
+from ..kernels.spatial import jit, jit_inline
+from .coulomb import LOCAL_STICK, LOCAL_TAKEOFF, R_ITER, cone_projection, local_coulomb, residuals
+from .trees import local_velocity, rows_axpy, rows_dot, velocity_from_impulses
 
-#: most unknowns of the direct solve on the contact modes (beyond: Gauss-Seidel alone)
-POLISH_ROWS = 192
+#: the proximal weight rho = PROXIMAL / max W_nn of the mode solve (its preconditioner's condition
+#: number grows with it, its contraction per iteration is ~ 1 / (1 + PROXIMAL sigma / max W_nn))
+PROXIMAL = 1e6
+#: most preconditioned iterations of one mode solve
+MODE_ITERATIONS = 40
+#: most active-set passes (mode solves) of one polish
+MODE_PASSES = 16
+#: Gauss-Seidel sweeps between two polishes
+POLISH_EVERY = 8
+#: the slip speed (m/s) below which a sliding contact's tangent stiffness mu lambda_n / ||U_t|| is capped
+SLIP_FLOOR = 1e-9
 
 
 def polish_work(nv: int, cap: int):
-    m = min(3 * cap, POLISH_ROWS)
-    e = np.zeros
-    return (e((m, m)), e(m), np.zeros((m, 3), dtype=np.int64), e((m, nv)), e((cap, 3)), np.zeros(cap, dtype=np.int64),
-            e((cap, 2)))
+    """Buffers of the mode solve: H (nv, nv) and its pivots (nv,), z (nv,), each contact's row
+    velocities (cap, 3), backup impulses (cap, 3), modes (cap,) and the sliding contacts' slip
+    directions and tangent stiffnesses k (cap, 3: d1, d2, k; k < 0 until known)."""
+    e, nvb = np.zeros, max(nv, 1)
+    return (e((nvb, nvb)), np.zeros(nvb, dtype=np.int64), e(nvb), e((cap, 3)), e((cap, 3)),
+            np.zeros(cap, dtype=np.int64), e((cap, 3)))
+
+
+@jit_inline
+def local_step(c, J, W, lam, bias, mu, ctree, trees, u, mode, sdir):
+    """Contact c's exact local Coulomb solution with the others held: (lambda_n, lambda_1, lambda_2);
+    its mode goes to mode[c] (0 free, 1 stick, 2 slide with the slip direction d = -lambda_t /
+    ||lambda_t|| in sdir[c])."""
+    U = local_velocity(c, J, u, bias, trees, ctree[c, 0], ctree[c, 1])
+    w = W[c]
+    l0, l1, l2 = lam[c, 0], lam[c, 1], lam[c, 2]
+    rn = U[0] - (w[0] * l0 + w[1] * l1 + w[2] * l2)
+    r1 = U[1] - (w[1] * l0 + w[3] * l1 + w[4] * l2)
+    r2 = U[2] - (w[2] * l0 + w[4] * l1 + w[5] * l2)
+    m0, m1, m2, local = local_coulomb(w[0], w[1], w[2], w[3], w[4], w[5], rn, r1, r2, mu[c])
+    mode[c] = 0 if local == LOCAL_TAKEOFF else (1 if local == LOCAL_STICK else 2)
+    if mode[c] == 2:
+        lt = math.sqrt(m1 * m1 + m2 * m2)
+        if lt > 0.0:
+            sdir[c, 0], sdir[c, 1], sdir[c, 2] = -m1 / lt, -m2 / lt, -1.0
+        else:
+            mode[c] = 1
+    return m0, m1, m2
 
 
 @jit
-def gauss_seidel_sweep(n, J, Y, W, lam, bias, mu, ctree, trees, u):
-    """One block Gauss-Seidel sweep with exact local solves; returns the largest W_nn |d lambda| (m/s)."""
+def gauss_seidel_sweep(n, J, Y, W, lam, bias, mu, ctree, trees, u, mode, sdir):
+    """One block Gauss-Seidel sweep with exact local solves (local_step, whose modes it leaves in mode
+    and sdir); returns the largest W_nn |d lambda| (m/s)."""
     change = 0.0
     for c in range(n):
-        t0, t1 = ctree[c, 0], ctree[c, 1]
-        U = local_velocity(c, J, u, bias, trees, t0, t1)
-        w = W[c]
-        l0, l1, l2 = lam[c, 0], lam[c, 1], lam[c, 2]
-        rn = U[0] - (w[0] * l0 + w[1] * l1 + w[2] * l2)
-        r1 = U[1] - (w[1] * l0 + w[3] * l1 + w[4] * l2)
-        r2 = U[2] - (w[2] * l0 + w[4] * l1 + w[5] * l2)
-        m0, m1, m2, _ = local_coulomb(w[0], w[1], w[2], w[3], w[4], w[5], rn, r1, r2, mu[c])
-        d0, d1, d2 = m0 - l0, m1 - l1, m2 - l2
+        m0, m1, m2 = local_step(c, J, W, lam, bias, mu, ctree, trees, u, mode, sdir)
+        d0, d1, d2 = m0 - lam[c, 0], m1 - lam[c, 1], m2 - lam[c, 2]
         if d0 != 0.0 or d1 != 0.0 or d2 != 0.0:
-            tree_axpy(d0, Y[c, 0], u, trees, t0, t1)
-            tree_axpy(d1, Y[c, 1], u, trees, t0, t1)
-            tree_axpy(d2, Y[c, 2], u, trees, t0, t1)
+            rows_axpy(Y, c, d0, d1, d2, u, trees, ctree[c, 0], ctree[c, 1])
             lam[c, 0], lam[c, 1], lam[c, 2] = m0, m1, m2
-            change = max(change, w[0] * math.sqrt(d0 * d0 + d1 * d1 + d2 * d2))
+            change = max(change, W[c, 0] * math.sqrt(d0 * d0 + d1 * d1 + d2 * d2))
     return change
 
 
 @jit
-def mode_solve(n, J, Y, lam, bias, mu, ctree, trees, ufree, mode, sdir, G, rhs, rows, col):
-    """Impulses with every contact held in its mode: 0 free (lambda = 0), 1 stick (U = 0, 3 rows),
-    2 slide (U_n = 0, lambda_t = -mu lambda_n d with d = sdir[c], 1 row); a linear system solved
-    directly by Gaussian elimination with partial pivoting on G + eps I (eps = 1e-12 max |G_ii|:
-    redundant contacts make G singular; eps picks the least-norm impulses and moves velocities by
-    eps |lambda|). False when the rows exceed the buffers or a pivot vanishes."""
-    m = 0
+def probe_modes(n, J, W, lam, bias, mu, ctree, trees, u, mode, sdir):
+    """Each contact's local mode at the iterate (local_step with lambda left in place: a Jacobi probe
+    that keeps the warm start's impulses, and with them the split of redundant contacts' loads)."""
     for c in range(n):
-        need = 3 if mode[c] == 1 else (1 if mode[c] == 2 else 0)
-        if m + need > G.shape[0]:
-            return False
-        for r in range(need):
-            rows[m + r, 0], rows[m + r, 1], rows[m + r, 2] = c, r, mode[c]
-        m += need
+        local_step(c, J, W, lam, bias, mu, ctree, trees, u, mode, sdir)
+
+
+@jit_inline
+def perpendicular_weight(k, rho):
+    """The proximal weight of a sliding contact's perpendicular row, whose compliance is 1 / k."""
+    return k * rho / (k + rho) if k > 0.0 else 0.0
+
+
+@jit
+def mode_matrix(n, J, W, M, mu, ctree, trees, mode, sdir, H):
+    """H = M + sum_r rho_r A_r^T C_r over the rows of the contacts in their modes, M's tree blocks
+    copied (see mode_solve for the rows). Returns rho (0 when no rows)."""
+    wmax = 0.0
     for c in range(n):
-        lam[c, 0] = lam[c, 1] = lam[c, 2] = 0.0
-    if m == 0:
-        return True
-    big_diag = 0.0
-    for j in range(m):  # column j: the generalised direction M^-1 J^T e of unknown j
-        c, r = rows[j, 0], rows[j, 1]
-        col[j, :] = 0.0
-        for t in (ctree[c, 0], ctree[c, 1]):
-            if t >= 0:
-                for d in range(trees[t, 0], trees[t, 1]):
-                    col[j, d] = Y[c, r, d]
-                    if rows[j, 2] == 2:
-                        col[j, d] -= mu[c] * (sdir[c, 0] * Y[c, 1, d] + sdir[c, 1] * Y[c, 2, d])
-    for i in range(m):
-        c, r = rows[i, 0], rows[i, 1]
+        if mode[c] != 0:
+            wmax = max(wmax, W[c, 0])
+    rho = PROXIMAL / wmax if wmax > 0.0 else 0.0
+    nv = H.shape[0]
+    for i in range(nv):
+        for j in range(nv):
+            H[i, j] = 0.0
+    for t in range(trees.shape[0]):
+        lo, hi = trees[t, 0], trees[t, 1]
+        for i in range(lo, hi):
+            for j in range(lo, hi):
+                H[i, j] = M[i, j]
+    for c in range(n):
+        if mode[c] == 0:
+            continue
         t0, t1 = ctree[c, 0], ctree[c, 1]
-        for j in range(m):
-            cj = rows[j, 0]
-            a0, a1 = ctree[cj, 0], ctree[cj, 1]
-            shared = (a0 >= 0 and (a0 == t0 or a0 == t1)) or (a1 >= 0 and (a1 == t0 or a1 == t1))
-            G[i, j] = tree_dot(J[c, r], col[j], trees, t0, t1) if shared else 0.0
-        rhs[i] = -(tree_dot(J[c, r], ufree, trees, t0, t1) + (bias[c, 0] if r == 0 else 0.0))
-        big_diag = max(big_diag, abs(G[i, i]))
-    eps = 1e-12 * big_diag
-    for i in range(m):
-        G[i, i] += eps
-    for k in range(m):
-        p, big = k, abs(G[k, k])
-        for i in range(k + 1, m):
-            if abs(G[i, k]) > big:
-                p, big = i, abs(G[i, k])
-        if big == 0.0:
+        d1, d2 = sdir[c, 0], sdir[c, 1]
+        rp = perpendicular_weight(sdir[c, 2], rho) if mode[c] == 2 else 0.0
+        for ki in range(2):
+            ti = t0 if ki == 0 else t1
+            if ti < 0:
+                continue
+            for i in range(trees[ti, 0], trees[ti, 1]):
+                if mode[c] == 1:
+                    a0, a1, a2 = rho * J[c, 0, i], rho * J[c, 1, i], rho * J[c, 2, i]
+                else:  # normal row (impulse along n - mu d . t) and perpendicular row (along d_perp . t)
+                    a0 = rho * (J[c, 0, i] - mu[c] * (d1 * J[c, 1, i] + d2 * J[c, 2, i]))
+                    p = rp * (-d2 * J[c, 1, i] + d1 * J[c, 2, i])
+                    a1, a2 = -d2 * p, d1 * p
+                for kj in range(2):
+                    tj = t0 if kj == 0 else t1
+                    if tj < 0:
+                        continue
+                    for j in range(trees[tj, 0], trees[tj, 1]):
+                        H[i, j] += a0 * J[c, 0, j] + a1 * J[c, 1, j] + a2 * J[c, 2, j]
+    return rho
+
+
+@jit
+def lu_factor(H, piv):
+    """In-place LU factorisation with partial pivoting (zero multipliers skipped: H is block sparse over
+    the trees that share contacts); False when a pivot vanishes."""
+    nv = H.shape[0]
+    for k in range(nv):
+        p, big = k, abs(H[k, k])
+        for i in range(k + 1, nv):
+            if abs(H[i, k]) > big:
+                p, big = i, abs(H[i, k])
+        if not big > 0.0:
             return False
+        piv[k] = p
         if p != k:
-            for j in range(m):
-                G[k, j], G[p, j] = G[p, j], G[k, j]
-            rhs[k], rhs[p] = rhs[p], rhs[k]
-        for i in range(k + 1, m):
-            f = G[i, k] / G[k, k]
+            for j in range(nv):
+                H[k, j], H[p, j] = H[p, j], H[k, j]
+        d = H[k, k]
+        for i in range(k + 1, nv):
+            f = H[i, k]
             if f != 0.0:
-                for j in range(k + 1, m):
-                    G[i, j] -= f * G[k, j]
-                rhs[i] -= f * rhs[k]
-    for i in range(m - 1, -1, -1):
-        s = rhs[i]
-        for j in range(i + 1, m):
-            s -= G[i, j] * rhs[j]
-        rhs[i] = s / G[i, i]
-    for j in range(m):
-        c, r = rows[j, 0], rows[j, 1]
-        if rows[j, 2] == 2:
-            lam[c, 0] = rhs[j]
-            lam[c, 1], lam[c, 2] = -mu[c] * rhs[j] * sdir[c, 0], -mu[c] * rhs[j] * sdir[c, 1]
-        else:
-            lam[c, r] = rhs[j]
+                f /= d
+                H[i, k] = f
+                for j in range(k + 1, nv):
+                    H[i, j] -= f * H[k, j]
     return True
 
 
 @jit
-def polish(n, J, Y, lam, bias, mu, ctree, trees, u, ufree, ncp, G, rhs, rows, col, mode, sdir):
-    """An active-set Newton step on the contact modes (Gauss-Seidel is slow on stacks and lets
-    redundant contacts' tangential impulses circulate): modes from the iterate (free when unloaded,
-    sliding when slipping faster than 1000 times the current residual, else stick), solved by
-    mode_solve, then up to 6 passes that move a stick impulse outside its cone to sliding (against
-    its tangential impulse), a negative normal impulse to free, and a sliding direction onto the new
-    slip. lam is overwritten (projected onto the cones); False when mode_solve fails."""
-    for c in range(n):
-        U = local_velocity(c, J, u, bias, trees, ctree[c, 0], ctree[c, 1])
-        ut = math.sqrt(U[1] * U[1] + U[2] * U[2])
-        if lam[c, 0] <= 0.0 and U[0] > 0.0:
-            mode[c] = 0
-        elif mu[c] > 0.0 and ut > 1e3 * ncp:
-            mode[c] = 2
-            sdir[c, 0], sdir[c, 1] = U[1] / ut, U[2] / ut
+def lu_solve(H, piv, x):
+    """x = H^-1 x with lu_factor's factors."""
+    nv = H.shape[0]
+    for k in range(nv):
+        p = piv[k]
+        if p != k:
+            x[k], x[p] = x[p], x[k]
+    for i in range(nv):
+        s = x[i]
+        for k in range(i):
+            s -= H[i, k] * x[k]
+        x[i] = s
+    for i in range(nv - 1, -1, -1):
+        s = x[i]
+        for k in range(i + 1, nv):
+            s -= H[i, k] * x[k]
+        x[i] = s / H[i, i]
+
+
+@jit
+def mode_solve(n, J, Y, W, M, lam, bias, mu, ctree, trees, u, mode, sdir, tol, work):
+    """Impulses with every contact held in its mode, a linear system on the rows:
+    - stick (mode 1): U = 0, rows [n, t1, t2];
+    - slide (mode 2) along d with tangent stiffness k: U_n = 0 with the impulse along n - mu d . t
+      (lambda_t . d = -mu lambda_n), and the perpendicular row d_perp . U_t + lambda_perp / k = 0: the
+      Newton linearisation of lambda_t = -mu lambda_n U_t / ||U_t|| about the slip (||U_t|| = s,
+      k = mu lambda_n / s), exact when the slip is along d;
+    - free (mode 0): lambda = 0.
+    Solved by Richardson iteration preconditioned with (G + C + I / rho)^-1 (G the Delassus matrix
+    of the rows, C the compliances), applied through the primal matrix H = M + sum_r rho_r A_r^T C_r
+    (Woodbury; nv x nv however many rows: redundant contacts make G singular, not H). Each
+    iteration's residual uses the exact velocity u = u_free + M^-1 J^T lambda (kept in u), so the
+    accuracy is not limited by H's conditioning; it contracts by ~1 / (1 + rho sigma) per iteration
+    on each eigenvalue sigma, and leaves the impulses' part in G's null space where the warm start put
+    it. Ends when every row's residual is <= tol / 10 (m/s) or after MODE_ITERATIONS. Returns the
+    iterations, -1 when H is singular."""
+    H, piv, z, gc = work[0], work[1], work[2], work[3]
+    for c in range(n):  # the iterate in the modes: free 0, sliding with lambda_t . d = -mu lambda_n
+        if mode[c] == 0 or lam[c, 0] < 0.0:
+            d0, d1, d2 = -lam[c, 0], -lam[c, 1], -lam[c, 2]
+            lam[c, 0] = lam[c, 1] = lam[c, 2] = 0.0
+        elif mode[c] == 2:
+            e1, e2 = sdir[c, 0], sdir[c, 1]
+            if sdir[c, 2] < 0.0:  # tangent stiffness from the slip at the iterate
+                U = local_velocity(c, J, u, bias, trees, ctree[c, 0], ctree[c, 1])
+                sdir[c, 2] = mu[c] * lam[c, 0] / max(math.sqrt(U[1] * U[1] + U[2] * U[2]), SLIP_FLOOR)
+            along = -mu[c] * lam[c, 0] - (e1 * lam[c, 1] + e2 * lam[c, 2])
+            d0, d1, d2 = 0.0, along * e1, along * e2
+            lam[c, 1], lam[c, 2] = lam[c, 1] + d1, lam[c, 2] + d2
         else:
-            mode[c] = 1
-    for _ in range(6):
-        if not mode_solve(n, J, Y, lam, bias, mu, ctree, trees, ufree, mode, sdir, G, rhs, rows, col):
-            return False
-        velocity_from_impulses(n, ufree, Y, lam, ctree, trees, u)
-        changed = False
-        for c in range(n):
-            ln, l1, l2 = lam[c, 0], lam[c, 1], lam[c, 2]
-            if mode[c] != 0 and ln < 0.0:
-                mode[c], changed = 0, True
-            elif mode[c] == 1 and math.sqrt(l1 * l1 + l2 * l2) > mu[c] * ln * (1.0 + 1e-12):
-                lt = math.sqrt(l1 * l1 + l2 * l2)
-                mode[c], changed = 2, True
-                sdir[c, 0], sdir[c, 1] = -l1 / lt, -l2 / lt
-            elif mode[c] == 2:
-                U = local_velocity(c, J, u, bias, trees, ctree[c, 0], ctree[c, 1])
-                ut = math.sqrt(U[1] * U[1] + U[2] * U[2])
-                if ut > 0.0 and (U[1] / ut - sdir[c, 0]) ** 2 + (U[2] / ut - sdir[c, 1]) ** 2 > 1e-24:
-                    sdir[c, 0], sdir[c, 1] = U[1] / ut, U[2] / ut
-                    changed = True
-            elif mode[c] == 0:
-                U = local_velocity(c, J, u, bias, trees, ctree[c, 0], ctree[c, 1])
-                if U[0] < 0.0:
-                    mode[c], changed = 1, True
-        if not changed:
+            continue
+        rows_axpy(Y, c, d0, d1, d2, u, trees, ctree[c, 0], ctree[c, 1])
+    rho = mode_matrix(n, J, W, M, mu, ctree, trees, mode, sdir, H)
+    if rho == 0.0:
+        return 0
+    if not lu_factor(H, piv):
+        return -1
+    iterations = 0
+    for _ in range(MODE_ITERATIONS):
+        iterations += 1
+        worst = 0.0
+        for j in range(z.shape[0]):
+            z[j] = 0.0
+        for c in range(n):  # row residuals g, and z = sum_r rho_r A_r^T g_r
+            if mode[c] == 0:
+                continue
+            t0, t1 = ctree[c, 0], ctree[c, 1]
+            g0, g1, g2 = local_velocity(c, J, u, bias, trees, t0, t1)
+            if mode[c] == 1:
+                a0, a1, a2 = rho * g0, rho * g1, rho * g2
+            else:
+                e1, e2, k = sdir[c, 0], sdir[c, 1], sdir[c, 2]
+                g1 = -e2 * g1 + e1 * g2
+                if k > 0.0:
+                    g1 += (-e2 * lam[c, 1] + e1 * lam[c, 2]) / k
+                else:
+                    g1 = 0.0
+                g2 = 0.0
+                rp = perpendicular_weight(k, rho)
+                a0 = rho * g0
+                a1, a2 = -mu[c] * e1 * a0 - e2 * rp * g1, -mu[c] * e2 * a0 + e1 * rp * g1
+            gc[c, 0], gc[c, 1], gc[c, 2] = g0, g1, g2
+            worst = max(worst, abs(g0), abs(g1), abs(g2))
+            rows_axpy(J, c, a0, a1, a2, z, trees, t0, t1)
+        if worst <= 0.1 * tol:
             break
-    for c in range(n):  # into the cones (a mode still wrong is left to Gauss-Seidel)
-        lam[c, 0], lam[c, 1], lam[c, 2] = cone_projection(lam[c, 0], lam[c, 1], lam[c, 2], mu[c])
-    return True
+        lu_solve(H, piv, z)
+        for c in range(n):  # d lambda_r = -rho_r g_r + rho_r C_r H^-1 z
+            if mode[c] == 0:
+                continue
+            t0, t1 = ctree[c, 0], ctree[c, 1]
+            z0, z1, z2 = rows_dot(J, c, z, trees, t0, t1)
+            if mode[c] == 1:
+                s0, s1, s2 = rho * (z0 - gc[c, 0]), rho * (z1 - gc[c, 1]), rho * (z2 - gc[c, 2])
+            else:
+                e1, e2 = sdir[c, 0], sdir[c, 1]
+                rp = perpendicular_weight(sdir[c, 2], rho)
+                s0 = rho * (z0 - gc[c, 0])
+                sp = rp * ((-e2 * z1 + e1 * z2) - gc[c, 1])
+                s1, s2 = -mu[c] * e1 * s0 - e2 * sp, -mu[c] * e2 * s0 + e1 * sp
+            lam[c, 0] += s0
+            lam[c, 1] += s1
+            lam[c, 2] += s2
+            rows_axpy(Y, c, s0, s1, s2, u, trees, t0, t1)
+    return iterations
 
 
 @jit
-def solve_ncp(n, J, Y, W, lam, bias, mu, ctree, trees, ufree, u, h, tol, maxit, res, polish_work):
-    """Block Gauss-Seidel to the NCP residual tol (m/s) or maxit sweeps, with a direct solve on the
-    contact modes (polish) every 8 sweeps that is kept when it lowers the residual; u the velocity
-    after the step."""
-    G, rhs, rows, col, backup, mode, sdir = polish_work
+def update_modes(n, J, lam, bias, mu, ctree, trees, u, mode, sdir):
+    """One active-set pass after a mode solve: a negative normal impulse goes free, a stick impulse
+    outside its cone slides (against its tangential impulse), a sliding direction follows the new slip
+    (and sticks when the slip stopped or reversed), a free contact that closes sticks. Returns whether
+    any mode changed."""
+    changed = False
+    for c in range(n):
+        ln, l1, l2 = lam[c, 0], lam[c, 1], lam[c, 2]
+        if mode[c] != 0 and ln < 0.0:
+            mode[c], changed = 0, True
+        elif mode[c] == 1 and math.sqrt(l1 * l1 + l2 * l2) > mu[c] * ln * (1.0 + 1e-12):
+            lt = math.sqrt(l1 * l1 + l2 * l2)
+            mode[c], changed = 2, True
+            sdir[c, 0], sdir[c, 1], sdir[c, 2] = -l1 / lt, -l2 / lt, -1.0
+        elif mode[c] == 2:
+            U = local_velocity(c, J, u, bias, trees, ctree[c, 0], ctree[c, 1])
+            ut = math.sqrt(U[1] * U[1] + U[2] * U[2])
+            if U[1] * sdir[c, 0] + U[2] * sdir[c, 1] <= 0.0:  # the slip stopped or reversed
+                mode[c], changed = 1, True
+            else:  # the Newton update: linearise about the new slip
+                if (U[1] / ut - sdir[c, 0]) ** 2 + (U[2] / ut - sdir[c, 1]) ** 2 > 1e-24:
+                    changed = True
+                sdir[c, 0], sdir[c, 1], sdir[c, 2] = U[1] / ut, U[2] / ut, mu[c] * ln / max(ut, SLIP_FLOOR)
+        elif mode[c] == 0:
+            U = local_velocity(c, J, u, bias, trees, ctree[c, 0], ctree[c, 1])
+            if U[0] < 0.0:
+                mode[c], changed = 1, True
+    return changed
+
+
+@jit
+def polished(n, J, Y, W, M, lam, bias, mu, ctree, trees, ufree, u, h, tol, slip, res, ncp, work):
+    """The active-set method on the contact modes (Gauss-Seidel is slow on stacks and on contacts
+    coupled through a heavy arm, and lets redundant contacts' tangential impulses circulate): from
+    the modes of the last Gauss-Seidel sweep, up to MODE_PASSES passes of mode_solve and update_modes,
+    each projected onto the cones and scored by the NCP residual. Keeps the best iterate (the
+    current one when no pass improves on it), u consistent with it; returns its residual."""
+    best, mode, sdir = work[4], work[5], work[6]
+    for c in range(n):
+        for r in range(3):
+            best[c, r] = lam[c, r]
+    best_ncp = ncp
+    for _ in range(MODE_PASSES):
+        if mode_solve(n, J, Y, W, M, lam, bias, mu, ctree, trees, u, mode, sdir, tol, work) < 0:
+            break
+        more = update_modes(n, J, lam, bias, mu, ctree, trees, u, mode, sdir)
+        for c in range(n):
+            lam[c, 0], lam[c, 1], lam[c, 2] = cone_projection(lam[c, 0], lam[c, 1], lam[c, 2], mu[c])
+        velocity_from_impulses(n, ufree, Y, lam, ctree, trees, u)
+        trial = residuals(n, J, W, lam, bias, mu, ctree, trees, u, h, slip, res)
+        if trial < best_ncp:
+            best_ncp = trial
+            for c in range(n):
+                for r in range(3):
+                    best[c, r] = lam[c, r]
+        if best_ncp <= tol or not more:
+            break
+    for c in range(n):
+        for r in range(3):
+            lam[c, r] = best[c, r]
+    velocity_from_impulses(n, ufree, Y, lam, ctree, trees, u)
+    return residuals(n, J, W, lam, bias, mu, ctree, trees, u, h, slip, res)
+
+
+@jit
+def solve_ncp(n, J, Y, W, M, lam, bias, mu, ctree, trees, ufree, u, h, tol, maxit, res, work):
+    """The NCP to the residual tol (m/s) within maxit iterations: the active-set method (`polished`)
+    from the warm start on its probed modes, then block Gauss-Seidel sweeps with the active-set method
+    again on the modes of every POLISH_EVERY-th sweep (each sweep and each polish counts one
+    iteration); u the velocity after the step; M the mass matrix (its trees' blocks are used)."""
+    mode, sdir = work[5], work[6]
     velocity_from_impulses(n, ufree, Y, lam, ctree, trees, u)
     slip = max(1e3 * tol, 1e-12)
-    it = 0
     ncp = residuals(n, J, W, lam, bias, mu, ctree, trees, u, h, slip, res)
-    while ncp > tol and it < maxit:
-        change = gauss_seidel_sweep(n, J, Y, W, lam, bias, mu, ctree, trees, u)
+    it = sweeps = 0
+    if ncp > tol:
+        probe_modes(n, J, W, lam, bias, mu, ctree, trees, u, mode, sdir)
+        ncp = polished(n, J, Y, W, M, lam, bias, mu, ctree, trees, ufree, u, h, tol, slip, res, ncp, work)
         it += 1
-        if change <= tol or it == maxit or it % 8 == 0:
+    while ncp > tol and it < maxit:
+        change = gauss_seidel_sweep(n, J, Y, W, lam, bias, mu, ctree, trees, u, mode, sdir)
+        it += 1
+        sweeps += 1
+        polish = sweeps % POLISH_EVERY == 0 and it < maxit
+        if change <= tol or it == maxit or polish:
             velocity_from_impulses(n, ufree, Y, lam, ctree, trees, u)  # no drift of the running sum
             ncp = residuals(n, J, W, lam, bias, mu, ctree, trees, u, h, slip, res)
-            if ncp > tol and it % 8 == 0 and it < maxit:
-                for c in range(n):
-                    for r in range(3):
-                        backup[c, r] = lam[c, r]
-                if polish(n, J, Y, lam, bias, mu, ctree, trees, u, ufree, ncp, G, rhs, rows, col, mode, sdir):
-                    velocity_from_impulses(n, ufree, Y, lam, ctree, trees, u)
-                    trial = residuals(n, J, W, lam, bias, mu, ctree, trees, u, h, slip, res)
-                    if trial < ncp:
-                        ncp = trial
-                        continue
-                for c in range(n):
-                    for r in range(3):
-                        lam[c, r] = backup[c, r]
-                velocity_from_impulses(n, ufree, Y, lam, ctree, trees, u)
-                ncp = residuals(n, J, W, lam, bias, mu, ctree, trees, u, h, slip, res)
+            if ncp > tol and polish:
+                ncp = polished(n, J, Y, W, M, lam, bias, mu, ctree, trees, ufree, u, h, tol, slip, res, ncp, work)
+                it += 1
     res[R_ITER] = it
     return ncp

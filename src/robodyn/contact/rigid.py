@@ -5,8 +5,9 @@ One step of length h from (q, v) (Stewart & Trinkle 1996; Anitescu & Potra 1997;
 1. contacts at q (point x, normal n from a to b, gap d) with their frame [n, t1, t2] and the
    Jacobian J_c (3, nv) of b's velocity relative to a's at x, built from the CRBA's world motion
    subspaces;
-2. the free velocity u_f = v + h M^-1 (tau - C v - g) (ABA), and the CRBA mass matrix M,
-   factorised (Cholesky) once per tree of the model (M is block diagonal over root subtrees);
+2. the free velocity u_f = v + h M^-1 (tau - C v - g) (ABA), and the CRBA mass matrix M, inverted
+   once per tree of the model (M is block diagonal over root subtrees; by Cholesky), so that
+   Y_c = M^-1 J_c^T and the 3x3 Delassus blocks W_c = J_c Y_c take one pass per contact;
 3. impulses lambda_c (N s, in [n, t1, t2]) with u = u_f + M^-1 sum_c J_c^T lambda_c such that at
    every contact, with the local velocity U_c = J_c u + (b_c, 0, 0):
    - Signorini on the linearised gap: U_n >= 0, lambda_n >= 0, U_n lambda_n = 0, with
@@ -19,8 +20,18 @@ One step of length h from (q, v) (Stewart & Trinkle 1996; Anitescu & Potra 1997;
 4. q+ = q (+) h u through `semi_implicit_update` with qdd = qdd_free + M^-1 J^T lambda / h (for a
    free joint, u is the velocity in the frame of the start of the step; see the kernel).
 
-Solver "ncp": block Gauss-Seidel over contacts (Jean & Moreau's non-smooth contact dynamics), each
-3x3 local problem solved exactly: take-off (lambda = 0) when the local free velocity separates,
+Joint limits (robodyn.contact.limits) join the contacts as frictionless rows in joint space.
+
+Solver "ncp" (robodyn.contact.ncp): an active-set Newton method on the contact modes (free, stick,
+slide along d), started from the warm start's modes, with block Gauss-Seidel as its fallback and its
+source of new modes. With the modes fixed, the step is a linear system (stick: U = 0; slide: U_n = 0
+with lambda_t . d = -mu lambda_n, and the Newton linearisation of lambda_t = -mu lambda_n U_t /
+||U_t|| across d as a compliant row), solved by Richardson iteration on the exact residual,
+preconditioned through the primal matrix M + rho A^T C (nv x nv; redundant contacts do not make it
+singular); the modes are then corrected (a stick impulse outside its cone slides, a negative normal
+impulse frees, a slip that reverses sticks, a sliding direction follows the slip: quadratic
+convergence once the modes are right). The Gauss-Seidel sweep (Jean & Moreau's non-smooth contact
+dynamics) solves each 3x3 local problem exactly: take-off (lambda = 0) when the local free velocity separates,
 stick (lambda = -W^-1 r) when inside the cone, else sliding: with lambda_n eliminated through U_n = 0,
 lambda_t(g) = -(S + g I)^-1 c (S the tangential Schur complement of W), and the scalar g >= 0 found
 by safeguarded Newton so that ||lambda_t|| = mu lambda_n (then U_t = -g lambda_t: against lambda_t).
@@ -58,22 +69,38 @@ from ..model.joints import FREE
 from ..model.layout import BI, HI, I_CODE, I_IV, I_NV, I_PARENT
 from . import collision as col
 from . import stage as st
-from .coulomb import NRES, R_ITER, R_NCON, R_NCP, R_PAINLEVE, R_PENETRATION
+from .coulomb import R_ITER, R_NCON, R_NCP, R_PAINLEVE, R_PENETRATION
+from .lcp import LEMKE_MAX, LEMKE_PIVOTS, LEMKE_RAY, LEMKE_TOO_LARGE, R_STATUS, lcp_work, solve_polyhedral
+from .limits import limit_rows, limits_out, near_limit
 from .ncp import polish_work, solve_ncp
-from .trees import cholesky_trees, solve_tree, tree_dot
+from .relaxed import relaxed_work, solve_relaxed
+from .trees import contact_rows, invert_trees, rows_dot
 
-SOLVERS = {"ncp": 1}
+SOLVER_NCP, SOLVER_LCP, SOLVER_PGS, SOLVER_RELAXED = 1, 2, 3, 4
+SOLVERS = {"ncp": SOLVER_NCP, "lcp": SOLVER_LCP, "pgs": SOLVER_PGS, "relaxed": SOLVER_RELAXED}
+#: what each solver's R_NCP column (SolverRecord.residual, m/s) measures, and what R_ITER counts
+SOLVER_MEASURES = {"ncp": ("the exact Coulomb law's de Saxce residual", "iterations"),
+                   "lcp": ("the polyhedral-cone LCP's natural residual", "pivots"),
+                   "pgs": ("the polyhedral-cone LCP's natural residual", "sweeps"),
+                   "relaxed": ("the relaxed (cone QP) law's natural residual", "iterations")}
 # parameters (RigidWork.params)
-P_SOLVER, P_TOL, P_MAXIT, P_E, P_EVEL, P_BETA, P_WARM = range(7)
-NP = 7
+P_SOLVER, P_TOL, P_MAXIT, P_E, P_EVEL, P_BETA, P_WARM, P_EDGES = range(8)
+NP = 8
+#: residual columns per step: robodyn.contact.coulomb's R_*, then R_STATUS (robodyn.contact.lcp)
+NRES = R_STATUS + 1
 STATUS_OK, STATUS_NONFINITE = -1, 1
 
-RigidWork = namedtuple("RigidWork", "params M wd trees body_tree J Y W lam bias mu ctree u ufree res polish")
-RigidWork.__doc__ = ("Rigid contact buffers: parameters, mass matrix / Cholesky factor (nv, nv), world motion subspaces "
+RigidWork = namedtuple("RigidWork", "params M Minv wd trees body_tree J Y W lam bias mu ctree u ufree res polish lcp relaxed limits")
+RigidWork.__doc__ = ("Rigid contact buffers: parameters, mass matrix and its inverse per tree (nv, nv), world motion subspaces "
                      "(nv, 6), tree DoF ranges (ntrees, 2) and each body's tree; per contact Jacobian and M^-1 J^T "
                      "(cap, 3, nv), Delassus block (cap, 6: nn n1 n2 11 12 22), impulse (cap, 3), bias and the "
                      "velocity at the start of the step [bias, u_n, u_t1, u_t2] (cap, 4), mu, trees (cap, 2); the velocity u and free velocity (nv,); this step's residuals (NRES,); "
-                     "the direct solve's buffers (G, rhs, rows, columns, backup impulses, modes, slip directions).")
+                     "the direct solve's buffers (G, rhs, rows, columns, backup impulses, modes, slip directions); "
+                     "the polyhedral solvers' (edge table (k, 4), Lemke's tableau and basis, backup impulses: "
+                     "robodyn.contact.lcp.lcp_work); the relaxed solver's active-set buffers "
+                     "(robodyn.contact.relaxed.relaxed_work).")
+
+
 class ContactSolverWarning(UserWarning):
     """A rigid contact solver did not reach its tolerance at some step (named in the message)."""
 
@@ -83,17 +110,42 @@ class PainleveWarning(ContactSolverWarning):
     or several solutions); the velocity-level step resolved it by an impulse (named steps)."""
 
 
+class LemkeWarning(ContactSolverWarning):
+    """Solver "lcp": Lemke's pivoting did not solve some steps (a secondary ray, its pivot limit, or
+    more than robodyn.contact.lcp.LEMKE_MAX unknowns); those steps were solved by PGS (named steps)."""
+
+
 @dataclass(frozen=True)
 class RigidContact:
-    """Rigid contact with exact Coulomb friction for `robodyn.simulate(..., contact=RigidContact())`.
+    """Rigid contact by complementarity for `robodyn.simulate(..., contact=RigidContact())`.
 
-    solver "ncp" (exact second-order cone, see the module doc); tolerance on the NCP residual (m/s)
-    and max_iterations (Gauss-Seidel sweeps per step); restitution e in [0, 1] (Newton's law) for
-    contacts approaching faster than restitution_velocity (m/s); baumgarte beta in (0, 1]: the
-    fraction of a penetration removed per step; contacts are found up to `margin` (m) of separation
-    (it must exceed the distance a body closes in a step, or it may pass into a surface by up to
-    that distance); warm_start from last step's impulses; `record` keeps every contact of every step.
-    friction_edges is the polyhedral cone's edge count for the LCP solvers (not used by "ncp").
+    solver, each with its own convergence measure recorded as SolverRecord.residual (m/s) and
+    compared with `tolerance`:
+
+    - "ncp" (default): the exact Coulomb cone (see the module doc), block Gauss-Seidel with an
+      active-set polish; measure: the de Saxce residual; max_iterations: iterations per step;
+    - "pgs": a polyhedral cone of `friction_edges` edges (Stewart-Trinkle LCP, robodyn.contact.lcp)
+      by projected Gauss-Seidel with exact local solves; measure: the LCP's natural residual;
+    - "lcp": the same LCP solved exactly by Lemke's pivoting (up to robodyn.contact.lcp.LEMKE_MAX
+      = 240 unknowns, friction_edges + 2 per contact; beyond, or when Lemke ends on a ray, the step
+      is solved by PGS and a LemkeWarning names it); measure as "pgs"; max_iterations bounds the PGS
+      sweeps of such steps;
+    - "relaxed": Anitescu's convex relaxation (exact cone, a cone QP; robodyn.contact.relaxed), block
+      Gauss-Seidel with exact local cone QPs; measure: the relaxed law's natural residual. A sliding
+      contact separates at mu times its slip speed (gliding): see that module.
+
+    The other SolverRecord columns are the exact Coulomb law's for every solver, so for "pgs"/"lcp"
+    they measure the polygon's approximation (sliding-direction error) and for "relaxed" the
+    gliding (Signorini residual = mu ||U_t|| at loaded sliding contacts).
+
+    restitution e in [0, 1] (Newton's law) for contacts approaching faster than
+    restitution_velocity (m/s); baumgarte beta in (0, 1]: the fraction of a penetration removed per
+    step; contacts are found up to `margin` (m) of separation (it must exceed the distance a body
+    closes in a step, or it may pass into a surface by up to that distance); warm_start from last
+    step's impulses (projected onto each solver's cone); `record` keeps every contact of every step.
+    friction_edges k in [3, 64]: the polyhedral cone's edges d_j at angles 2 pi j / k from the
+    contact frame's first tangent (used by "pgs" and "lcp" only; even k makes a slide along an
+    edge exact).
     """
 
     solver: str = "ncp"
@@ -109,9 +161,7 @@ class RigidContact:
 
     def __post_init__(self):
         if self.solver not in SOLVERS:
-            hint = " ('lcp', 'pgs' and 'relaxed' are not implemented yet)" if self.solver in (
-                "lcp", "pgs", "relaxed") else ""
-            raise DataError(f"RigidContact solver must be one of {sorted(SOLVERS)}, got {self.solver!r}{hint}")
+            raise DataError(f"RigidContact solver must be one of {sorted(SOLVERS)}, got {self.solver!r}")
         for key, lo, hi in (("tolerance", 0.0, math.inf), ("restitution", 0.0, 1.0), ("restitution_velocity", 0.0, math.inf),
                             ("baumgarte", 0.0, 1.0), ("margin", 0.0, math.inf)):
             value = getattr(self, key)
@@ -126,9 +176,11 @@ class RigidContact:
             raise DataError("RigidContact tolerance and baumgarte must be positive")
         for key in ("max_iterations", "friction_edges"):
             value = getattr(self, key)
-            if not isinstance(value, (int, np.integer)) or value < (1 if key == "max_iterations" else 3):
-                raise DataError(f"RigidContact {key} must be an integer >= {1 if key == 'max_iterations' else 3}, "
-                                f"got {value!r}")
+            lo, hi = (1, None) if key == "max_iterations" else (3, 64)
+            if (not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < lo
+                    or (hi is not None and value > hi)):
+                bound = f">= {lo}" if hi is None else f"in [{lo}, {hi}]"
+                raise DataError(f"RigidContact {key} must be an integer {bound}, got {value!r}")
 
     def law_array(self) -> np.ndarray:
         """The detection stage's parameters (robodyn.contact.stage L_*): only the margin is used."""
@@ -140,6 +192,7 @@ class RigidContact:
         p = np.zeros(NP)
         p[P_SOLVER], p[P_TOL], p[P_MAXIT] = SOLVERS[self.solver], self.tolerance, self.max_iterations
         p[P_E], p[P_EVEL], p[P_BETA], p[P_WARM] = self.restitution, self.restitution_velocity, self.baumgarte, self.warm_start
+        p[P_EDGES] = self.friction_edges
         return p
 
 
@@ -168,30 +221,48 @@ def model_trees(model) -> tuple[np.ndarray, np.ndarray]:
     return np.array(ranges, dtype=np.int64), tree
 
 
+def limit_work(nv: int):
+    """Joint-limit rows (robodyn.contact.limits): each row's DoF and side (2 nv,), last step's impulses
+    (nv, 2: lower, upper), this step's row count (1,)."""
+    return np.zeros(2 * max(nv, 1), dtype=np.int64), np.zeros((max(nv, 1), 2)), np.zeros(1, dtype=np.int64)
+
+
 def rigid_work(model, contact: RigidContact | None, capacity: int) -> RigidWork:
     """Buffers for `model` and up to `capacity` contacts (a 1-contact stub when contact is None)."""
     nv, e = model.nv, np.zeros
     trees, body_tree = model_trees(model)
     cap = max(int(capacity), 1)
     params = contact.params() if contact is not None else np.zeros(NP)
-    return RigidWork(params, e((nv, nv)), e((max(nv, 1), 6)), trees, body_tree, e((cap, 3, nv)), e((cap, 3, nv)),
+    return RigidWork(params, e((nv, nv)), e((nv, nv)), e((max(nv, 1), 6)), trees, body_tree, e((cap, 3, nv)), e((cap, 3, nv)),
                      e((cap, 6)), e((cap, 3)), e((cap, 4)), e(cap), np.full((cap, 2), -1, dtype=np.int64), e(nv),
-                     e(nv), e(NRES), polish_work(nv, cap))
+                     e(nv), e(NRES), polish_work(nv, cap), _lcp_buffers(params, cap),
+                     relaxed_work(nv, cap if int(params[P_SOLVER]) == SOLVER_RELAXED else 1), limit_work(nv))
+
+
+def _lcp_buffers(params: np.ndarray, cap: int):
+    """The polyhedral solvers' buffers (robodyn.contact.lcp.lcp_work): Lemke's tableau only for "lcp",
+    the edge table only for "pgs" and "lcp" (a 3-edge stub otherwise)."""
+    solver = int(params[P_SOLVER])
+    polyhedral = solver in (SOLVER_LCP, SOLVER_PGS)
+    return lcp_work(cap if polyhedral else 1, int(params[P_EDGES]) if polyhedral else 3, solver == SOLVER_LCP)
 
 
 def rigid_stub(nv: int, nb: int) -> RigidWork:
     """The buffers of a run without rigid contact (same types, no room)."""
     e = np.zeros
-    return RigidWork(e(NP), e((nv, nv)), e((max(nv, 1), 6)), np.zeros((1, 2), dtype=np.int64),
+    return RigidWork(e(NP), e((nv, nv)), e((nv, nv)), e((max(nv, 1), 6)), np.zeros((1, 2), dtype=np.int64),
                      np.zeros(max(nb, 1), dtype=np.int64), e((1, 3, nv)), e((1, 3, nv)), e((1, 6)), e((1, 3)),
                      e((1, 4)), e(1), np.full((1, 2), -1, dtype=np.int64), e(nv), e(nv), e(NRES),
-                     polish_work(nv, 1))
+                     polish_work(nv, 1), _lcp_buffers(e(NP), 1), relaxed_work(nv, 1),
+                     limit_work(nv))
 
 
 def regrown(work: RigidWork, capacity: int) -> RigidWork:
     nv, cap, e = work.u.shape[0], capacity, np.zeros
     return work._replace(J=e((cap, 3, nv)), Y=e((cap, 3, nv)), W=e((cap, 6)), lam=e((cap, 3)), bias=e((cap, 4)),
-                         mu=e(cap), ctree=np.full((cap, 2), -1, dtype=np.int64), polish=polish_work(nv, cap))
+                         mu=e(cap), ctree=np.full((cap, 2), -1, dtype=np.int64), polish=polish_work(nv, cap),
+                         lcp=_lcp_buffers(work.params, cap),
+                         relaxed=relaxed_work(nv, cap if int(work.params[P_SOLVER]) == SOLVER_RELAXED else 1))
 
 
 # ---------------------------------------------------------------- linear algebra per tree
@@ -227,10 +298,10 @@ def free_velocity(mi, v, qdd, h, u):
 
 
 @jit
-def setup_contacts(mi, gi, gf, contacts, cgeom, n, v, h, params, wd, M, trees, body_tree, J, Y, W, lam, bias, mu,
+def setup_contacts(mi, gi, gf, contacts, cgeom, n, v, h, params, wd, Minv, trees, body_tree, J, Y, W, lam, bias, mu,
                    ctree, table, prev_key, prev_slip, nprev):
-    """Jacobians, M^-1 J^T, Delassus blocks, biases, friction and warm-start impulses of n contacts.
-    Returns the deepest penetration (m)."""
+    """Jacobians, Y = M^-1 J^T (Minv: the trees' inverse mass matrices), Delassus blocks, biases,
+    friction and warm-start impulses of n contacts. Returns the deepest penetration (m)."""
     e, evel, beta, warm = params[P_E], params[P_EVEL], params[P_BETA], params[P_WARM] > 0.0
     deepest = 0.0
     for c in range(n):
@@ -253,26 +324,15 @@ def setup_contacts(mi, gi, gf, contacts, cgeom, n, v, h, params, wd, M, trees, b
                         J[c, r, d] = 0.0
         jacobian_rows(mi, wd, J, c, bb, 1.0, x, nrm, ta, tb)
         jacobian_rows(mi, wd, J, c, ba, -1.0, x, nrm, ta, tb)
-        for r in range(3):
-            for t in (t0, t1_):
-                if t >= 0:
-                    for d in range(trees[t, 0], trees[t, 1]):
-                        Y[c, r, d] = J[c, r, d]
-                    solve_tree(M, trees[t, 0], trees[t, 1], Y[c, r])
-        W[c, 0] = tree_dot(J[c, 0], Y[c, 0], trees, t0, t1_)
-        W[c, 1] = tree_dot(J[c, 0], Y[c, 1], trees, t0, t1_)
-        W[c, 2] = tree_dot(J[c, 0], Y[c, 2], trees, t0, t1_)
-        W[c, 3] = tree_dot(J[c, 1], Y[c, 1], trees, t0, t1_)
-        W[c, 4] = tree_dot(J[c, 1], Y[c, 2], trees, t0, t1_)
-        W[c, 5] = tree_dot(J[c, 2], Y[c, 2], trees, t0, t1_)
+        contact_rows(J, Y, W, c, Minv, trees, t0, t1_)
         gap = row[6]
         deepest = max(deepest, -gap)
-        un = tree_dot(J[c, 0], v, trees, t0, t1_)  # approach speed at the start of the step
+        un, vt1, vt2 = rows_dot(J, c, v, trees, t0, t1_)  # the contact's velocity at the start of the step
         b = gap / h if gap >= 0.0 else beta * gap / h
         if e > 0.0 and un < -evel and gap + h * un <= 0.0:
             b = min(b, e * un)
         bias[c, 0], bias[c, 1] = b, un
-        bias[c, 2], bias[c, 3] = tree_dot(J[c, 1], v, trees, t0, t1_), tree_dot(J[c, 2], v, trees, t0, t1_)
+        bias[c, 2], bias[c, 3] = vt1, vt2
         mu[c] = max(gf[ga, st.G_MU], gf[gb, st.G_MU])
         lam[c, 0] = lam[c, 1] = lam[c, 2] = 0.0
         if warm:
@@ -303,10 +363,11 @@ def impulses_out(n, contacts, lam, h, cforce, prev_key, prev_slip, cgeom, nprev,
 
 
 @jit_inline
-def rigid_step(mf, mi, use_armature, h, scene, kin, broad, found, memory, rig, q, v, qdd, dyn):
-    """Stages 1, 2 and 4 of a rigid-contact step: contacts at q, then qdd (the free acceleration on
-    entry) gets the impulses' M^-1 J^T lambda / h. Returns STATUS_OK, STATUS_CAPACITY or
-    STATUS_NONFINITE (a mass matrix that is not positive definite)."""
+def rigid_step(mf, mi, use_armature, h, scene, kin, broad, found, memory, rig, q, v, qdd, dyn, lower, upper, limits):
+    """Stages 1, 2 and 4 of a rigid-contact step: contacts at q (and, when `limits`, the joint-limit rows
+    of robodyn.contact.limits after them), then qdd (the free acceleration on entry) gets the
+    impulses' M^-1 J^T lambda / h. Returns STATUS_OK, STATUS_CAPACITY or STATUS_NONFINITE (a mass
+    matrix that is not positive definite)."""
     st.body_states(mf, mi, q, v, dyn.cq, dyn.sq, kin.pose, kin.twist)
     st.geometry_poses(scene, kin)
     status = st.detect(scene, kin, broad, found)
@@ -316,40 +377,73 @@ def rigid_step(mf, mi, use_armature, h, scene, kin, broad, found, memory, rig, q
     res = rig.res
     res[:] = 0.0
     res[R_NCON] = n
-    if n == 0:
+    limit_dof, limit_lam, nlimit = rig.limits
+    if n == 0 and not (limits and near_limit(mi, lower, upper, q, v, h, scene.law[st.L_MARGIN])):
         memory.nprev[0] = 0
+        if nlimit[0]:
+            limit_lam[:, :] = 0.0
+            nlimit[0] = 0
         return STATUS_OK
     crba(mf, mi, q, dyn.cq, dyn.sq, use_armature, rig.M, dyn.w, rig.wd)
-    if not cholesky_trees(rig.M, rig.trees):
+    if not invert_trees(rig.M, rig.trees, rig.Minv):
         return STATUS_NONFINITE
     res[R_PENETRATION] = setup_contacts(mi, scene.gi, scene.gf, found.contacts, found.cgeom, n, v, h, rig.params,
-                                        rig.wd, rig.M, rig.trees, rig.body_tree, rig.J, rig.Y, rig.W, rig.lam,
+                                        rig.wd, rig.Minv, rig.trees, rig.body_tree, rig.J, rig.Y, rig.W, rig.lam,
                                         rig.bias, rig.mu, rig.ctree, memory.table, memory.prev_key, memory.prev_slip,
                                         memory.nprev[0])
+    nl = 0
+    if limits:
+        nl = limit_rows(mi, lower, upper, q, v, h, rig.params[P_BETA], scene.law[st.L_MARGIN], rig.Minv, rig.trees,
+                        rig.body_tree, n, rig.J, rig.Y, rig.W, rig.lam, rig.bias, rig.mu, rig.ctree, limit_dof, limit_lam)
+        nlimit[0] = nl
     ufree = rig.ufree
     free_velocity(mi, v, qdd, h, ufree)
-    solve_ncp(n, rig.J, rig.Y, rig.W, rig.lam, rig.bias, rig.mu, rig.ctree, rig.trees, ufree, rig.u, h,
+    solver = int(rig.params[P_SOLVER])
+    n_all = n + nl
+    if solver == SOLVER_RELAXED:
+        solve_relaxed(n_all, rig.J, rig.Y, rig.W, rig.lam, rig.bias, rig.mu, rig.ctree, rig.trees, ufree, rig.u, h,
+                      rig.params[P_TOL], int(rig.params[P_MAXIT]), res, rig.relaxed)
+    elif solver != SOLVER_NCP:  # "lcp" (Lemke) or "pgs"
+        solve_polyhedral(n_all, rig.J, rig.Y, rig.W, rig.lam, rig.bias, rig.mu, rig.ctree, rig.trees, ufree, rig.u, h,
+                         rig.params[P_TOL], int(rig.params[P_MAXIT]), res, rig.lcp, solver == SOLVER_LCP)
+    else:
+        solve_ncp(n_all, rig.J, rig.Y, rig.W, rig.M, rig.lam, rig.bias, rig.mu, rig.ctree, rig.trees, ufree, rig.u, h,
               rig.params[P_TOL], int(rig.params[P_MAXIT]), res, rig.polish)
     # qdd += (u - u_free) / h = M^-1 J^T lambda / h
     for j in range(v.shape[0]):
         qdd[j] += (rig.u[j] - ufree[j]) / h
     impulses_out(n, found.contacts, rig.lam, h, found.cforce, memory.prev_key, memory.prev_slip, found.cgeom,
                  memory.nprev, memory.table)
+    if limits:
+        limits_out(n, nl, rig.lam, limit_dof, limit_lam)
     return STATUS_OK
 
 
 # ---------------------------------------------------------------- reports after a run
 def convergence_warnings(residuals: np.ndarray, tolerance: float, dt: float, solver: str) -> None:
-    """Warn (ContactSolverWarning / PainleveWarning) naming the steps that did not converge or met a
-    Painleve configuration; residuals (N, NRES)."""
+    """Warn (ContactSolverWarning / PainleveWarning / LemkeWarning) naming the steps that did not
+    converge, met a Painleve configuration, or that Lemke's method did not solve; residuals (N, NRES)."""
+    measure, count = SOLVER_MEASURES.get(solver, SOLVER_MEASURES["ncp"])
     bad = np.flatnonzero(residuals[:, R_NCP] > tolerance)
     if bad.size:
         k = int(bad[0])
         worst = int(bad[np.argmax(residuals[bad, R_NCP])])
-        warnings.warn(f"rigid contact solver {solver!r} did not reach its tolerance {tolerance:g} m/s at {bad.size} "
-                      f"step(s), first at step {k} (t = {k * dt:.6g} s: residual {residuals[k, R_NCP]:.3g} m/s after "
-                      f"{int(residuals[k, R_ITER])} sweeps), worst at step {worst} ({residuals[worst, R_NCP]:.3g} m/s)",
-                      ContactSolverWarning, stacklevel=3)
+        lemke = solver == "lcp" and residuals[k, R_STATUS] > 0
+        warnings.warn(f"rigid contact solver {solver!r} did not reach its tolerance {tolerance:g} m/s ({measure}) at "
+                      f"{bad.size} step(s), first at step {k} (t = {k * dt:.6g} s: residual {residuals[k, R_NCP]:.3g} m/s "
+                      f"after {int(residuals[k, R_ITER])} {'PGS sweeps' if lemke else count}), worst at step {worst} "
+                      f"({residuals[worst, R_NCP]:.3g} m/s)", ContactSolverWarning, stacklevel=3)
+    if solver == "lcp" and residuals.shape[1] > R_STATUS:
+        reasons = {LEMKE_RAY: "ended on a secondary ray", LEMKE_PIVOTS: "reached its pivot limit",
+                   LEMKE_TOO_LARGE: f"refused more than LEMKE_MAX = {LEMKE_MAX} unknowns (friction_edges + 2 per contact)"}
+        for code, why in reasons.items():
+            steps = np.flatnonzero(residuals[:, R_STATUS] == code)
+            if steps.size:
+                k = int(steps[0])
+                warnings.warn(f"Lemke's method {why} at {steps.size} step(s), first at step {k} (t = {k * dt:.6g} s, "
+                              f"{int(residuals[k, R_NCON])} contacts); those steps were solved by projected Gauss-Seidel "
+                              f"instead (residual {residuals[steps, R_NCP].max():.3g} m/s at worst)",
+                              LemkeWarning, stacklevel=3)
     pain = np.flatnonzero(residuals[:, R_PAINLEVE] > 0)
     if pain.size:
         k = int(pain[0])

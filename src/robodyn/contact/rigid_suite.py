@@ -1,5 +1,15 @@
 """The analytic contact oracle suite (`robodyn contact-suite`): each case against its closed form,
-on robodyn's rigid solver, its soft contact, and MuJoCo (elliptic cone, Newton) when installed.
+on each of robodyn's rigid solvers ("ncp" exact cone, "pgs" and "lcp" with the 8-edge polyhedral
+cone, "relaxed" Anitescu's convex relaxation), its soft contact, and MuJoCo (elliptic cone,
+Newton) when installed. The table has a row per case and a column set per engine (error, within
+tolerance, the solver's own residual, steps/s); `table(rows, detail=True)` lists the measured values.
+
+The polyhedral cone is exact here: every slide is along the contact frame's first tangent, an edge
+of the polygon (tests/test_rigid_solvers.py measures the bias between edges). The relaxation is
+judged against the same exact answers, and fails where it glides (a sliding contact separates at mu
+times its slip speed); those rows are reported, not counted by the command's exit status, and one
+more row checks the gliding against its closed form: a cube launched at v0 leaves the ground in its
+first step at mu v1, v1 = (v0 - mu g h) / (1 + mu^2).
 
 Cases (the same as tests/test_rigid.py, with their tolerances):
 
@@ -37,6 +47,7 @@ class Row:
     ok: bool | None
     residual: str
     rate: float
+    gate: bool = True  # counts for `robodyn contact-suite`'s exit status
 
 
 def _world_velocity(traj):
@@ -99,12 +110,16 @@ def _mujoco(model, q0, v0, duration, dt):
     return _Run(np.arange(n + 1) * dt, Q, V, rate, "-")
 
 
-def _engines(include_mujoco: bool):
+#: robodyn's rigid solvers in the suite (engine "rigid <solver>")
+RIGID_SOLVERS = ("ncp", "pgs", "lcp", "relaxed")
+
+
+def _engines(include_mujoco: bool, solvers=RIGID_SOLVERS):
     from .rigid import RigidContact
     from .soft import SoftContact
 
-    out = [("rigid ncp", RigidContact(record=False)), ("soft k=5e4", SoftContact(stiffness=5e4, damping=100.0,
-                                                                                  record=False))]
+    out = [(f"rigid {s}", RigidContact(solver=s, record=False)) for s in solvers]
+    out.append(("soft k=5e4", SoftContact(stiffness=5e4, damping=100.0, record=False)))
     if include_mujoco:
         out.append(("MuJoCo elliptic", None))
     return out
@@ -124,9 +139,9 @@ def _rel(x, ref):
     return abs(x - ref) / abs(ref)
 
 
-def suite(include_mujoco: bool = True, quick: bool = False) -> list[Row]:
-    """Every case on every engine (MuJoCo when importable and `include_mujoco`); `quick` shortens
-    the 10 s cases to 2 s."""
+def suite(include_mujoco: bool = True, quick: bool = False, solvers=RIGID_SOLVERS) -> list[Row]:
+    """Every case on every engine (MuJoCo when importable and `include_mujoco`; the rigid solvers
+    `solvers`); `quick` shortens the 10 s cases to 2 s."""
     from ..robots.scenes import free_box, free_sphere, ground, incline_rotation, on_incline
 
     try:
@@ -135,8 +150,9 @@ def suite(include_mujoco: bool = True, quick: bool = False) -> list[Row]:
         include_mujoco = False
     rows: list[Row] = []
     long = 2.0 if quick else 10.0
-    for engine in _engines(include_mujoco):
+    for engine in _engines(include_mujoco, solvers):
         name = engine[0]
+        first = len(rows)
         # 1. incline, sticking
         theta, mu = np.radians(15.0), 0.5
         scene = free_box(friction=mu).combined(ground(friction=mu, incline=theta))
@@ -168,15 +184,17 @@ def suite(include_mujoco: bool = True, quick: bool = False) -> list[Row]:
         stop = r.t[np.argmin(moving)] if not moving.all() else np.nan  # nan: still creeping faster than 1 um/s
         dist = r.q[-1, 0] - q0[0]
         e1, e2 = _rel(stop, v0 / (mu * G)), _rel(dist, v0**2 / (2 * mu * G))
-        contact = ""
+        contact, always = "", True
         if r.traj is not None and r.traj.contacts is not None:
             steps = np.flatnonzero(moving[:-1])
             loaded = np.zeros(len(r.t) - 1, bool)
             loaded[r.traj.contacts.step[r.traj.contacts.normal_force > 0]] = True
             contact = f"; in contact {100 * loaded[steps].mean():.0f} % of sliding steps"
-        rows.append(Row("sliding cube: stop t, distance", f"{v0 / (mu * G):.4f} s, {v0**2 / (2 * mu * G):.4f} m", name,
-                        f"{stop:.4f} s, {dist:.4f} m{contact}", f"{100 * e1:.3f} %, {100 * e2:.3f} %",
-                        bool(max(e1, e2) < 1e-3), r.residual, r.rate))
+            always = bool(loaded[steps].all())
+        rows.append(Row("sliding cube: stop t, distance; in contact", f"{v0 / (mu * G):.4f} s, {v0**2 / (2 * mu * G):.4f} m; "
+                        "every step", name, f"{stop:.4f} s, {dist:.4f} m{contact}",
+                        f"{100 * e1:.3f} %, {100 * e2:.3f} %" + ("" if always else contact.replace(";", ",")),
+                        bool(max(e1, e2) < 1e-3) and always, r.residual, r.rate))
         # 4. sphere rolling down an incline
         theta, rad = np.radians(20.0), 0.05
         scene = free_sphere(radius=rad, friction=0.8).combined(ground(friction=0.8, incline=theta))
@@ -235,8 +253,33 @@ def suite(include_mujoco: bool = True, quick: bool = False) -> list[Row]:
             rows.append(Row(f"stack of 5 ({long:g} s, dt {dt * 1e3:g} ms)", "drift 0, no penetration", name,
                             f"drift {drift * 1e6:.3g} um" + (f", penetration {pen * 1e6:.3g} um" if np.isfinite(pen) else ""),
                             f"{drift * 1e6:.3g} um", drift < 1e-6, r.residual, r.rate))
-    rows += _painleve_rows()
+        if name == "rigid relaxed":
+            for row in rows[first:]:  # judged against the exact law: its artefact, reported
+                row.gate = False
+            rows.append(_gliding_row(engine))
+    if "ncp" in solvers:
+        rows += _painleve_rows()
     return rows
+
+
+def _gliding_row(engine) -> Row:
+    """The relaxation's gliding against its closed form: a cube launched at v0 = 1 m/s (mu 0.4, h 0.1
+    ms) leaves the ground in its first step at mu v1, v1 = (v0 - mu g h) / (1 + mu^2)."""
+    from ..robots.scenes import free_box, ground
+
+    mu, v0, h = 0.4, 1.0, 1e-4
+    scene = free_box(friction=mu).combined(ground(friction=mu))
+    v = np.zeros(6)
+    v[0] = v0
+    r = _run(engine, scene, scene.initial_configuration(), v, 0.1, h)
+    v1 = (v0 - mu * G * h) / (1 + mu**2)
+    vw, _ = _world_velocity(r.traj)
+    lift = vw[1, 2]
+    apex = r.q[:, 2].max() - 0.05
+    e = _rel(lift, mu * v1)
+    return Row("gliding: cube's lift-off speed after 1 step", f"mu v1 = {mu * v1:.4f} m/s (exact law: 0)",
+               engine[0], f"{lift:.4f} m/s; hop {apex * 1e3:.2f} mm (ballistic {(mu * v1) ** 2 / (2 * G) * 1e3:.2f} mm)",
+               f"{100 * e:.2g} %", bool(e < 1e-6), r.residual, r.rate)
 
 
 def _painleve_rows() -> list[Row]:
@@ -272,9 +315,30 @@ def _painleve_rows() -> list[Row]:
                 "reported" if flagged else "silent", flagged, f"{traj.solver.residual.max():.1e}", rate)]
 
 
-def table(rows: list[Row]) -> str:
+def table(rows: list[Row], detail: bool = False) -> str:
+    """One row per case with a column set per engine (error, within tolerance, residual, steps/s);
+    `detail`: one row per case and engine, with the measured values."""
     from ..info import markdown_table
 
+    if not detail:
+        engines = list(dict.fromkeys(r.engine for r in rows))
+        cases = list(dict.fromkeys(r.case for r in rows))
+        cell = {(r.case, r.engine): r for r in rows}
+        header = ["case", "analytic"]
+        for e in engines:
+            header += [f"{e}: error", f"{e}: ok", f"{e}: residual", f"{e}: steps/s"]
+        body = []
+        for case in cases:
+            line = [case, next(r.analytic for r in rows if r.case == case)]
+            for e in engines:
+                r = cell.get((case, e))
+                if r is None:
+                    line += ["", "", "", ""]
+                else:
+                    ok = "-" if r.ok is None else ("yes" if r.ok else ("no" if r.gate else "no (relaxation)"))
+                    line += [r.error, ok, r.residual, f"{r.rate:,.0f}" if r.rate else ""]
+            body.append(line)
+        return markdown_table(header, body)
     return markdown_table(["case", "analytic", "engine", "measured", "error", "within tolerance",
                            "max NCP residual m/s (soft: depth)",
                            "steps/s"],

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import math
 
-from ..kernels.spatial import jit
+from ..kernels.spatial import jit, jit_inline
 
 
 @jit
@@ -31,38 +31,113 @@ def cholesky_trees(M, trees):
 
 
 @jit
-def solve_tree(L, lo, hi, x):
-    """x[lo:hi] = (L L^T)^-1 x[lo:hi] for one tree's factor."""
-    for i in range(lo, hi):
-        s = x[i]
-        for k in range(lo, i):
-            s -= L[i, k] * x[k]
-        x[i] = s / L[i, i]
-    for i in range(hi - 1, lo - 1, -1):
-        s = x[i]
-        for k in range(i + 1, hi):
-            s -= L[k, i] * x[k]
-        x[i] = s / L[i, i]
+def invert_trees(M, trees, Minv):
+    """Minv's diagonal blocks = the inverse of each tree's block of M (by its Cholesky factor, in
+    Minv's lower triangle first); M is left untouched. False if a block is not positive definite."""
+    for t in range(trees.shape[0]):
+        lo, hi = trees[t, 0], trees[t, 1]
+        for i in range(lo, hi):
+            for j in range(lo, i + 1):
+                Minv[i, j] = M[i, j]
+    if not cholesky_trees(Minv, trees):
+        return False
+    for t in range(trees.shape[0]):
+        lo, hi = trees[t, 0], trees[t, 1]
+        for j in range(lo, hi):  # X = L^-1 in place, column by column
+            Minv[j, j] = 1.0 / Minv[j, j]
+            for i in range(j + 1, hi):
+                s = Minv[i, j] * Minv[j, j]
+                for k in range(j + 1, i):
+                    s += Minv[i, k] * Minv[k, j]
+                Minv[i, j] = -s / Minv[i, i]
+        for i in range(lo, hi):  # M^-1 = X^T X in place, row by row
+            for j in range(lo, i + 1):
+                s = 0.0
+                for k in range(i, hi):
+                    s += Minv[k, i] * Minv[k, j]
+                Minv[i, j] = s
+        for i in range(lo, hi):
+            for j in range(lo, i):
+                Minv[j, i] = Minv[i, j]
+    return True
 
 
 @jit
+def contact_rows(J, Y, W, c, Minv, trees, t0, t1):
+    """Y[c] = M^-1 J[c]^T (row by row, over the DoFs of trees t0 and t1 with their inverse mass matrices
+    Minv) and the 3x3 Delassus block W[c] = J_c M^-1 J_c^T as (nn, n1, n2, 11, 12, 22)."""
+    w0 = w1 = w2 = w3 = w4 = w5 = 0.0
+    for k in range(2):
+        t = t0 if k == 0 else t1
+        if t < 0:
+            continue
+        lo, hi = trees[t, 0], trees[t, 1]
+        for i in range(lo, hi):
+            y0 = y1 = y2 = 0.0
+            for j in range(lo, hi):
+                m = Minv[i, j]
+                y0 += m * J[c, 0, j]
+                y1 += m * J[c, 1, j]
+                y2 += m * J[c, 2, j]
+            Y[c, 0, i], Y[c, 1, i], Y[c, 2, i] = y0, y1, y2
+            j0, j1, j2 = J[c, 0, i], J[c, 1, i], J[c, 2, i]
+            w0 += j0 * y0
+            w1 += j0 * y1
+            w2 += j0 * y2
+            w3 += j1 * y1
+            w4 += j1 * y2
+            w5 += j2 * y2
+    W[c, 0], W[c, 1], W[c, 2], W[c, 3], W[c, 4], W[c, 5] = w0, w1, w2, w3, w4, w5
+
+
+# The helpers below are inlined in numba's IR and fuse the three rows of a contact into one pass
+# over its DoFs: measured on 20 contacts of a 5-box stack, separate (not inlined) dot products
+# per row took 4-5x as long.
+@jit_inline
 def tree_dot(a, b, trees, t0, t1):
     """a . b over the DoFs of trees t0 and t1 (-1: none)."""
     s = 0.0
-    for t in (t0, t1):
+    for k in range(2):
+        t = t0 if k == 0 else t1
         if t >= 0:
             for j in range(trees[t, 0], trees[t, 1]):
                 s += a[j] * b[j]
     return s
 
 
-@jit
+@jit_inline
 def tree_axpy(a, x, y, trees, t0, t1):
     """y += a x over the DoFs of trees t0 and t1."""
-    for t in (t0, t1):
+    for k in range(2):
+        t = t0 if k == 0 else t1
         if t >= 0:
             for j in range(trees[t, 0], trees[t, 1]):
                 y[j] += a * x[j]
+
+
+@jit_inline
+def rows_dot(A, c, x, trees, t0, t1):
+    """(A[c, 0] . x, A[c, 1] . x, A[c, 2] . x) over the DoFs of trees t0 and t1, in one pass."""
+    s0 = s1 = s2 = 0.0
+    for k in range(2):
+        t = t0 if k == 0 else t1
+        if t >= 0:
+            for j in range(trees[t, 0], trees[t, 1]):
+                xj = x[j]
+                s0 += A[c, 0, j] * xj
+                s1 += A[c, 1, j] * xj
+                s2 += A[c, 2, j] * xj
+    return s0, s1, s2
+
+
+@jit_inline
+def rows_axpy(A, c, l0, l1, l2, y, trees, t0, t1):
+    """y += l0 A[c, 0] + l1 A[c, 1] + l2 A[c, 2] over the DoFs of trees t0 and t1, in one pass."""
+    for k in range(2):
+        t = t0 if k == 0 else t1
+        if t >= 0:
+            for j in range(trees[t, 0], trees[t, 1]):
+                y[j] += l0 * A[c, 0, j] + l1 * A[c, 1, j] + l2 * A[c, 2, j]
 
 
 @jit
@@ -71,11 +146,11 @@ def velocity_from_impulses(n, ufree, Y, lam, ctree, trees, u):
     for j in range(u.shape[0]):
         u[j] = ufree[j]
     for c in range(n):
-        for r in range(3):
-            tree_axpy(lam[c, r], Y[c, r], u, trees, ctree[c, 0], ctree[c, 1])
+        rows_axpy(Y, c, lam[c, 0], lam[c, 1], lam[c, 2], u, trees, ctree[c, 0], ctree[c, 1])
 
 
-@jit
+@jit_inline
 def local_velocity(c, J, u, bias, trees, t0, t1):
-    return (tree_dot(J[c, 0], u, trees, t0, t1) + bias[c, 0], tree_dot(J[c, 1], u, trees, t0, t1),
-            tree_dot(J[c, 2], u, trees, t0, t1))
+    """Contact c's velocity U = J_c u + (b_c, 0, 0) in its frame [n, t1, t2] (m/s)."""
+    s0, s1, s2 = rows_dot(J, c, u, trees, t0, t1)
+    return s0 + bias[c, 0], s1, s2

@@ -36,7 +36,7 @@ SEMI_IMPLICIT_EULER, RK4 = 0, 1
 # computed torque, feedforward (inverse dynamics of the reference) plus PD
 CTRL_EXTERNAL, CTRL_PID, CTRL_PD_GRAVITY, CTRL_COMPUTED_TORQUE, CTRL_FEEDFORWARD_PD = 0, 1, 2, 3, 4
 # joint position limits
-LIMITS_IGNORE, LIMITS_CLAMP, LIMITS_ERROR = 0, 1, 2
+LIMITS_IGNORE, LIMITS_CLAMP, LIMITS_ERROR, LIMITS_CONSTRAINT = 0, 1, 2, 3  # constraint: rows of the rigid solver
 # status codes beside "ran to the end" (-1): the state became non-finite, a limit was hit (error
 # mode), the contact buffers are full (the caller grows them and resumes at that step)
 STATUS_OK, STATUS_NONFINITE, STATUS_LIMIT, STATUS_CAPACITY = -1, 1, 2, 3
@@ -267,7 +267,8 @@ def rigid_contact_step(plant, scene, k, q, v, tau, qdd, dyn, contact, rig, recor
     mf, mi, terms = plant.mf, plant.mi, plant.terms
     accelerations(mf, mi, terms, q, v, tau, dyn.fe, runtime_false(mi), qdd, dyn)
     status = rigid_contact.rigid_step(mf, mi, (terms & JOINT_ARMATURE) != 0, plant.dt, scene, kin, broad, found,
-                                      memory, rig, q, v, qdd, dyn)
+                                      memory, rig, q, v, qdd, dyn, plant.lower, plant.upper,
+                                      plant.limit_mode == LIMITS_CONSTRAINT)
     if status != STATUS_OK:
         return status
     out = record.residuals[k]
@@ -318,7 +319,7 @@ def finish_step(plant, k, v, qn, vn, tau, qdd, record, status):
     for j in range(v.shape[0]):
         record.TAU[k, j] = tau[j]
         record.A[k, j] = qdd[j]
-    if plant.limit_mode != LIMITS_IGNORE:
+    if plant.limit_mode != LIMITS_IGNORE and plant.limit_mode != LIMITS_CONSTRAINT:
         joint = apply_limits(plant.mi, plant.lower, plant.upper, qn, vn, plant.limit_mode)
         if joint >= 0:
             status[0], status[1], status[2] = STATUS_LIMIT, k + 1, joint

@@ -11,7 +11,9 @@ by default, and the model's joint friction (URDF damping and friction) acts only
 part implicitly); ``armature=False`` drops the rotor inertia.
 
 Joint position limits: "clamp" (default) stops a joint at its limit like an inelastic hard
-stop (position clamped, velocity into the limit zeroed); "error" stops the simulation with a
+stop (position clamped, velocity into the limit zeroed; with RigidContact the limits are instead
+unilateral constraints of the same complementarity problem as the contacts, robodyn.contact.limits,
+so the stop's impulse acts through the whole tree); "error" stops the simulation with a
 SimulationError; "ignore" lets joints pass. Torques saturate at the model's effort limits
 (torque_limits=True) or at given values.
 
@@ -43,6 +45,7 @@ import numpy as np
 
 from .._inputs import per_joint, positive
 from ..contact import rigid as _rigid
+from ..contact.limits import limited_dofs
 from ..contact.rigid import RigidContact
 from ..contact.scene import grown, pack_scene, unsupported_pairs
 from ..contact.soft import SoftContact
@@ -262,17 +265,22 @@ def simulate(model: Model, controller: Controller | Callable | None = None, q0=N
     law, builtin, name = _controller(model, controller, pmf, pmi, tau_limit, control_every, dt)
     scene, geometry_ids = _contact_setup(model, contact, integrator, dt, q0, advise)
 
-    plant = sp.Plant(pmf, pmi, pterms, model.lower, model.upper, tau_limit, LIMITS[position_limits],
-                     INTEGRATORS[integrator], dt)
+    # rigid contact runs its stage for the contacts, and for the joint limits when there are no contacts
+    rigid = isinstance(contact, RigidContact) and (scene.active or (position_limits == "clamp" and
+                                                                     limited_dofs(model) > 0))
+    limit_mode = LIMITS[position_limits]
+    if rigid and position_limits == "clamp":  # the rigid solver holds the limits as unilateral constraints
+        limit_mode = _k.LIMITS_CONSTRAINT
+    plant = sp.Plant(pmf, pmi, pterms, model.lower, model.upper, tau_limit, limit_mode, INTEGRATORS[integrator], dt)
     tau_ext = np.zeros(model.nv)
     inputs = sp.Inputs(ref, noise_arr, tau_ext)
     ws = sp.workspace(model.nq, model.nv, model.nbodies, law.cmi[0], ngeom=len(geometry_ids))
-    rigid = scene.active and isinstance(contact, RigidContact)
     if scene.active:
         ws = sp.with_contact(ws, sp.contact_work(model.nbodies, len(geometry_ids), 16 * len(geometry_ids),
                                                  16 * len(geometry_ids)))
     if rigid:
-        ws = ws._replace(rigid=_rigid.rigid_work(model, contact, ws.contact.found.contacts.shape[0]))
+        ws = ws._replace(rigid=_rigid.rigid_work(model, contact, ws.contact.found.contacts.shape[0] +
+                                                 limited_dofs(model)))
     # one compiled loop per kind of run: a program compiles only the kinds it runs
     chunk = _k.simulate_rigid_chunk if rigid else _k.simulate_soft_chunk if scene.active else _k.simulate_chunk
     Q = np.full((nsteps + 1, model.nq), np.nan)
@@ -359,7 +367,8 @@ def _grow(ws: sp.Workspace, record: sp.Record, done: int, nsteps: int,
         log = np.empty((max(2 * record.contacts.shape[0], predicted), record.contacts.shape[1]))
         log[:rows] = record.contacts[:rows]
         return ws, record._replace(contacts=log)
+    limit_rows = ws.rigid.J.shape[0] - cap  # the rigid buffers' room for joint-limit rows, kept
     ws = sp.with_contact(ws, grown(ws.contact))
     if ws.rigid.params[0] > 0:
-        ws = ws._replace(rigid=_rigid.regrown(ws.rigid, ws.contact.found.contacts.shape[0]))
+        ws = ws._replace(rigid=_rigid.regrown(ws.rigid, ws.contact.found.contacts.shape[0] + limit_rows))
     return ws, record
