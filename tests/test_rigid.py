@@ -251,3 +251,13 @@ def test_joint_limit_is_a_unilateral_constraint_with_the_impulse_through_the_tre
     jump = clamp.v[kc, 1] - (clamp.v[kc - 1, 1] + dt * robodyn.forward_dynamics(
         model, clamp.q[kc - 1], clamp.v[kc - 1], np.zeros(2))[1])
     assert abs(jump) < 1e-9 and abs(Minv[1, 0] * impulse) > 0.5
+
+
+def test_panda_pushing_a_box_keeps_the_table_friction_on_its_cone():
+    from robodyn.contact.rigid_suite import _panda_push_row
+
+    row = _panda_push_row(("rigid ncp", RigidContact()))
+    assert row.ok, row.measured  # sum ||f_t|| = mu sum f_n to 1e-6 while the box slides
+    assert float(row.residual) <= 1e-10
+    travel = float(row.measured.split("box +")[1].split(" m")[0])
+    assert 0.1 < travel < 0.25  # the hand moves 0.24 m, behind the box's near face

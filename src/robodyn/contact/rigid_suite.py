@@ -21,8 +21,9 @@ Cases (the same as tests/test_rigid.py, with their tolerances):
 - sphere launched sliding at 1 m/s (mu 0.3): rolls from t* = 2 v0 / (7 mu g) within 0.5 %;
 - bouncing ball, e = 0.8 from 1 m: apex heights e^2k h0 within 0.5 % (rigid only: restitution);
 - stack of five boxes for 10 s: drift < 1 um and penetration < 1 um;
-- Panda pushing a 1 kg box (mu 0.5) under computed torque: tracking error and the mean pushing force
-  while the box slides against the quasi-static mu m g;
+- Panda pushing a 1 kg box (mu 0.5) under computed torque: the table's friction on its cone while
+  the box slides (to 1e-6), the push against the quasi-static mu m g, the box's travel and the
+  tracking error (rigid solvers);
 - Painleve rod (mu 3 at 30 deg, lower end leading): reported (a PainleveWarning), not an error.
 """
 
@@ -253,6 +254,9 @@ def suite(include_mujoco: bool = True, quick: bool = False, solvers=RIGID_SOLVER
             rows.append(Row(f"stack of 5 ({long:g} s, dt {dt * 1e3:g} ms)", "drift 0, no penetration", name,
                             f"drift {drift * 1e6:.3g} um" + (f", penetration {pen * 1e6:.3g} um" if np.isfinite(pen) else ""),
                             f"{drift * 1e6:.3g} um", drift < 1e-6, r.residual, r.rate))
+        # 8. the Panda pushing a box under computed torque
+        if name.startswith("rigid") and not quick:
+            rows.append(_panda_push_row(engine))
         if name == "rigid relaxed":
             for row in rows[first:]:  # judged against the exact law: its artefact, reported
                 row.gate = False
@@ -260,6 +264,51 @@ def suite(include_mujoco: bool = True, quick: bool = False, solvers=RIGID_SOLVER
     if "ncp" in solvers:
         rows += _painleve_rows()
     return rows
+
+
+def _panda_push_row(engine) -> Row:
+    """The Panda (computed torque, omega 30) pushes the 1 kg box along x over the table (mu 0.5).
+    While the box slides, the table's friction must lie on its cone at every corner: sum ||f_t|| =
+    mu sum f_n (checked to 1e-6). Reported with it: the median push along x over the slide (box faster
+    than 2 cm/s) against the quasi-static mu m g = 4.905 N (the push differs by m a and by the hand's
+    vertical friction on the box, which unloads the table), the box's travel and the arm's RMS
+    tracking error."""
+    import robodyn
+    from robodyn.control import ComputedTorque
+
+    from ..robots.scenes import panda_push_motion
+
+    scene, robot, ref, q0 = panda_push_motion()
+    ctrl = ComputedTorque.from_bandwidth(robot, omega=30.0)
+    dt, mu, mass = 2e-3, 0.5, 1.0
+    t0 = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        traj = robodyn.simulate(scene, ctrl, q0, None, 2.8, dt, contact=engine[1], reference=ref)
+    rate = (len(traj.t) - 1) / (time.perf_counter() - t0)
+    x = traj.q[:, scene.configuration_names.index("box_free_x")]
+    c, names = traj.contacts, traj.contacts.geometry_names
+    on_box = np.array([-1.0 if names[a] == "box" else 1.0 for a, b in c.geometry])  # force on b; the box's share
+    table = np.array([{names[a], names[b]} == {"box", "ground"} for a, b in c.geometry])
+    fn = c.normal_force
+    ft = np.linalg.norm(c.force - fn[:, None] * c.normal, axis=1)
+    push, normal, tangential = np.zeros(len(x)), np.zeros(len(x)), np.zeros(len(x))
+    np.add.at(push, c.step[~table], on_box[~table] * c.force[~table, 0])
+    np.add.at(normal, c.step[table], fn[table])
+    np.add.at(tangential, c.step[table], ft[table])
+    sliding = np.zeros(len(x), dtype=bool)
+    sliding[:-1] = np.diff(x) / dt > 0.02
+    quasi = mu * mass * G
+    if sliding.any():
+        force = float(np.median(push[sliding]))
+        e = float(np.max(np.abs(tangential[sliding] / (mu * normal[sliding]) - 1.0)))
+    else:
+        force, e = np.nan, np.nan
+    err = float(np.sqrt(np.mean((traj.q[:, :7] - traj.q_des[:, :7]) ** 2)))
+    return Row("Panda pushes a 1 kg box (mu 0.5): table friction on its cone", "sum norm(f_t) = mu sum f_n", engine[0],
+               f"push {force:.3f} N (median over {sliding.sum()} sliding steps; mu m g = {quasi:.3f} N); "
+               f"box +{x[-1] - x[0]:.3f} m; tracking RMS {err * 1e3:.2f} mrad",
+               f"{e:.1e}", bool(e < 1e-6), f"{traj.solver.residual.max():.1e}", rate)
 
 
 def _gliding_row(engine) -> Row:
