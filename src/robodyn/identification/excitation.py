@@ -22,6 +22,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from .._files import atomic_write_text
+from .._inputs import Seed, generator
 from ..control.references import FourierReference, fourier_at_rest
 from ..errors import DataError
 from ..model.model import Model
@@ -90,9 +91,11 @@ class Excitation:
 
 
 def random_excitation(model: Model, q_start: Array, period: float, harmonics: int, limits: ExcitationLimits,
-                      rng) -> FourierReference:
-    """A random Fourier trajectory at rest at t = 0, scaled to the limits."""
-    return limits.fourier_at_rest(q_start, rng.normal(size=2 * model.nv * (harmonics - 1)), period, harmonics)
+                      seed: Seed = 0, *, rng: Seed = None) -> FourierReference:
+    """A random Fourier trajectory at rest at t = 0, scaled to the limits; seed: an int or a numpy
+    Generator (rng: its deprecated name)."""
+    g = generator(seed, "random_excitation", rng, default=0)
+    return limits.fourier_at_rest(q_start, g.normal(size=2 * model.nv * (harmonics - 1)), period, harmonics)
 
 
 def design_excitation(model: Model, period: float = 10.0, harmonics: int = 5, *, q_start=None,
