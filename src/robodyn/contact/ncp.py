@@ -343,16 +343,21 @@ def solve_ncp(n, J, Y, W, M, lam, bias, mu, ctree, trees, ufree, u, h, tol, maxi
         probe_modes(n, J, W, lam, bias, mu, ctree, trees, u, mode, sdir)
         ncp = polished(n, J, Y, W, M, lam, bias, mu, ctree, trees, ufree, u, h, tol, slip, res, ncp, work)
         it += 1
+    every, next_polish = POLISH_EVERY, POLISH_EVERY
     while ncp > tol and it < maxit:
         change = gauss_seidel_sweep(n, J, Y, W, lam, bias, mu, ctree, trees, u, mode, sdir)
         it += 1
         sweeps += 1
-        polish = sweeps % POLISH_EVERY == 0 and it < maxit
+        polish = sweeps == next_polish and it < maxit
         if change <= tol or it == maxit or polish:
             velocity_from_impulses(n, ufree, Y, lam, ctree, trees, u)  # no drift of the running sum
             ncp = residuals(n, J, W, lam, bias, mu, ctree, trees, u, h, slip, res)
             if ncp > tol and polish:
+                before = ncp
                 ncp = polished(n, J, Y, W, M, lam, bias, mu, ctree, trees, ufree, u, h, tol, slip, res, ncp, work)
                 it += 1
+                if ncp > 0.5 * before:  # no real progress: polish half as often (bounded cost when it fails)
+                    every *= 2
+                next_polish = sweeps + every
     res[R_ITER] = it
     return ncp
