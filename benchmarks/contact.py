@@ -188,7 +188,7 @@ RIGID_SOLVERS = ("ncp", "pgs", "lcp", "relaxed")
 #: scenes the rigid solvers are not run on, and why
 RIGID_SKIP = {"box_pile": "not run: every solver stalls once the boxes land (0.6 s trials at 2 ms, ~47 contacts: "
                           "pgs 14 steps/s with 52 % of steps converged, relaxed 2 steps/s / 45 %, lcp (470 unknowns > "
-                          "LEMKE_MAX: PGS) 20 steps/s / 54 %; ncp 2 steps/s / 38 % in a 1 s trial); a Newton-type "
+                          "LEMKE_MAX: PGS) 20 steps/s / 54 %; ncp (active-set Newton) 20 steps/s / 72 % in a 0.6 s trial); a sparse, globalised Newton-type "
                           "solver is the open work"}
 
 
