@@ -269,15 +269,17 @@ def regrown(work: RigidWork, capacity: int) -> RigidWork:
 # ---------------------------------------------------------------- setting up the contacts
 @jit
 def jacobian_rows(mi, wd, J, c, body, sign, x, n, t1, t2):
-    """Add sign * the rows [n, t1, t2] of the world velocity of point x moving with `body` to J[c]."""
+    """Add sign * the rows [n, t1, t2] of the world velocity of point x moving with `body` to J[c]:
+    e . (s_v + s_w x x) = e . s_v + (x x e) . s_w for each world motion subspace column (s_v, s_w)."""
+    xn, x1, x2 = cross(x, n), cross(x, t1), cross(x, t2)
     j = body
     while j >= 0:
         b = HI + BI * j
         for d in range(mi[b + I_IV], mi[b + I_IV] + mi[b + I_NV]):
             sv, sw = vec3(wd[d], 0), vec3(wd[d], 3)
-            J[c, 0, d] += sign * (dot(n, sv) + dot(cross(x, n), sw))
-            J[c, 1, d] += sign * (dot(t1, sv) + dot(cross(x, t1), sw))
-            J[c, 2, d] += sign * (dot(t2, sv) + dot(cross(x, t2), sw))
+            J[c, 0, d] += sign * (dot(n, sv) + dot(xn, sw))
+            J[c, 1, d] += sign * (dot(t1, sv) + dot(x1, sw))
+            J[c, 2, d] += sign * (dot(t2, sv) + dot(x2, sw))
         j = mi[b + I_PARENT]
 
 
