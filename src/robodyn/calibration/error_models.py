@@ -398,77 +398,119 @@ def error_model(model: Model, frame: str | None = None, measure: str = "position
         raise DataError(f"measure must be 'position' or 'pose', got {measure!r}")
     frame = default_frame(model) if frame is None else frame
     path = chain_path(model, frame)
+    kind = _resolve_kind(model, frame, kind)
+    params = _frame_parameters(measure)
+    dh = None
+    if kind == "joint":
+        bodies = [_joint_body(model, i, params) for i in path]
+    else:
+        dh = dh_structure(model, path, parallel_tolerance)
+        bodies = _dh_bodies(model, path, *dh, params)
+    L = _checked_length_scale(model, path, frame, length_scale)
+    base, tool = _reference_transforms(measure, base_reference, tool_reference)
+    return ErrorModel(model, frame, measure, kind, params, bodies, base, tool, L, dh)
+
+
+def _resolve_kind(model: Model, frame: str, kind: str) -> str:
+    """"joint" or "dh" for `kind` ("auto": "dh" for standard-DH models, else "joint")."""
     if kind == "auto":
         kind = "dh" if has_standard_dh_structure(model, frame) else "joint"
     if kind not in KINDS:
         raise DataError(f"error model kind must be 'joint', 'dh' or 'auto', got {kind!r}")
-    params = _frame_parameters(measure)
-    bodies: list[_Body] = []
-    dh = None
+    return kind
 
-    def add(p: Parameter) -> int:
-        params.append(p)
-        return len(params) - 1
 
-    if kind == "joint":
-        for i in path:
-            name, axis = model.joint_names[i], model.joint_axes[i]
-            prismatic = model.joint_types[i] == "prismatic"
-            k_off = add(Parameter(f"{name}.offset", "m" if prismatic else "rad", name,
-                                  f"zero offset of {name} (added to its reading)"))
-            ks = [add(Parameter(f"{name}.t{c}", "m", name, f"translation of {name}'s origin along its {c} axis"))
-                  for c in "xyz"]
-            kr = [add(Parameter(f"{name}.r{c}", "rad", name, f"rotation of {name}'s origin about its {c} axis"))
-                  for c in "xyz"]
-            pre = [_c.fixed(model.joint_placements[i])]
-            pre += [_c.parameter(ax, True, k) for ax, k in zip((_X, _Y, _Z), ks)]
-            pre += [_c.parameter(ax, False, k) for ax, k in zip((_X, _Y, _Z), kr)]
-            pre.append(_c.parameter(axis, prismatic, k_off))
-            bodies.append(_Body(i, pre, _c.joint(axis, prismatic, model.q_index[i]),
-                                [_c.fixed(model.body_offsets[i])]))
-    else:
-        convention, rows = dh_structure(model, path, parallel_tolerance)
-        dh = (convention, rows)
-        for k, (i, r) in enumerate(zip(path, rows)):
-            name = r.joint
-            prismatic = model.joint_types[i] == "prismatic"
-            hayati = r.parallel
-            nxt = model.joint_names[path[k + 1]] if convention == "standard" and k + 1 < len(path) else None
-            prv = model.joint_names[path[k - 1]] if convention == "modified" and k > 0 else None
-            pair = f"{name} and {nxt}" if nxt else f"{prv} and {name}"
-            kt = add(Parameter(f"{name}.theta", "rad", name,
-                               f"DH theta of {name}" + ("" if prismatic else " (its zero offset)")))
-            kd = add(Parameter(f"{name}.d", "m", name, f"DH d of {name}" + (" (its zero offset)" if prismatic else ""),
-                               free=not (hayati and not prismatic),
-                               note=f"replaced by {name}.beta: axes of {pair} are parallel (Hayati)"
-                               if hayati and not prismatic else ""))
-            ka = add(Parameter(f"{name}.a", "m", name, f"DH a of {name}"))
-            kal = add(Parameter(f"{name}.alpha", "rad", name, f"DH alpha of {name}"))
-            kb = add(Parameter(f"{name}.beta", "rad", name, f"Hayati's beta of {name}: tilt about y "
-                               f"(axes of {pair} parallel)")) if hayati else None
-            q = _c.joint(_Z, prismatic, model.q_index[i])
-            if convention == "standard":
-                pre = [_c.fixed(model.joint_placements[i]), _c.parameter(_Z, False, kt), _c.parameter(_Z, True, kd)]
-                post = [_c.parameter(_X, True, ka), _c.fixed(model.body_offsets[i]), _c.parameter(_X, False, kal)]
-                if kb is not None:
-                    post.append(_c.parameter(_Y, False, kb))
-            else:
-                P = model.joint_placements[i]
-                M = _rot(_X, r.alpha) @ _trans((r.a, 0, 0)) @ _rot(_Z, r.theta) @ _trans((0, 0, r.d))
-                C = P @ np.linalg.inv(M)
-                pre = [_c.fixed(C @ _rot(_X, r.alpha)), _c.parameter(_X, False, kal), _c.fixed(_trans((r.a, 0, 0))),
-                       _c.parameter(_X, True, ka)]
-                if kb is not None:
-                    pre.append(_c.parameter(_Y, False, kb))
-                pre += [_c.fixed(_rot(_Z, r.theta)), _c.parameter(_Z, False, kt), _c.fixed(_trans((0, 0, r.d))),
-                        _c.parameter(_Z, True, kd)]
-                post = [_c.fixed(model.body_offsets[i])]
-            bodies.append(_Body(i, pre, q, post))
+def _add(params: list[Parameter], p: Parameter) -> int:
+    """Append p to params; its index."""
+    params.append(p)
+    return len(params) - 1
+
+
+def _joint_body(model: Model, i: int, params: list[Parameter]) -> _Body:
+    """The "joint" error model of body i: a placement error (tx, ty, tz, rx, ry, rz) and a zero offset,
+    their parameters appended to params."""
+    name, axis = model.joint_names[i], model.joint_axes[i]
+    prismatic = model.joint_types[i] == "prismatic"
+    k_off = _add(params, Parameter(f"{name}.offset", "m" if prismatic else "rad", name,
+                                   f"zero offset of {name} (added to its reading)"))
+    ks = [_add(params, Parameter(f"{name}.t{c}", "m", name, f"translation of {name}'s origin along its {c} axis"))
+          for c in "xyz"]
+    kr = [_add(params, Parameter(f"{name}.r{c}", "rad", name, f"rotation of {name}'s origin about its {c} axis"))
+          for c in "xyz"]
+    pre = [_c.fixed(model.joint_placements[i])]
+    pre += [_c.parameter(ax, True, k) for ax, k in zip((_X, _Y, _Z), ks)]
+    pre += [_c.parameter(ax, False, k) for ax, k in zip((_X, _Y, _Z), kr)]
+    pre.append(_c.parameter(axis, prismatic, k_off))
+    return _Body(i, pre, _c.joint(axis, prismatic, model.q_index[i]), [_c.fixed(model.body_offsets[i])])
+
+
+def _dh_bodies(model: Model, path: list[int], convention: str, rows: list[DHRow],
+               params: list[Parameter]) -> list[_Body]:
+    """The "dh" error model of the bodies on `path` (one DH row each), their parameters appended to params."""
+    bodies = []
+    for k, (i, r) in enumerate(zip(path, rows)):
+        prismatic = model.joint_types[i] == "prismatic"
+        nxt = model.joint_names[path[k + 1]] if convention == "standard" and k + 1 < len(path) else None
+        prv = model.joint_names[path[k - 1]] if convention == "modified" and k > 0 else None
+        pair = f"{r.joint} and {nxt}" if nxt else f"{prv} and {r.joint}"
+        index = _dh_parameters(r, prismatic, pair, params)
+        pre, post = _dh_factors(model, i, r, convention, *index)
+        bodies.append(_Body(i, pre, _c.joint(_Z, prismatic, model.q_index[i]), post))
+    return bodies
+
+
+def _dh_parameters(r: DHRow, prismatic: bool, pair: str,
+                   params: list[Parameter]) -> tuple[int, int, int, int, int | None]:
+    """Append the parameters of DH row r (theta, d, a, alpha, and beta where the axes of `pair` are
+    parallel) to params; their indices (beta's None without it)."""
+    name, hayati = r.joint, r.parallel
+    kt = _add(params, Parameter(f"{name}.theta", "rad", name,
+                                f"DH theta of {name}" + ("" if prismatic else " (its zero offset)")))
+    kd = _add(params, Parameter(f"{name}.d", "m", name, f"DH d of {name}" + (" (its zero offset)" if prismatic else ""),
+                                free=not (hayati and not prismatic),
+                                note=f"replaced by {name}.beta: axes of {pair} are parallel (Hayati)"
+                                if hayati and not prismatic else ""))
+    ka = _add(params, Parameter(f"{name}.a", "m", name, f"DH a of {name}"))
+    kal = _add(params, Parameter(f"{name}.alpha", "rad", name, f"DH alpha of {name}"))
+    kb = _add(params, Parameter(f"{name}.beta", "rad", name, f"Hayati's beta of {name}: tilt about y "
+                                f"(axes of {pair} parallel)")) if hayati else None
+    return kt, kd, ka, kal, kb
+
+
+def _dh_factors(model: Model, i: int, r: DHRow, convention: str, kt: int, kd: int, ka: int, kal: int,
+                kb: int | None) -> tuple[list, list]:
+    """The factors before and after body i's joint motion for DH row r (see the module docstring)."""
+    if convention == "standard":
+        pre = [_c.fixed(model.joint_placements[i]), _c.parameter(_Z, False, kt), _c.parameter(_Z, True, kd)]
+        post = [_c.parameter(_X, True, ka), _c.fixed(model.body_offsets[i]), _c.parameter(_X, False, kal)]
+        if kb is not None:
+            post.append(_c.parameter(_Y, False, kb))
+        return pre, post
+    P = model.joint_placements[i]
+    M = _rot(_X, r.alpha) @ _trans((r.a, 0, 0)) @ _rot(_Z, r.theta) @ _trans((0, 0, r.d))
+    C = P @ np.linalg.inv(M)
+    pre = [_c.fixed(C @ _rot(_X, r.alpha)), _c.parameter(_X, False, kal), _c.fixed(_trans((r.a, 0, 0))),
+           _c.parameter(_X, True, ka)]
+    if kb is not None:
+        pre.append(_c.parameter(_Y, False, kb))
+    pre += [_c.fixed(_rot(_Z, r.theta)), _c.parameter(_Z, False, kt), _c.fixed(_trans((0, 0, r.d))),
+            _c.parameter(_Z, True, kd)]
+    return pre, [_c.fixed(model.body_offsets[i])]
+
+
+def _checked_length_scale(model: Model, path: list[int], frame: str, length_scale: float | None) -> float:
+    """length_scale, or by default the summed link lengths; DataError unless a positive length."""
     L = _length_scale(model, path, frame) if length_scale is None else float(length_scale)
     if not (np.isfinite(L) and L > 0):
         raise DataError(f"length_scale must be a positive length in metres, got {length_scale!r}")
+    return L
+
+
+def _reference_transforms(measure: str, base_reference: Array | None,
+                          tool_reference: Array | None) -> tuple[Array, Array]:
+    """(base, tool) at p = 0; for position data the tool is its point only."""
     base = np.eye(4) if base_reference is None else _as_transform(base_reference, "base_reference")
     tool = np.eye(4) if tool_reference is None else _as_transform(tool_reference, "tool_reference")
     if measure == "position":
         tool = _trans(tool[:3, 3])
-    return ErrorModel(model, frame, measure, kind, params, bodies, base, tool, L, dh)
+    return base, tool

@@ -323,70 +323,103 @@ def parse_measurements(model: Model, text: str, measure: str | None = None, fram
         raise DataError(f"measure must be 'position' or 'pose', got {measure!r}")
     if quaternion not in QUATERNION_ORDERS:
         raise DataError(f"quaternion must be one of {', '.join(QUATERNION_ORDERS)}, got {quaternion!r}")
+    line_numbers, header, body = _csv_table(text, source)
+    where = f"{source}:{line_numbers[0]}"
+    chain = _check_joint_columns(model, header, frame, where)
+    orient = _orientation_columns(model, header, measure, where)
+    if not body:
+        raise DataError(f"{source}: no measurement rows after the header")
+    labels = tuple(f"row {r + 1} (line {line} of {source})" for r, line in enumerate(line_numbers[1:]))
+    Q, P, rot, W = _read_rows(model, header, body, labels, chain, orient)
+    R = _orientations(rot, orient, labels, quaternion) if orient else None
+    m = Measurements(Q, P, R, W, tuple(model.joint_names), frame, source, labels, _off_chain(model, frame),
+                     limit_tolerance=float(limit_tolerance), quaternion=quaternion if orient == "quaternion" else None)
+    if check:
+        m = replace(m, notes=check_measurements(model, m, limit_tolerance))
+    return m
+
+
+def _csv_table(text: str, source: str) -> tuple[list[int], list[str], list[list[str]]]:
+    """(line numbers, header, rows) of CSV text without blank and comment lines."""
     lines = [(k + 1, line) for k, line in enumerate(text.splitlines()) if line.strip() and not line.lstrip().startswith("#")]
     if not lines:
         raise DataError(f"{source}: empty measurement file (expected a header row)")
-    reader = csv.reader([line for _, line in lines])
-    rows = list(reader)
-    header = [h.strip() for h in rows[0]]
-    head_line = lines[0][0]
+    rows = list(csv.reader([line for _, line in lines]))
+    return [k for k, _ in lines], [h.strip() for h in rows[0]], rows[1:]
+
+
+def _unknown_columns(model: Model, header: list[str]) -> list[str]:
+    """The header's columns that are neither a joint's, a position's, an orientation's, the weight nor metadata."""
+    known = {f"q_{j}" for j in model.joint_names} | set("xyz") | set(QUATERNION) | set(ROTVEC) | {"weight"}
+    known |= set(METADATA_COLUMNS)
+    return [h for h in header if h not in known]
+
+
+def _check_joint_columns(model: Model, header: list[str], frame: str | None, where: str) -> list[int]:
+    """DataError for duplicate columns, q_ columns of no joint, or missing columns of joints on the
+    chain to `frame`; the chain's body indices. `where`: "source:line" of the header."""
     dup = sorted({h for h in header if header.count(h) > 1})
     if dup:
-        raise DataError(f"{source}:{head_line}: duplicate columns {dup}")
+        raise DataError(f"{where}: duplicate columns {dup}")
     joint_cols = [f"q_{j}" for j in model.joint_names]
     for h in header:
         if h.startswith("q_") and h not in joint_cols:
-            raise DataError(f"{source}:{head_line}: column {h!r} names no joint of model {model.name!r}; "
+            raise DataError(f"{where}: column {h!r} names no joint of model {model.name!r}; "
                             + nearest_names(h, joint_cols)
                             + " (is this file for another robot?)")
-    known = set(joint_cols) | set("xyz") | set(QUATERNION) | set(ROTVEC) | {"weight"} | set(METADATA_COLUMNS)
-    unknown = [h for h in header if h not in known]
-    found = f"; the file has unknown columns {unknown}" if unknown else ""
     chain = chain_joints(model, frame)
     on_chain = [model.joint_names[i] for i in chain]
     missing = [f"q_{j}" for j in on_chain if f"q_{j}" not in header]
     if missing:
-        where = f"frame {frame!r}" if frame else f"its last link (frame {default_frame(model)!r})"
-        raise DataError(f"{source}:{head_line}: missing joint columns {missing} for model {model.name!r}: "
-                        f"these joints move the target (the chain from the base to {where} is "
+        unknown = _unknown_columns(model, header)
+        found = f"; the file has unknown columns {unknown}" if unknown else ""
+        target = f"frame {frame!r}" if frame else f"its last link (frame {default_frame(model)!r})"
+        raise DataError(f"{where}: missing joint columns {missing} for model {model.name!r}: "
+                        f"these joints move the target (the chain from the base to {target} is "
                         f"{', '.join(on_chain)}){found}")
-    ignored = _off_chain(model, frame)
+    return chain
+
+
+def _orientation_columns(model: Model, header: list[str], measure: str | None, where: str) -> str | None:
+    """DataError for missing position columns, incomplete or doubled orientation columns, unknown
+    columns, or pose data without orientations; how orientations are read: "quaternion", "rotvec"
+    or None (positions only)."""
+    unknown = _unknown_columns(model, header)
+    found = f"; the file has unknown columns {unknown}" if unknown else ""
     miss_xyz = [c for c in "xyz" if c not in header]
     if miss_xyz:
-        raise DataError(f"{source}:{head_line}: missing position columns {miss_xyz} (x, y, z in metres){found}")
+        raise DataError(f"{where}: missing position columns {miss_xyz} (x, y, z in metres){found}")
     has_quat = [c for c in QUATERNION if c in header]
     has_rv = [c for c in ROTVEC if c in header]
     if has_quat and len(has_quat) < 4:
-        raise DataError(f"{source}:{head_line}: orientation quaternion needs columns qx, qy, qz, qw; missing "
+        raise DataError(f"{where}: orientation quaternion needs columns qx, qy, qz, qw; missing "
                         f"{[c for c in QUATERNION if c not in header]}")
     if has_rv and len(has_rv) < 3:
-        raise DataError(f"{source}:{head_line}: rotation vector needs columns rx, ry, rz; missing "
+        raise DataError(f"{where}: rotation vector needs columns rx, ry, rz; missing "
                         f"{[c for c in ROTVEC if c not in header]}")
     if has_quat and has_rv:
-        raise DataError(f"{source}:{head_line}: give the orientation either as qx, qy, qz, qw or as rx, ry, rz, not both")
+        raise DataError(f"{where}: give the orientation either as qx, qy, qz, qw or as rx, ry, rz, not both")
     if unknown:
-        raise DataError(f"{source}:{head_line}: unknown columns {unknown}; expected q_<joint> for joints "
+        raise DataError(f"{where}: unknown columns {unknown}; expected q_<joint> for joints "
                         f"{', '.join(model.joint_names)}, then x, y, z[, qx, qy, qz, qw | rx, ry, rz][, weight]")
     orient = "quaternion" if has_quat else "rotvec" if has_rv else None
     if measure == "pose" and orient is None:
-        raise DataError(f"{source}:{head_line}: pose measurements need orientation columns qx, qy, qz, qw "
+        raise DataError(f"{where}: pose measurements need orientation columns qx, qy, qz, qw "
                         "(or rx, ry, rz); the file has positions only (use --measure position)")
-    if measure == "position":
-        orient = None
+    return None if measure == "position" else orient
+
+
+def _read_rows(model: Model, header: list[str], body: list[list[str]], labels: tuple[str, ...], chain: list[int],
+               orient: str | None) -> tuple[Array, Array, Array | None, Array]:
+    """Joint values (N, nq; off-chain joints at the clipped neutral configuration, unused), positions
+    (N, 3), raw orientation values (N, 4 or 3; None without) and weights (N,) of the rows."""
     col = {h: k for k, h in enumerate(header)}
-    body = rows[1:]
-    if not body:
-        raise DataError(f"{source}: no measurement rows after the header")
     n = len(body)
     Q = np.tile(np.clip(model.neutral_configuration(), model.lower, model.upper), (n, 1))  # off-chain: unused
     P = np.empty((n, 3))
     rot = np.empty((n, 4 if orient == "quaternion" else 3)) if orient else None
     W = np.ones(n)
-    labels = []
-    for r, row in enumerate(body):
-        line = lines[r + 1][0]
-        label = f"row {r + 1} (line {line} of {source})"
-        labels.append(label)
+    for r, (row, label) in enumerate(zip(body, labels)):
         if len(row) != len(header):
             raise DataError(f"{label}: {len(row)} fields but the header has {len(header)} columns")
         for i in chain:
@@ -399,33 +432,31 @@ def parse_measurements(model: Model, text: str, measure: str | None = None, fram
                 rot[r, j] = _num(row[col[c]], label, c)
         if "weight" in col:
             W[r] = _num(row[col["weight"]], label, "weight")
-    R = None
-    if orient:
-        bad = np.argwhere(~np.isfinite(rot))
+    return Q, P, rot, W
+
+
+def _orientations(rot: Array, orient: str, labels: tuple[str, ...], quaternion: str) -> Array:
+    """Rotation matrices (N, 3, 3) of the raw orientation values: unit quaternions in the order
+    `quaternion` (orient "quaternion") or rotation vectors up to pi rad ("rotvec")."""
+    bad = np.argwhere(~np.isfinite(rot))
+    if len(bad):
+        k, j = bad[0]
+        c = (QUATERNION if orient == "quaternion" else ROTVEC)[j]
+        raise DataError(f"{labels[k]}: {c} is {rot[k, j]} (not a finite number); remove or fix the row")
+    if orient == "quaternion":
+        norms = np.linalg.norm(rot, axis=1)
+        bad = np.flatnonzero(np.abs(norms - 1.0) > 1e-3)
         if len(bad):
-            k, j = bad[0]
-            c = (QUATERNION if orient == "quaternion" else ROTVEC)[j]
-            raise DataError(f"{labels[k]}: {c} is {rot[k, j]} (not a finite number); remove or fix the row")
-        if orient == "quaternion":
-            norms = np.linalg.norm(rot, axis=1)
-            bad = np.flatnonzero(np.abs(norms - 1.0) > 1e-3)
-            if len(bad):
-                k = int(bad[0])
-                raise DataError(f"{labels[k]}: quaternion (qx, qy, qz, qw) has norm {norms[k]:.6g}, not 1 "
-                                "(scalar-last unit quaternion expected)")
-            unit = rot / norms[:, None]
-            R = quaternion_to_matrix(unit if quaternion == "xyzw" else np.roll(unit, -1, axis=1))
-        else:
-            if np.max(np.linalg.norm(rot, axis=1)) > np.pi + 1e-6:
-                k = int(np.argmax(np.linalg.norm(rot, axis=1)))
-                raise DataError(f"{labels[k]}: rotation vector (rx, ry, rz) is longer than pi rad; give it in "
-                                "radians")
-            R = so3_exp(rot)
-    m = Measurements(Q, P, R, W, tuple(model.joint_names), frame, source, tuple(labels), ignored,
-                     limit_tolerance=float(limit_tolerance), quaternion=quaternion if orient == "quaternion" else None)
-    if check:
-        m = replace(m, notes=check_measurements(model, m, limit_tolerance))
-    return m
+            k = int(bad[0])
+            raise DataError(f"{labels[k]}: quaternion (qx, qy, qz, qw) has norm {norms[k]:.6g}, not 1 "
+                            "(scalar-last unit quaternion expected)")
+        unit = rot / norms[:, None]
+        return quaternion_to_matrix(unit if quaternion == "xyzw" else np.roll(unit, -1, axis=1))
+    if np.max(np.linalg.norm(rot, axis=1)) > np.pi + 1e-6:
+        k = int(np.argmax(np.linalg.norm(rot, axis=1)))
+        raise DataError(f"{labels[k]}: rotation vector (rx, ry, rz) is longer than pi rad; give it in "
+                        "radians")
+    return so3_exp(rot)
 
 
 # ---------------------------------------------------------------------- residuals

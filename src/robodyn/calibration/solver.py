@@ -523,6 +523,59 @@ def calibrate(model: Model, measurements: Measurements, error_model: str | Error
     max_nominal_error (m, RMS) or 50 mrad, fewer distinct poses than the identifiable parameters
     need, or more than a quarter of them outliers of the robust fit.
     """
+    _check_options(loss, orientation_weight, selection, folds, max_nominal_error)
+    em, m = _resolve_error_model(model, measurements, error_model, frame, length_scale)
+    notes, on_chain, ignored = _check_data(model, m, em, limit_tolerance, unit_check, tool_guess)
+    em = em.with_reference(*initial_registration(em, m, base_guess, tool_guess))
+    mask = em.free_mask(fixed, free)
+    owners = np.array([p.owner in ("base", "tool") for p in em.parameters])
+    d = 3 if em.measure == "position" else 6
+
+    # registration only: the nominal robot's best fit ("before")
+    p_reg = _register(em, m, em.vector(initial), np.flatnonzero(mask & owners), orientation_weight, d)
+    if plausibility:  # before any fit: can these data be right for this robot?
+        check_nominal_fit(em, m, pose_errors(em.predict(p_reg, m.q), m), max_nominal_error)
+    ident, sel = _identifiable(em, m, mask, p_reg, orientation_weight, rank_tolerance,
+                               [int(model.q_index[i]) for i in on_chain], d)
+
+    # the fit: plain, then robust, then plain again without the outliers
+    prob = _Problem(em, m, p_reg, sel, orientation_weight)
+    lo, hi = _bounds(em, sel, bounds)
+    opts = dict(bounds=(lo, hi), x_scale=em.column_scale()[sel], max_nfev=max_evaluations)
+    sol, nfev, fs, sigma = _robust_fit(prob, np.clip(p_reg[sel], lo, hi), loss, f_scale, d, opts)
+    # the loss of the fit the covariance comes from: least squares unless a robust fit is kept as it is
+    final_loss = "linear" if loss == "linear" or reject_outliers else loss
+    outliers, _ = _outliers(sol.fun.reshape(len(m), d), prob.jac(sol.x))
+    if plausibility:
+        _check_outlier_share(len(outliers), len(m))
+    fit = prob
+    if loss != "linear" and reject_outliers:
+        fit, sol, outliers, more = _refit_inliers(prob, sol.x, outliers, d, opts)
+        nfev += more
+    chosen = None
+    if selection != "none":
+        sel, fit, sol, chosen = _select(em, fit, sol, sel, owners, bounds, orientation_weight, max_evaluations,
+                                        selection, folds, seed, d)
+        prob = _Problem(em, m, p_reg, sel, orientation_weight)
+
+    # uncertainty and output
+    cov, std, s2 = _uncertainty(fit, sol.x, final_loss, fs)
+    if final_loss == "linear":
+        sigma = float(np.sqrt(s2))
+    estimated = np.zeros(em.n, dtype=bool)
+    estimated[sel] = True
+    res_after = prob.fun(sol.x).reshape(len(m), d)
+    res_before = residuals(m, em.predict(p_reg, m.q), orientation_weight)
+    fixed_names = tuple(n for n, f in zip(em.names, mask) if not f)
+    return CalibrationResult(em, m, fit.full(sol.x), std, estimated, cov, ident, fixed_names, p_reg, res_before,
+                             res_after, _convergence(sol, nfev, [em.names[j] for j in sel]),
+                             loss, fs, sigma, tuple(int(k) for k in outliers), float(orientation_weight),
+                             bool(loss != "linear" and reject_outliers), chosen, notes, ignored)
+
+
+def _check_options(loss: str, orientation_weight: float, selection: str, folds: int,
+                   max_nominal_error: float) -> None:
+    """DataError for an unknown loss or selection rule, or a non-positive weight or error bound."""
     if loss not in LOSSES:
         raise DataError(f"loss must be one of {', '.join(LOSSES)}, got {loss!r}")
     if not (np.isfinite(orientation_weight) and orientation_weight > 0):
@@ -530,7 +583,12 @@ def calibrate(model: Model, measurements: Measurements, error_model: str | Error
     check_rule(selection, folds)
     if not (np.isfinite(max_nominal_error) and max_nominal_error > 0):
         raise DataError(f"max_nominal_error must be a positive length (m), got {max_nominal_error!r}")
-    m = measurements
+
+
+def _resolve_error_model(model: Model, m: Measurements, error_model: str | ErrorModel, frame: str | None,
+                         length_scale: float | None) -> tuple[ErrorModel, Measurements]:
+    """The error model (given, or made for the measurements' kind and frame) and the measurements it
+    is fitted to (positions only for a position model of pose data)."""
     if isinstance(error_model, ErrorModel):
         em = error_model
         if em.measure != m.kind:
@@ -542,6 +600,13 @@ def calibrate(model: Model, measurements: Measurements, error_model: str | Error
         em = _make_error_model(model, frame or m.frame, m.kind, error_model, length_scale=length_scale)
     if frame is not None and frame != em.frame:
         raise DataError(f"frame {frame!r} differs from the error model's frame {em.frame!r}")
+    return em, m
+
+
+def _check_data(model: Model, m: Measurements, em: ErrorModel, limit_tolerance: float | None, unit_check: bool,
+                tool_guess: Array | None) -> tuple[tuple[str, ...], set[int], tuple[str, ...]]:
+    """Check the measurements against the model (and their units against the nominal robot's motion):
+    (notes on the data, the bodies on the chain to the frame, the joints off it)."""
     tol = m.limit_tolerance if limit_tolerance is None else float(limit_tolerance)
     notes = check_measurements(model, m, tol, frame=em.frame, warn=False)
     on_chain = set(chain_path(model, em.frame))
@@ -549,27 +614,25 @@ def calibrate(model: Model, measurements: Measurements, error_model: str | Error
     if unit_check:
         check_units(m, em.with_reference(np.eye(4), tool_guess if tool_guess is not None else np.eye(4))
                     .predict(np.zeros(em.n), m.q)[:, :3, 3])
-    B0, T0 = initial_registration(em, m, base_guess, tool_guess)
-    em = em.with_reference(B0, T0)
-    mask = em.free_mask(fixed, free)
-    p0 = em.vector(initial)
-    owners = np.array([p.owner in ("base", "tool") for p in em.parameters])
-    d = 3 if em.measure == "position" else 6
+    return notes, on_chain, ignored
 
-    # registration only: the nominal robot's best fit ("before")
-    sel_reg = np.flatnonzero(mask & owners)
-    p_reg = p0.copy()
-    if len(sel_reg):
-        if len(m) * d <= len(sel_reg):
-            raise DataError(f"{len(m)} {m.kind} measurements give {len(m) * d} equations, too few even for the "
-                            f"{len(sel_reg)} base and tool parameters")
-        reg = _Problem(em, m, p0, sel_reg, orientation_weight)
-        p_reg = reg.full(reg.solve(p0[sel_reg], x_scale=em.column_scale()[sel_reg], max_nfev=100).x)
 
-    if plausibility:  # before any fit: can these data be right for this robot?
-        check_nominal_fit(em, m, pose_errors(em.predict(p_reg, m.q), m), max_nominal_error)
+def _register(em: ErrorModel, m: Measurements, p0: Array, sel_reg: Array, orientation_weight: float,
+              d: int) -> Array:
+    """p0 with the free base and tool parameters `sel_reg` fitted (the nominal robot's registration)."""
+    if not len(sel_reg):
+        return p0.copy()
+    if len(m) * d <= len(sel_reg):
+        raise DataError(f"{len(m)} {m.kind} measurements give {len(m) * d} equations, too few even for the "
+                        f"{len(sel_reg)} base and tool parameters")
+    reg = _Problem(em, m, p0, sel_reg, orientation_weight)
+    return reg.full(reg.solve(p0[sel_reg], x_scale=em.column_scale()[sel_reg], max_nfev=100).x)
 
-    # identifiability
+
+def _identifiable(em: ErrorModel, m: Measurements, mask: Array, p_reg: Array, orientation_weight: float,
+                  rank_tolerance: float, chain_columns: list[int], d: int) -> tuple[Identifiability, Array]:
+    """The identifiability analysis and the sorted indices of the parameters kept; DataError when the
+    measurements (or their distinct poses) are too few for the identifiable parameters."""
     ident = analyse(em, m.q, mask, p_reg, orientation_weight, m.weight, rank_tolerance)
     structural = [r for r in ident.removed if r.structural]
     n_struct = int(mask.sum()) - len(structural)
@@ -578,85 +641,86 @@ def calibrate(model: Model, measurements: Measurements, error_model: str | Error
         raise DataError(f"too few measurements: {len(m)} {m.kind} measurements give {len(m) * d} equations for "
                         f"{n_struct} identifiable parameters; measure at least {need} poses (better {3 * need}), "
                         "or fix parameters")
-    check_distinct_poses(m, [int(model.q_index[i]) for i in on_chain], n_struct, d)
+    check_distinct_poses(m, chain_columns, n_struct, d)
     sel = np.array([em.index(n) for n in ident.kept], dtype=int)
     sel.sort()
+    return ident, sel
 
-    # the fit
-    prob = _Problem(em, m, p_reg, sel, orientation_weight)
-    lo, hi = _bounds(em, sel, bounds)
-    x0 = np.clip(p_reg[sel], lo, hi)
-    xs = em.column_scale()[sel]
-    sol = prob.solve(x0, bounds=(lo, hi), x_scale=xs, max_nfev=max_evaluations)
+
+def _robust_fit(prob: _Problem, x0: Array, loss: str, f_scale: float | None, d: int, opts: dict):
+    """A least-squares fit from x0, then (unless loss is "linear") the robust fit with loss scale
+    f_scale (default 2 sigma, re-estimated until sigma settles): (solution, evaluations, the loss
+    scale used or None, sigma)."""
+    sol = prob.solve(x0, **opts)
     nfev = int(sol.nfev)
     fs = None
     sigma = _robust_sigma(sol.fun, d)
-    # the loss of the fit the covariance comes from: least squares unless a robust fit is kept as it is
-    final_loss = "linear" if loss == "linear" or reject_outliers else loss
     if loss != "linear":
         for _ in range(5):
             fs = float(f_scale) if f_scale is not None else 2.0 * sigma
-            sol = prob.solve(sol.x, loss=loss, f_scale=fs, bounds=(lo, hi), x_scale=xs, max_nfev=max_evaluations)
+            sol = prob.solve(sol.x, loss=loss, f_scale=fs, **opts)
             nfev += int(sol.nfev)
             new = _robust_sigma(sol.fun, d)
             settled = abs(new - sigma) <= 0.02 * sigma or f_scale is not None
             sigma = new
             if settled:
                 break
-    outliers, _ = _outliers(sol.fun.reshape(len(m), d), prob.jac(sol.x))
-    if plausibility and len(outliers) > MAX_OUTLIER_FRACTION * len(m):
+    return sol, nfev, fs, sigma
+
+
+def _check_outlier_share(n_outliers: int, n: int) -> None:
+    """CalibrationDataError when more than MAX_OUTLIER_FRACTION of the n measurements are outliers."""
+    if n_outliers > MAX_OUTLIER_FRACTION * n:
         raise CalibrationDataError(
-            f"{len(outliers)} of {len(m)} measurements are outliers of the robust fit (more than "
+            f"{n_outliers} of {n} measurements are outliers of the robust fit (more than "
             f"{MAX_OUTLIER_FRACTION:.0%}): the data do not follow one robot and set-up. Did the device or the robot "
             "base move during the measurements? Calibrate each set-up separately, or check the columns")
-    fit = prob
-    if loss != "linear" and reject_outliers:
-        # the robust fit found the outliers; least squares on the rest is the efficient estimate.
-        # The test is repeated at that fit until the set settles (a good pose is re-admitted).
-        x_robust = sol.x
-        for _ in range(4):
-            inliers = np.setdiff1d(np.arange(len(m)), outliers)
-            if len(inliers) * d <= len(sel):
-                raise DataError(f"{len(outliers)} of {len(m)} measurements are outliers; too few remain for "
-                                f"{len(sel)} parameters")
-            fit = _Problem(em, m.subset(inliers), p_reg, sel, orientation_weight)
-            sol = fit.solve(x_robust, bounds=(lo, hi), x_scale=xs, max_nfev=max_evaluations)
-            nfev += int(sol.nfev)
-            used = np.ones(len(m), dtype=bool)
-            used[outliers] = False
-            again, _ = _outliers(prob.fun(sol.x).reshape(len(m), d), prob.jac(sol.x), used)
-            if np.array_equal(again, outliers):
-                break
-            outliers = again
-    chosen = None
-    if selection != "none":
-        sel, fit, sol, chosen = _select(em, fit, sol, sel, owners, bounds, orientation_weight, max_evaluations,
-                                        selection, folds, seed, d)
-        prob = _Problem(em, m, p_reg, sel, orientation_weight)
-    p = fit.full(sol.x)
-    r, J = fit._eval(sol.x)
-    w = _robust_weights(final_loss, r, fs)
+
+
+def _refit_inliers(prob: _Problem, x_robust: Array, outliers: Array, d: int, opts: dict):
+    """Least squares on the measurements that are not `outliers` of the robust fit x_robust (the
+    efficient estimate), the test repeated at that fit until the set settles (a good pose is
+    re-admitted): (its problem, its solution, the final outliers, evaluations)."""
+    m, sel = prob.m, prob.sel
+    nfev = 0
+    for _ in range(4):
+        inliers = np.setdiff1d(np.arange(len(m)), outliers)
+        if len(inliers) * d <= len(sel):
+            raise DataError(f"{len(outliers)} of {len(m)} measurements are outliers; too few remain for "
+                            f"{len(sel)} parameters")
+        fit = _Problem(prob.em, m.subset(inliers), prob.p0, sel, prob.ow)
+        sol = fit.solve(x_robust, **opts)
+        nfev += int(sol.nfev)
+        used = np.ones(len(m), dtype=bool)
+        used[outliers] = False
+        again, _ = _outliers(prob.fun(sol.x).reshape(len(m), d), prob.jac(sol.x), used)
+        if np.array_equal(again, outliers):
+            break
+        outliers = again
+    return fit, sol, outliers, nfev
+
+
+def _uncertainty(fit: _Problem, x: Array, loss: str, f_scale: float | None) -> tuple[Array, Array, float]:
+    """Covariance of the fitted parameters at x, the standard deviations of all parameters (NaN where
+    not estimated) and the residual variance, with the weights of `loss` (ones for least squares)."""
+    r, J = fit._eval(x)
+    w = _robust_weights(loss, r, f_scale)
     Jw = J * np.sqrt(w)[:, None]
-    dof = max(float(w.sum()) - len(sel), 1.0)
+    dof = max(float(w.sum()) - len(fit.sel), 1.0)
     s2 = float(np.sum(w * r**2) / dof)
-    if final_loss == "linear":
-        sigma = float(np.sqrt(s2))
     U, s, Vt = np.linalg.svd(Jw, full_matrices=False)
     cov = s2 * (Vt.T / s**2) @ Vt
-    std = np.full(em.n, np.nan)
-    std[sel] = np.sqrt(np.diag(cov))
-    estimated = np.zeros(em.n, dtype=bool)
-    estimated[sel] = True
-    res_after = prob.fun(sol.x).reshape(len(m), d)
-    res_before = residuals(m, em.predict(p_reg, m.q), orientation_weight)
-    conv = {"success": bool(sol.success), "status": int(sol.status), "message": str(sol.message),
+    std = np.full(fit.em.n, np.nan)
+    std[fit.sel] = np.sqrt(np.diag(cov))
+    return cov, std, s2
+
+
+def _convergence(sol, nfev: int, names: list[str]) -> dict:
+    """The solver's report of solution `sol` over the parameters `names`."""
+    return {"success": bool(sol.success), "status": int(sol.status), "message": str(sol.message),
             "nfev": nfev, "njev": int(sol.njev or 0), "cost": float(sol.cost),
             "optimality": float(sol.optimality),
-            "active_bounds": [em.names[sel[k]] for k in np.flatnonzero(sol.active_mask)]}
-    fixed_names = tuple(n for n, f in zip(em.names, mask) if not f)
-    return CalibrationResult(em, m, p, std, estimated, cov, ident, fixed_names, p_reg, res_before, res_after, conv,
-                             loss, fs, sigma, tuple(int(k) for k in outliers), float(orientation_weight),
-                             bool(loss != "linear" and reject_outliers), chosen, notes, ignored)
+            "active_bounds": [names[k] for k in np.flatnonzero(sol.active_mask)]}
 
 
 def _select(em: ErrorModel, fit: "_Problem", sol, sel: Array, owners: Array, bounds, orientation_weight: float,

@@ -6,11 +6,13 @@
 
 from .base import BaseParameters, find_base_parameters
 from .data import IdentificationWarning, MotionLog, check_log, load_log
-from .estimators import OLS, WLS, IdentificationResult, PhysicallyConsistent, Regularized
+from .estimators import OLS, WLS, PhysicallyConsistent, Regularized
 from .excitation import Excitation, ExcitationLimits, design_excitation, random_excitation
 from .physical import is_physical
 from .preprocess import Samples, prepare
-from .report import Identification, Validation, identify, parameters_json, validate
+from .report import Validation, parameters_json, validate
+from .result import IdentificationResult
+from .workflow import Identification, identify
 
 __all__ = [
     "BaseParameters", "Excitation", "ExcitationLimits", "Identification", "IdentificationResult",

@@ -16,7 +16,7 @@ from ..model.model import Model
 from ..simulation import SensorNoise, simulate
 from .data import IdentificationWarning, MotionLog
 from .excitation import design_excitation
-from .report import identify
+from .workflow import identify
 
 
 def perturbed_plant(model: Model, seed: int | np.random.Generator | None = 1) -> Model:

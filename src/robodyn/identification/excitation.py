@@ -27,7 +27,7 @@ from ..control.references import FourierReference, fourier_at_rest
 from ..errors import DataError
 from ..model.model import Model
 from .base import BaseParameters, find_base_parameters
-from .estimators import base_regressor
+from .regression import base_regressor
 
 Array = np.ndarray
 

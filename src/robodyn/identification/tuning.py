@@ -26,9 +26,10 @@ import numpy as np
 from ..errors import DataError
 from ..model.model import Model
 from .base import BaseParameters
-from .estimators import _prior_vector, regressor
+from .estimators import _prior_vector
 from .friction import CANDIDATES, FEATURES, models_of
 from .preprocess import Samples
+from .regression import regressor
 
 Array = np.ndarray
 
