@@ -76,3 +76,16 @@ def pin_velocity_permutation(model, pmodel) -> tuple[np.ndarray, np.ndarray]:
         qmap.append(np.arange(j.idx_q, j.idx_q + j.nq))
         vmap.append(np.arange(j.idx_v, j.idx_v + j.nv))
     return np.concatenate(qmap), np.concatenate(vmap)
+
+
+def close(actual, expected, rtol=1e-9):
+    """actual == expected to rtol relative to the largest |expected| (at least 1)."""
+    expected = np.asarray(expected)
+    scale = max(1.0, float(np.abs(expected).max()))
+    np.testing.assert_allclose(actual, expected, rtol=0, atol=rtol * scale)
+
+
+def states(model, n, seed):
+    """n random (q, v, a) of `model`: configurations within limits, normal velocities and accelerations."""
+    rng = np.random.default_rng(seed)
+    return model.random_configuration(n, seed=seed), rng.normal(size=(n, model.nv)), rng.normal(size=(n, model.nv))

@@ -7,7 +7,7 @@ that robodyn writes). Agreement is asserted to 1e-9 relative to the size of the 
 import numpy as np
 import pinocchio as pin
 import pytest
-from oracle import pin_model, pin_velocity_permutation, random_tree_urdf
+from oracle import close, pin_model, pin_velocity_permutation, random_tree_urdf, states
 
 import robodyn
 from robodyn.model.inertia import transform_parameters
@@ -79,15 +79,6 @@ def oracle(request):
     return Oracle(request.param)
 
 
-def close(actual, expected, rtol=1e-9):
-    expected = np.asarray(expected)
-    scale = max(1.0, float(np.abs(expected).max()))
-    np.testing.assert_allclose(actual, expected, rtol=0, atol=rtol * scale)
-
-
-def states(model, n, seed):
-    rng = np.random.default_rng(seed)
-    return model.random_configuration(n, seed=seed), rng.normal(size=(n, model.nv)), rng.normal(size=(n, model.nv))
 
 
 def test_inverse_dynamics(oracle):

@@ -10,9 +10,12 @@ from .dynamics import (
                        coriolis_matrix,
                        coriolis_torques,
                        forward_dynamics,
+                       forward_dynamics_derivatives,
+                       frame_jacobian_time_derivative,
                        friction_torques,
                        gravity_torques,
                        inverse_dynamics,
+                       inverse_dynamics_derivatives,
                        joint_torque_regressor,
                        kinetic_energy,
                        mass_matrix,
@@ -27,6 +30,7 @@ from .model.inertia import from_khalil, to_khalil
 from .model.model import Geometry, Model
 from .robots import load
 from .simulation import SensorNoise, Trajectory, simulate
+from .simulation.derivatives import step, step_derivatives
 
 __version__ = "0.1.0"
 
@@ -39,4 +43,6 @@ __all__ = [
     "frame_velocity", "from_khalil", "integrate", "load", "neutral_configuration", "normalize", "num_threads",
     "random_configuration", "set_num_threads", "to_khalil", "SensorNoise", "Trajectory", "simulate",
     "RigidContact", "SoftContact", "contact_jacobian", "detect_contacts",
+    "forward_dynamics_derivatives", "frame_jacobian_time_derivative", "inverse_dynamics_derivatives", "step",
+    "step_derivatives",
 ]
