@@ -93,10 +93,13 @@ class SolverRecord:
     """The rigid contact solver's residuals at every step (N - 1 rows: step k's row describes the
     solve from sample k to k + 1; see robodyn.contact.rigid for the definitions).
 
-    residual (m/s): the de Saxce NCP residual (the solver's convergence measure); signorini (m/s);
+    residual (m/s): the solver's own convergence measure (ncp: the exact Coulomb law's de Saxce
+    residual; pgs and lcp: the polyhedral LCP's; relaxed: the cone QP's; see RigidContact); the
+    other columns are the exact Coulomb law's whatever the solver: signorini (m/s);
     cone (N): cone violation; dissipation (dimensionless): sliding-direction error of the sliding
     contacts; penetration (m) at the start of the step; iterations (sweeps); contacts and active
-    (loaded) contacts; painleve: sliding contacts in a Painleve configuration.
+    (loaded) contacts; painleve: sliding contacts in a Painleve configuration. Joint-limit rows
+    (robodyn.contact.limits) count in the residuals (their speeds in rad/s or m/s), not in contacts.
     """
 
     solver: str
