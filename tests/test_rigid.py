@@ -261,3 +261,20 @@ def test_panda_pushing_a_box_keeps_the_table_friction_on_its_cone():
     assert float(row.residual) <= 1e-10
     travel = float(row.measured.split("box +")[1].split(" m")[0])
     assert 0.1 < travel < 0.25  # the hand moves 0.24 m, behind the box's near face
+
+
+def test_energy_is_dissipated_by_sliding_and_conserved_at_rest():
+    """A cube sliding to rest loses its kinetic energy to friction (the total never grows); a stack at
+    rest keeps its energy (no drift)."""
+    mu = 0.4
+    scene = free_box(friction=mu).combined(ground(friction=mu))
+    traj = quiet(scene, None, None, np.array([1.0, 0, 0, 0, 0, 0]), 0.4, 1e-3, contact=RigidContact(record=False))
+    e = traj.energy(scene)
+    assert e[0, 0] == pytest.approx(0.5, rel=1e-9)  # 1/2 m v0^2
+    assert np.all(np.diff(e[:, 2]) <= 1e-9)
+    assert e[-1, 0] < 1e-12
+    s = stack(3)
+    rest = quiet(s, None, None, None, 1.0, 2e-3, contact=RigidContact(record=False)).energy(s)
+    assert np.ptp(rest[:, 2]) < 1e-6
+    with pytest.raises(robodyn.DataError, match="nq"):
+        traj.energy(s)

@@ -47,7 +47,8 @@ penetration max(-d, 0) at the start of the step (m), sweeps, contacts, loaded co
 contacts in a Painleve configuration: loaded, sliding at the start of the step along d with
 W_nn - mu W_nt . d <= 0 (the normal compliance under sliding friction), where the
 acceleration-level problem may have no solution or several; the velocity-level step then still
-returns an impulse satisfying the law (a tangential impact), and the run warns.
+returns an impulse satisfying the law (a tangential impact), and the run warns. The energy along
+the run (kinetic, potential, total per sample) is `traj.energy(model)`.
 
 Warm start: each contact starts from last step's impulse of the same contact (the stiction
 memory of robodyn.contact.stage: matched by geometry pair and feature, else by point).

@@ -199,6 +199,24 @@ class Trajectory:
             out[:, cols] = e[rows][:, cols]
         return out
 
+    def energy(self, model, *, armature: bool = True) -> Array:
+        """(N, 3) J per sample: kinetic (with the rotor inertia unless armature=False, as the plant),
+        gravitational potential and their sum, of `model` (the simulated one) along the run: with
+        rigid contact and no restitution the total must not grow, except by what the controller's
+        torques put in."""
+        from ..dynamics import kinetic_energy, potential_energy
+
+        if self.q.shape[1] != model.nq:
+            raise DataError(f"Trajectory.energy: the run has {self.q.shape[1]} configuration coordinates, model "
+                            f"{model.name!r} has nq = {model.nq}")
+        ok = np.all(np.isfinite(self.q), axis=1) & np.all(np.isfinite(self.v), axis=1)
+        out = np.full((len(self.t), 3), np.nan)
+        if ok.any():
+            out[ok, 0] = kinetic_energy(model, self.q[ok], self.v[ok], armature=armature)
+            out[ok, 1] = potential_energy(model, self.q[ok])
+            out[ok, 2] = out[ok, 0] + out[ok, 1]
+        return out
+
     def rms_error(self) -> Array:
         """RMS tracking error per joint over the samples with a reference (NaN without one)."""
         e = self._tracked()
