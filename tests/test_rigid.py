@@ -256,7 +256,7 @@ def test_joint_limit_is_a_unilateral_constraint_with_the_impulse_through_the_tre
 def test_panda_pushing_a_box_keeps_the_table_friction_on_its_cone():
     from robodyn.contact.rigid_suite import _panda_push_row
 
-    row = _panda_push_row(("rigid ncp", RigidContact()))
+    row = _panda_push_row(("rigid ncp", RigidContact(record=False)))  # as the suite builds it
     assert row.ok, row.measured  # sum ||f_t|| = mu sum f_n to 1e-6 while the box slides
     assert float(row.residual) <= 1e-10
     travel = float(row.measured.split("box +")[1].split(" m")[0])

@@ -273,6 +273,8 @@ def _panda_push_row(engine) -> Row:
     than 2 cm/s) against the quasi-static mu m g = 4.905 N (the push differs by m a and by the hand's
     vertical friction on the box, which unloads the table), the box's travel and the arm's RMS
     tracking error."""
+    from dataclasses import replace
+
     import robodyn
     from robodyn.control import ComputedTorque
 
@@ -284,12 +286,13 @@ def _panda_push_row(engine) -> Row:
     t0 = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        traj = robodyn.simulate(scene, ctrl, q0, None, 2.8, dt, contact=engine[1], reference=ref)
+        traj = robodyn.simulate(scene, ctrl, q0, None, 2.8, dt, contact=replace(engine[1], record=True),
+                                reference=ref)  # the contact forces are needed
     rate = (len(traj.t) - 1) / (time.perf_counter() - t0)
     x = traj.q[:, scene.configuration_names.index("box_free_x")]
     c, names = traj.contacts, traj.contacts.geometry_names
-    on_box = np.array([-1.0 if names[a] == "box" else 1.0 for a, b in c.geometry])  # force on b; the box's share
-    table = np.array([{names[a], names[b]} == {"box", "ground"} for a, b in c.geometry])
+    on_box = np.array([-1.0 if names[a] == "box" else 1.0 for a, b in c.geometry], dtype=float)  # force on b
+    table = np.array([{names[a], names[b]} == {"box", "ground"} for a, b in c.geometry], dtype=bool)
     fn = c.normal_force
     ft = np.linalg.norm(c.force - fn[:, None] * c.normal, axis=1)
     push, normal, tangential = np.zeros(len(x)), np.zeros(len(x)), np.zeros(len(x))
