@@ -1,5 +1,6 @@
-"""Solver "ncp": block Gauss-Seidel over contacts with exact local Coulomb solves, and an
-active-set direct solve on the contact modes (see robodyn.contact.rigid's module doc)."""
+"""Solver "ncp": an active-set Newton method on the contact modes (polished, mode_solve,
+update_modes), with block Gauss-Seidel over contacts and exact local Coulomb solves as its fallback
+and its source of modes (solve_ncp); see robodyn.contact.rigid's module doc."""
 
 from __future__ import annotations
 
@@ -298,7 +299,8 @@ def update_modes(n, J, lam, bias, mu, ctree, trees, u, mode, sdir):
 def polished(n, J, Y, W, M, lam, bias, mu, ctree, trees, ufree, u, h, tol, slip, res, ncp, work):
     """The active-set method on the contact modes (Gauss-Seidel is slow on stacks and on contacts
     coupled through a heavy arm, and lets redundant contacts' tangential impulses circulate): from
-    the modes of the last Gauss-Seidel sweep, up to MODE_PASSES passes of mode_solve and update_modes,
+    the modes in `mode` and `sdir` (probed at the warm start, or left by the last Gauss-Seidel
+    sweep), up to MODE_PASSES passes of mode_solve and update_modes,
     each projected onto the cones and scored by the NCP residual. Keeps the best iterate (the
     current one when no pass improves on it), u consistent with it; returns its residual."""
     best, mode, sdir = work[4], work[5], work[6]
