@@ -278,3 +278,13 @@ def test_energy_is_dissipated_by_sliding_and_conserved_at_rest():
     assert np.ptp(rest[:, 2]) < 1e-6
     with pytest.raises(robodyn.DataError, match="nq"):
         traj.energy(s)
+
+
+def test_joint_approaching_its_limit_fast_from_beyond_the_margin_never_passes_it():
+    """0.05 rad from the stop (beyond the 0.01 margin) at -60 rad/s: the step would pass the stop by
+    0.01 rad, so the row is needed before the joint is within the margin (a model with no geometry:
+    the limit rows alone start the rigid stage)."""
+    model, dt = two_link(), 1e-3
+    v0 = np.array([-60.0, 0.0])
+    traj = quiet(model, None, np.array([-0.45, 0.0]), v0, 0.05, dt, contact=RigidContact())
+    assert traj.q[:, 0].min() >= -0.5 - 1e-9

@@ -38,6 +38,14 @@ def limited_dofs(model) -> int:
 
 
 @jit
+def needs_row(gap, closing_speed, h, margin):
+    """Whether a joint `gap` (rad or m) from a limit, approaching it at `closing_speed` (the velocity
+    along the row's normal, negative when closing), gets a row: within the margin, or passing the
+    limit within the step at its current speed."""
+    return gap <= margin or gap + h * closing_speed <= 0.0
+
+
+@jit
 def limit_rows(mi, lower, upper, q, v, h, beta, margin, Minv, trees, body_tree, n, J, Y, W, lam, bias, mu, ctree,
                limit_dof, limit_lam):
     """Append the joint-limit rows after the n contacts (rows n, n + 1, ...): Jacobian, M^-1 J^T,
@@ -58,7 +66,7 @@ def limit_rows(mi, lower, upper, q, v, h, beta, margin, Minv, trees, body_tree, 
                 gap, sign, bound = upper[iq] - q[iq], -1.0, upper[iq]
             if not np.isfinite(bound):
                 continue
-            if gap > margin and gap + h * sign * v[iv] > 0.0:
+            if not needs_row(gap, sign * v[iv], h, margin):
                 continue
             c = n + count
             if c >= cap:
@@ -100,7 +108,6 @@ def near_limit(mi, lower, upper, q, v, h, margin):
         if mi[b + I_CODE] == FREE or mi[b + I_NV] != 1:
             continue
         iq, iv = mi[b + I_IQ], mi[b + I_IV]
-        lo, hi = q[iq] - lower[iq], upper[iq] - q[iq]
-        if lo <= margin or lo - h * v[iv] <= 0.0 or hi <= margin or hi + h * v[iv] <= 0.0:
+        if needs_row(q[iq] - lower[iq], v[iv], h, margin) or needs_row(upper[iq] - q[iq], -v[iv], h, margin):
             return True
     return False
