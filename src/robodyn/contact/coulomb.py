@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 
-from ..kernels.spatial import jit
+from ..kernels.spatial import jit, jit_inline
 from .trees import local_velocity
 
 # residual columns of one step
@@ -24,6 +24,23 @@ def cone_projection(zn, z1, z2, mu):
         return 0.0, 0.0, 0.0
     a = (zn + mu * nt) / (1.0 + mu * mu)
     return a, mu * a * z1 / nt, mu * a * z2 / nt
+
+
+@jit_inline
+def stick_impulse(Wnn, Wn1, Wn2, W11, W12, W22, rn, r1, r2):
+    """lambda = -W^-1 r for the 3x3 symmetric positive definite W in the contact frame [n, t1, t2]
+    (a 3x3 Cholesky factorisation): the impulse that stops the contact."""
+    L11 = math.sqrt(Wnn)
+    L21, L31 = Wn1 / L11, Wn2 / L11
+    L22 = math.sqrt(max(W11 - L21 * L21, 1e-300))
+    L32 = (W12 - L31 * L21) / L22
+    L33 = math.sqrt(max(W22 - L31 * L31 - L32 * L32, 1e-300))
+    y1 = -rn / L11
+    y2 = (-r1 - L21 * y1) / L22
+    y3 = (-r2 - L31 * y1 - L32 * y2) / L33
+    l2 = y3 / L33
+    l1 = (y2 - L32 * l2) / L22
+    return (y1 - L21 * l1 - L31 * l2) / L11, l1, l2
 
 
 @jit
@@ -49,18 +66,7 @@ def local_coulomb(Wnn, Wn1, Wn2, W11, W12, W22, rn, r1, r2, mu):
         return 0.0, 0.0, 0.0, LOCAL_TAKEOFF
     if mu <= 0.0:
         return -rn / Wnn, 0.0, 0.0, LOCAL_STICK
-    # stick: W lambda = -r by a 3x3 Cholesky factorisation
-    L11 = math.sqrt(Wnn)
-    L21, L31 = Wn1 / L11, Wn2 / L11
-    L22 = math.sqrt(max(W11 - L21 * L21, 1e-300))
-    L32 = (W12 - L31 * L21) / L22
-    L33 = math.sqrt(max(W22 - L31 * L31 - L32 * L32, 1e-300))
-    y1 = -rn / L11
-    y2 = (-r1 - L21 * y1) / L22
-    y3 = (-r2 - L31 * y1 - L32 * y2) / L33
-    l2 = y3 / L33
-    l1 = (y2 - L32 * l2) / L22
-    ln = (y1 - L21 * l1 - L31 * l2) / L11
+    ln, l1, l2 = stick_impulse(Wnn, Wn1, Wn2, W11, W12, W22, rn, r1, r2)
     if ln >= 0.0 and math.sqrt(l1 * l1 + l2 * l2) <= mu * ln:
         return ln, l1, l2, LOCAL_STICK
     # slide: g >= 0 with ||lambda_t(g)|| = mu lambda_n(g); g(0) > 0 > g(inf) = mu rn / Wnn

@@ -48,7 +48,7 @@ import numpy as np
 
 from ..kernels.spatial import jit
 from .coulomb import NRES as _NRES_EXACT
-from .coulomb import R_ITER, R_NCP, residuals
+from .coulomb import R_ITER, R_NCP, residuals, stick_impulse
 from .trees import local_velocity, tree_axpy, velocity_from_impulses
 
 #: the residual record's column after robodyn.contact.coulomb's: how the step was solved
@@ -159,18 +159,8 @@ def local_polyhedral(w, rn, r1, r2, mu, table):
     ck, sk = math.cos(math.pi / k), math.sin(math.pi / k)
     scale = abs(rn) + math.sqrt(r1 * r1 + r2 * r2)
     eps = 1e-13 * scale
-    # stick: W lambda = -r (3x3 Cholesky)
-    L11 = math.sqrt(w[0])
-    L21, L31 = w[1] / L11, w[2] / L11
-    L22 = math.sqrt(max(w[3] - L21 * L21, 1e-300))
-    L32 = (w[4] - L31 * L21) / L22
-    L33 = math.sqrt(max(w[5] - L31 * L31 - L32 * L32, 1e-300))
-    y1 = -rn / L11
-    y2 = (-r1 - L21 * y1) / L22
-    y3 = (-r2 - L31 * y1 - L32 * y2) / L33
-    s2 = y3 / L33
-    s1 = (y2 - L32 * s2) / L22
-    s0 = (y1 - L21 * s1 - L31 * s2) / L11
+    # stick: W lambda = -r
+    s0, s1, s2 = stick_impulse(w[0], w[1], w[2], w[3], w[4], w[5], rn, r1, r2)
     out = 0.0
     for j in range(k):
         out = max(out, table[j, 2] * s1 + table[j, 3] * s2)

@@ -35,7 +35,7 @@ import math
 import numpy as np
 
 from ..kernels.spatial import jit
-from .coulomb import R_ITER, R_NCP, cone_projection, residuals
+from .coulomb import R_ITER, R_NCP, cone_projection, residuals, stick_impulse
 from .trees import local_velocity, tree_axpy, velocity_from_impulses
 
 
@@ -91,17 +91,7 @@ def local_relaxed(w, rn, r1, r2, mu):
         return max(-rn / w[0], 0.0), 0.0, 0.0
     if rn >= mu * rt:
         return 0.0, 0.0, 0.0
-    L11 = math.sqrt(w[0])
-    L21, L31 = w[1] / L11, w[2] / L11
-    L22 = math.sqrt(max(w[3] - L21 * L21, 1e-300))
-    L32 = (w[4] - L31 * L21) / L22
-    L33 = math.sqrt(max(w[5] - L31 * L31 - L32 * L32, 1e-300))
-    y1 = -rn / L11
-    y2 = (-r1 - L21 * y1) / L22
-    y3 = (-r2 - L31 * y1 - L32 * y2) / L33
-    l2 = y3 / L33
-    l1 = (y2 - L32 * l2) / L22
-    ln = (y1 - L21 * l1 - L31 * l2) / L11
+    ln, l1, l2 = stick_impulse(w[0], w[1], w[2], w[3], w[4], w[5], rn, r1, r2)
     lt = math.sqrt(l1 * l1 + l2 * l2)
     if ln >= 0.0 and lt <= mu * ln:
         return ln, l1, l2

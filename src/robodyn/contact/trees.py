@@ -94,18 +94,6 @@ def contact_rows(J, Y, W, c, Minv, trees, t0, t1):
 # over its DoFs: measured on 20 contacts of a 5-box stack, separate (not inlined) dot products
 # per row took 4-5x as long.
 @jit_inline
-def tree_dot(a, b, trees, t0, t1):
-    """a . b over the DoFs of trees t0 and t1 (-1: none)."""
-    s = 0.0
-    for k in range(2):
-        t = t0 if k == 0 else t1
-        if t >= 0:
-            for j in range(trees[t, 0], trees[t, 1]):
-                s += a[j] * b[j]
-    return s
-
-
-@jit_inline
 def tree_axpy(a, x, y, trees, t0, t1):
     """y += a x over the DoFs of trees t0 and t1."""
     for k in range(2):

@@ -266,8 +266,8 @@ def simulate(model: Model, controller: Controller | Callable | None = None, q0=N
     scene, geometry_ids = _contact_setup(model, contact, integrator, dt, q0, advise)
 
     # rigid contact runs its stage for the contacts, and for the joint limits when there are no contacts
-    rigid = isinstance(contact, RigidContact) and (scene.active or (position_limits == "clamp" and
-                                                                     limited_dofs(model) > 0))
+    limit_rows = limited_dofs(model) if isinstance(contact, RigidContact) and position_limits == "clamp" else 0
+    rigid = isinstance(contact, RigidContact) and (scene.active or limit_rows > 0)
     limit_mode = LIMITS[position_limits]
     if rigid and position_limits == "clamp":  # the rigid solver holds the limits as unilateral constraints
         limit_mode = _k.LIMITS_CONSTRAINT
@@ -279,8 +279,7 @@ def simulate(model: Model, controller: Controller | Callable | None = None, q0=N
         ws = sp.with_contact(ws, sp.contact_work(model.nbodies, len(geometry_ids), 16 * len(geometry_ids),
                                                  16 * len(geometry_ids)))
     if rigid:
-        ws = ws._replace(rigid=_rigid.rigid_work(model, contact, ws.contact.found.contacts.shape[0] +
-                                                 limited_dofs(model)))
+        ws = ws._replace(rigid=_rigid.rigid_work(model, contact, ws.contact.found.contacts.shape[0] + limit_rows))
     # one compiled loop per kind of run: a program compiles only the kinds it runs
     chunk = _k.simulate_rigid_chunk if rigid else _k.simulate_soft_chunk if scene.active else _k.simulate_chunk
     Q = np.full((nsteps + 1, model.nq), np.nan)
