@@ -27,7 +27,7 @@ polyhedral LCP's natural residual, "relaxed" the cone QP's) on the same scenes, 
 elliptic and default in the same run, with the max residual, the share of steps that converged,
 iterations per step (sweeps; Lemke: pivots) and penetration; plus the Panda pushing the box under
 computed torque (robots.scenes.panda_push_motion; MuJoCo's figure there is the same scene
-passive). The rigid solvers are not run on the pile: they stall there (see the table).
+passive). On the pile only "ncp" is run, over a 0.6 s trial (the others stall there: see the table).
 
 Steady state: robodyn's call also runs setup (packing the scene, the stability advisor, output
 arrays): its median time for a 1-step run is subtracted and printed. Medians of `repeat` runs.
@@ -185,11 +185,10 @@ def mujoco_stats(m, qpos0, n):
 
 #: the rigid solvers benchmarked, one row set each
 RIGID_SOLVERS = ("ncp", "pgs", "lcp", "relaxed")
-#: scenes the rigid solvers are not run on, and why
-RIGID_SKIP = {"box_pile": "not run: every solver stalls once the boxes land (0.6 s trials at 2 ms, ~47 contacts: "
-                          "pgs 14 steps/s with 52 % of steps converged, relaxed 2 steps/s / 45 %, lcp (470 unknowns > "
-                          "LEMKE_MAX: PGS) 20 steps/s / 54 %; ncp (active-set Newton) 20 steps/s / 72 % in a 0.6 s trial); a sparse, globalised Newton-type "
-                          "solver is the open work"}
+#: scenes only the ncp solver is run on, over a shorter trial (s), and why the others are not
+RIGID_NCP_ONLY = {"box_pile": (0.6, "not run: they stall once the boxes land (0.6 s trials at 2 ms, ~47 contacts: "
+                                    "pgs 14 steps/s with 52 % of steps converged, relaxed 2 steps/s / 45 %, lcp (470 "
+                                    "unknowns > LEMKE_MAX: PGS) 20 steps/s / 54 %)")}
 
 
 def rigid_side(model, q0, duration, repeat, dt=DT, controller=None, reference=None, solver="ncp", soft_rate=None):
@@ -216,8 +215,14 @@ def rigid_side(model, q0, duration, repeat, dt=DT, controller=None, reference=No
 
 
 def rigid_rows(name, model, q0, duration, repeat, mj_default, mj_elliptic, **kw):
-    """One row per solver in RIGID_SOLVERS (the soft stage rate measured once)."""
+    """One row per solver in RIGID_SOLVERS (the soft stage rate measured once); on the scenes of
+    RIGID_NCP_ONLY, the ncp row over its trial and a note for the others."""
     out, soft_rate = [], None
+    if name in RIGID_NCP_ONLY:
+        trial, note = RIGID_NCP_ONLY[name]
+        rg = rigid_side(model, q0, trial, min(repeat, 2), solver="ncp", **kw)
+        return [rigid_row(name, rg, mj_default, mj_elliptic),
+                [name, ", ".join(s for s in RIGID_SOLVERS if s != "ncp"), note] + ["-"] * 11]
     for solver in RIGID_SOLVERS:
         rg = rigid_side(model, q0, duration, repeat, solver=solver, soft_rate=soft_rate, **kw)
         soft_rate = rg["soft_rate"]
@@ -265,9 +270,6 @@ def rigid_only(args) -> None:
     """The rigid table alone: each scene's MuJoCo loops (default and elliptic) and every solver's rows."""
     table = []
     for name, model, q0, m, qpos0, duration in scene_list(args.quick):
-        if name in RIGID_SKIP:
-            table.append([name, "all", RIGID_SKIP[name]] + ["-"] * 11)
-            continue
         n = int(round(duration / DT))
         mj = mujoco_loops(m, qpos0, n, args.repeat)
         best = max(mj, key=mj.get)
@@ -317,10 +319,7 @@ def main() -> None:
                              f"{st_elliptic['contacts']:.2f}", f"{rd['penetration'] * 1e3:.3f}",
                              f"{st['penetration'] * 1e3:.3f}", f"{rd['max_penetration'] * 1e3:.2f}",
                              f"{st['max_penetration'] * 1e3:.2f}"])
-        if name in RIGID_SKIP:
-            rigid_table.append([name, "all", RIGID_SKIP[name]] + ["-"] * 11)
-        else:
-            rigid_table += rigid_rows(name, model, q0, duration, args.repeat, mj[best], mj_elliptic)
+        rigid_table += rigid_rows(name, model, q0, duration, args.repeat, mj[best], mj_elliptic)
         label, fmt = SANITY[name]
         sanity_rows.append([name, label, fmt(rd["pos"]), fmt(st["pos"]), fmt(st_elliptic["pos"])])
     rigid_table += rigid_motion_row(args.repeat)

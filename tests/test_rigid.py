@@ -190,9 +190,10 @@ def test_solver_that_stops_short_warns_with_the_step():
     scene = stack(3)
     v0 = np.zeros(scene.nv)
     v0[6:12], v0[12:18] = [-0.5, 0.2, 0.0, 0.0, 0.0, -3.0], [0.8, 0.3, 0.0, 0.0, 0.0, 6.0]
-    with pytest.warns(ContactSolverWarning, match=r"did not reach its tolerance 1e-10 m/s.*first at step 0"):
+    with pytest.warns(ContactSolverWarning, match=r"did not reach its tolerance 1e-10 m/s") as caught:
         traj = robodyn.simulate(scene, None, None, v0, 0.01, 2e-3, contact=RigidContact(max_iterations=1))
-    assert not traj.solver.converged[0]
+    short = np.flatnonzero(~traj.solver.converged)
+    assert short.size and f"at {short.size} step(s), first at step {short[0]} " in str(caught[0].message)
 
 
 def test_free_space_with_rigid_contact_on_is_free_space_exactly():

@@ -21,17 +21,21 @@ MODE_ITERATIONS = 40
 MODE_PASSES = 16
 #: Gauss-Seidel sweeps between two polishes
 POLISH_EVERY = 8
+#: a mode solve whose largest row residual falls by less than this factor in an iteration has met
+#: an inconsistent mode system (no impulses hold every row in its mode): see boundary_step
+STALL = 0.9
 #: the slip speed (m/s) below which a sliding contact's tangent stiffness mu lambda_n / ||U_t|| is capped
 SLIP_FLOOR = 1e-9
 
 
 def polish_work(nv: int, cap: int):
     """Buffers of the mode solve: H (nv, nv) and its pivots (nv,), z (nv,), each contact's row
-    velocities (cap, 3), backup impulses (cap, 3), modes (cap,) and the sliding contacts' slip
-    directions and tangent stiffnesses k (cap, 3: d1, d2, k; k < 0 until known)."""
+    velocities (cap, 3), backup impulses (cap, 3), modes (cap,), the sliding contacts' slip
+    directions and tangent stiffnesses k (cap, 3: d1, d2, k; k < 0 until known), the impulses
+    at the start of a mode solve and its last iteration's step (cap, 3 each), and flags (cap,)."""
     e, nvb = np.zeros, max(nv, 1)
     return (e((nvb, nvb)), np.zeros(nvb, dtype=np.int64), e(nvb), e((cap, 3)), e((cap, 3)),
-            np.zeros(cap, dtype=np.int64), e((cap, 3)))
+            np.zeros(cap, dtype=np.int64), e((cap, 3)), e((cap, 3)), e((cap, 3)), np.zeros(cap, dtype=np.int64))
 
 
 @jit_inline
@@ -176,6 +180,59 @@ def lu_solve(H, piv, x):
         x[i] = s / H[i, i]
 
 
+@jit_inline
+def inside(ln, l1, l2, m):
+    """Whether an impulse is in its cone ||lambda_t|| <= m lambda_n (m = 0: lambda_n >= 0 only, a
+    frictionless row)."""
+    if ln < 0.0:
+        return False
+    return m == 0.0 or l1 * l1 + l2 * l2 <= (m * ln) ** 2
+
+
+@jit
+def boundary_step(n, base, step, amax, mode, mu, stuck):
+    """The active-set step: the largest alpha in [0, amax] for which every loaded contact's
+    base + alpha step stays in its cone (a sliding contact's normal impulse non-negative), and the
+    first contact to reach its boundary (-1 when none does); stuck[c] = 1 for the contacts that
+    cannot move at all (on their boundary and stepping out). Along a line the cone is left once (it
+    is convex); alpha by bisection."""
+    alpha, block = amax, -1
+    for c in range(n):
+        stuck[c] = 0
+        if mode[c] == 0:
+            continue
+        s0, s1, s2 = base[c, 0], base[c, 1], base[c, 2]
+        d0, d1, d2 = step[c, 0], step[c, 1], step[c, 2]
+        m = mu[c] if mode[c] == 1 else 0.0
+        if inside(s0 + alpha * d0, s1 + alpha * d1, s2 + alpha * d2, m):
+            continue
+        lo, hi = 0.0, alpha
+        if inside(s0, s1, s2, m):
+            for _ in range(64):
+                mid = 0.5 * (lo + hi)
+                if inside(s0 + mid * d0, s1 + mid * d1, s2 + mid * d2, m):
+                    lo = mid
+                else:
+                    hi = mid
+        alpha, block = lo, c
+        if lo == 0.0:
+            stuck[c] = 1
+    return alpha, block
+
+
+@jit_inline
+def leaves_cone(c, lam, mode, sdir):
+    """Contact c reached its cone's boundary in an active-set step: free when its normal impulse
+    vanished (or it was sliding), else it slides against its tangential impulse."""
+    l1, l2 = lam[c, 1], lam[c, 2]
+    lt = math.sqrt(l1 * l1 + l2 * l2)
+    if mode[c] == 2 or lam[c, 0] <= 0.0 or not lt > 0.0:
+        mode[c] = 0
+    else:
+        mode[c] = 2
+        sdir[c, 0], sdir[c, 1], sdir[c, 2] = -l1 / lt, -l2 / lt, -1.0
+
+
 @jit
 def mode_solve(n, J, Y, W, M, lam, bias, mu, ctree, trees, u, mode, sdir, tol, work):
     """Impulses with every contact held in its mode, a linear system on the rows:
@@ -191,9 +248,16 @@ def mode_solve(n, J, Y, W, M, lam, bias, mu, ctree, trees, u, mode, sdir, tol, w
     iteration's residual uses the exact velocity u = u_free + M^-1 J^T lambda (kept in u), so the
     accuracy is not limited by H's conditioning; it contracts by ~1 / (1 + rho sigma) per iteration
     on each eigenvalue sigma, and leaves the impulses' part in G's null space where the warm start put
-    it. Ends when every row's residual is <= tol / 10 (m/s) or after MODE_ITERATIONS. Returns the
-    iterations, -1 when H is singular."""
-    H, piv, z, gc = work[0], work[1], work[2], work[3]
+    it. Ends when every row's residual is <= tol / 10 (m/s) or after MODE_ITERATIONS.
+    An inconsistent system (redundant rows asking for velocities no motion gives: the residual
+    stalls while the impulses drift along G's null space) or one not solved in MODE_ITERATIONS ends
+    with the active-set step: the impulses move from the start towards the iterate only as far as
+    every cone allows (boundary_step), and the contact that reaches its boundary changes mode (free,
+    or sliding against its tangential impulse). When no cone stops the step, the impulses move on
+    along the last iteration's step (the null-space drift: the velocities do not change along it) to
+    the first boundary, however small the inconsistency. Returns (iterations, whether a contact was
+    so blocked); iterations -1 when H is singular."""
+    H, piv, z, gc, start, drift, stuck = work[0], work[1], work[2], work[3], work[7], work[8], work[9]
     for c in range(n):  # the iterate in the modes: free 0, sliding with lambda_t . d = -mu lambda_n
         if mode[c] == 0 or lam[c, 0] < 0.0:
             d0, d1, d2 = -lam[c, 0], -lam[c, 1], -lam[c, 2]
@@ -209,12 +273,15 @@ def mode_solve(n, J, Y, W, M, lam, bias, mu, ctree, trees, u, mode, sdir, tol, w
         else:
             continue
         rows_axpy(Y, c, d0, d1, d2, u, trees, ctree[c, 0], ctree[c, 1])
+    for c in range(n):
+        for r in range(3):
+            start[c, r] = lam[c, r]
     rho = mode_matrix(n, J, W, M, mu, ctree, trees, mode, sdir, H)
     if rho == 0.0:
-        return 0
+        return 0, False
     if not lu_factor(H, piv):
-        return -1
-    iterations = 0
+        return -1, False
+    iterations, previous, solved = 0, math.inf, False
     for _ in range(MODE_ITERATIONS):
         iterations += 1
         worst = 0.0
@@ -242,7 +309,11 @@ def mode_solve(n, J, Y, W, M, lam, bias, mu, ctree, trees, u, mode, sdir, tol, w
             worst = max(worst, abs(g0), abs(g1), abs(g2))
             rows_axpy(J, c, a0, a1, a2, z, trees, t0, t1)
         if worst <= 0.1 * tol:
+            solved = True
             break
+        if iterations > 2 and worst > STALL * previous:
+            break
+        previous = worst
         lu_solve(H, piv, z)
         for c in range(n):  # d lambda_r = -rho_r g_r + rho_r C_r H^-1 z
             if mode[c] == 0:
@@ -260,17 +331,48 @@ def mode_solve(n, J, Y, W, M, lam, bias, mu, ctree, trees, u, mode, sdir, tol, w
             lam[c, 0] += s0
             lam[c, 1] += s1
             lam[c, 2] += s2
+            drift[c, 0], drift[c, 1], drift[c, 2] = s0, s1, s2
             rows_axpy(Y, c, s0, s1, s2, u, trees, t0, t1)
-    return iterations
+    if solved:
+        return iterations, False
+    for c in range(n):  # start becomes the step from start to the iterate
+        for r in range(3):
+            start[c, r] = lam[c, r] - start[c, r]
+            gc[c, r] = lam[c, r] - start[c, r]  # the start
+    alpha, block = boundary_step(n, gc, start, 1.0, mode, mu, stuck)
+    alpha -= 1.0  # relative to the iterate
+    if block < 0:
+        alpha, block = boundary_step(n, lam, drift, 1e12, mode, mu, stuck)
+        if block < 0:
+            return iterations, False
+        step = drift
+    else:
+        step = start
+    for c in range(n):  # to the boundary, u with it
+        if mode[c] == 0:
+            continue
+        d0, d1, d2 = alpha * step[c, 0], alpha * step[c, 1], alpha * step[c, 2]
+        lam[c, 0], lam[c, 1], lam[c, 2] = lam[c, 0] + d0, lam[c, 1] + d1, lam[c, 2] + d2
+        rows_axpy(Y, c, d0, d1, d2, u, trees, ctree[c, 0], ctree[c, 1])
+    if not stuck[block]:
+        leaves_cone(block, lam, mode, sdir)
+    else:  # every contact that cannot move changes mode in this one pass (cold starts have many)
+        for c in range(n):
+            if stuck[c]:
+                leaves_cone(c, lam, mode, sdir)
+    return iterations, True
 
 
 @jit
-def update_modes(n, J, lam, bias, mu, ctree, trees, u, mode, sdir):
+def update_modes(n, J, W, lam, bias, mu, ctree, trees, u, mode, sdir, one_closing):
     """One active-set pass after a mode solve: a negative normal impulse goes free, a stick impulse
     outside its cone slides (against its tangential impulse), a sliding direction follows the new slip
-    (and sticks when the slip stopped or reversed), a free contact that closes sticks. Returns whether
-    any mode changed."""
+    (and sticks when the slip stopped or reversed), a free contact that closes takes its local
+    problem's mode (stick, or slide: local_step; with `one_closing`, only the one closing fastest:
+    after an inconsistent mode system, contacts that close together may not all be held, and adding
+    them together cycles). Returns whether any mode changed."""
     changed = False
+    closing, fastest = -1, 0.0
     for c in range(n):
         ln, l1, l2 = lam[c, 0], lam[c, 1], lam[c, 2]
         if mode[c] != 0 and ln < 0.0:
@@ -290,9 +392,25 @@ def update_modes(n, J, lam, bias, mu, ctree, trees, u, mode, sdir):
                 sdir[c, 0], sdir[c, 1], sdir[c, 2] = U[1] / ut, U[2] / ut, mu[c] * ln / max(ut, SLIP_FLOOR)
         elif mode[c] == 0:
             U = local_velocity(c, J, u, bias, trees, ctree[c, 0], ctree[c, 1])
-            if U[0] < 0.0:
-                mode[c], changed = 1, True
+            if U[0] < 0.0 and not one_closing:
+                closes(c, J, W, lam, bias, mu, ctree, trees, u, mode, sdir)
+                changed = True
+            elif U[0] < fastest:
+                closing, fastest = c, U[0]
+    if closing >= 0:
+        closes(closing, J, W, lam, bias, mu, ctree, trees, u, mode, sdir)
+        changed = True
     return changed
+
+
+@jit_inline
+def closes(c, J, W, lam, bias, mu, ctree, trees, u, mode, sdir):
+    """A free contact that closes takes the mode of its local problem (its impulse left at zero):
+    a contact that lands slipping slides along its slip, where holding it would ask the others for
+    a motion they cannot give."""
+    local_step(c, J, W, lam, bias, mu, ctree, trees, u, mode, sdir)
+    if mode[c] == 0:
+        mode[c] = 1
 
 
 @jit
@@ -307,11 +425,13 @@ def polished(n, J, Y, W, M, lam, bias, mu, ctree, trees, ufree, u, h, tol, slip,
     for c in range(n):
         for r in range(3):
             best[c, r] = lam[c, r]
-    best_ncp = ncp
+    best_ncp, inconsistent = ncp, False
     for _ in range(MODE_PASSES):
-        if mode_solve(n, J, Y, W, M, lam, bias, mu, ctree, trees, u, mode, sdir, tol, work) < 0:
+        iterations, blocked = mode_solve(n, J, Y, W, M, lam, bias, mu, ctree, trees, u, mode, sdir, tol, work)
+        if iterations < 0:
             break
-        more = update_modes(n, J, lam, bias, mu, ctree, trees, u, mode, sdir)
+        inconsistent = inconsistent or blocked
+        more = blocked or update_modes(n, J, W, lam, bias, mu, ctree, trees, u, mode, sdir, inconsistent)
         for c in range(n):
             lam[c, 0], lam[c, 1], lam[c, 2] = cone_projection(lam[c, 0], lam[c, 1], lam[c, 2], mu[c])
         velocity_from_impulses(n, ufree, Y, lam, ctree, trees, u)
