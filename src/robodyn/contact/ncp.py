@@ -311,7 +311,8 @@ def mode_solve(n, J, Y, W, M, lam, bias, mu, ctree, trees, u, mode, sdir, tol, w
         if worst <= 0.1 * tol:
             solved = True
             break
-        if iterations > 2 and worst > STALL * previous:
+        if iterations > 2 and worst > STALL * previous:  # stalled: rounding (within tol) or inconsistent
+            solved = worst <= tol
             break
         previous = worst
         lu_solve(H, piv, z)
