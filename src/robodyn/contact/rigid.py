@@ -268,7 +268,7 @@ def regrown(work: RigidWork, capacity: int) -> RigidWork:
 
 # ---------------------------------------------------------------- linear algebra per tree
 # ---------------------------------------------------------------- setting up the contacts
-@jit
+@jit_inline
 def jacobian_rows(mi, wd, J, c, body, sign, x, n, t1, t2):
     """Add sign * the rows [n, t1, t2] of the world velocity of point x moving with `body` to J[c]:
     e . (s_v + s_w x x) = e . s_v + (x x e) . s_w for each world motion subspace column (s_v, s_w)."""

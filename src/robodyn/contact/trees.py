@@ -62,7 +62,7 @@ def invert_trees(M, trees, Minv):
     return True
 
 
-@jit
+@jit_inline
 def contact_rows(J, Y, W, c, Minv, trees, t0, t1):
     """Y[c] = M^-1 J[c]^T (row by row, over the DoFs of trees t0 and t1 with their inverse mass matrices
     Minv) and the 3x3 Delassus block W[c] = J_c M^-1 J_c^T as (nn, n1, n2, 11, 12, 22)."""
