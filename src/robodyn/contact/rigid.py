@@ -30,7 +30,10 @@ with lambda_t . d = -mu lambda_n, and the Newton linearisation of lambda_t = -mu
 preconditioned through the primal matrix M + rho A^T C (nv x nv; redundant contacts do not make it
 singular); the modes are then corrected (a stick impulse outside its cone slides, a negative normal
 impulse frees, a slip that reverses sticks, a sliding direction follows the slip: quadratic
-convergence once the modes are right). The Gauss-Seidel sweep (Jean & Moreau's non-smooth contact
+convergence once the modes are right). A mode system with no solution (redundant contacts asking
+for velocities no rigid motion gives: a face landing with non-coplanar gaps) is met by an
+active-set ratio step to the first cone boundary, and a contact that closes takes its local
+problem's mode. The Gauss-Seidel sweep (Jean & Moreau's non-smooth contact
 dynamics) solves each 3x3 local problem exactly: take-off (lambda = 0) when the local free velocity separates,
 stick (lambda = -W^-1 r) when inside the cone, else sliding: with lambda_n eliminated through U_n = 0,
 lambda_t(g) = -(S + g I)^-1 c (S the tangential Schur complement of W), and the scalar g >= 0 found
