@@ -337,6 +337,9 @@ def build_parser() -> argparse.ArgumentParser:
     from .randomisation.cli import register as register_randomisation
 
     register_randomisation(sub)  # randomise, tune
+    from .planning.cli import register as register_planning
+
+    register_planning(sub)  # plan
     return parser
 
 

@@ -12,7 +12,9 @@ One rule decides between the two value errors (both are also ValueErrors):
   a number out of range, an array of the wrong shape or not finite, a data file (log,
   measurements, poses, spec) that cannot be read. Command-line options are arguments too.
 
-SimulationError is a run that failed (not a bad input), with the partial result attached.
+SimulationError is a run that failed (not a bad input), with the partial result attached;
+PlanningError is a trajectory optimisation that did not converge, with the solver's status and
+its best iterate attached.
 """
 
 from __future__ import annotations
@@ -53,6 +55,16 @@ class SimulationError(RobodynError, RuntimeError):
     def __init__(self, message: str, result: Trajectory | None = None):
         super().__init__(message)
         self.result = result
+
+
+class PlanningError(RobodynError, RuntimeError):
+    """A trajectory optimisation failed (infeasible, unreachable target, no convergence): the
+    solver's status is ``.status`` and its best iterate, a robodyn.planning.Plan, ``.plan``."""
+
+    def __init__(self, message: str, status: str = "", plan=None):
+        super().__init__(message)
+        self.status = status
+        self.plan = plan
 
 
 def nearest_names(name: str, valid: Iterable[str]) -> str:
