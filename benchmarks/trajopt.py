@@ -158,7 +158,7 @@ def compare_drake(repeat: int, knots: int) -> None:
     print(f"\nLike for like with Drake: Hermite-Simpson with first-order-hold torques, {knots} knots, effort only, "
           "torque limits 25%")
     print(markdown_table(["planner", "status", "iterations", "seconds", "time ratio", "cost",
-                          "max |q - q_robodyn| (rad)"], rows))
+                          "max abs(q - q_robodyn) (rad)"], rows))
 
 
 def main(repeat: int = 3, knots: int = 21) -> None:
