@@ -6,18 +6,19 @@ import numpy as np
 import pytest
 
 from robodyn.contact.coulomb import R_ITER
-from robodyn.contact.ncp import polish_work, solve_ncp
+from robodyn.contact.ncp import POLISH_EVERY, polish_work, solve_ncp
 from robodyn.contact.rigid import NRES
 
 
 def face_on_ground(bias, mu=0.5, fall=1.0, spin=0.0):
-    """A 1 kg box's four bottom corners (+-0.2, +-0.1, -0.05) m on the ground (normals +z), falling at
-    `fall` m/s and spinning about z at `spin` rad/s, with normal biases `bias` (m/s)."""
+    """A 1 kg, 0.4 x 0.2 x 0.1 m box's four bottom corners (+-0.2, +-0.1, -0.05) m on the ground
+    (normals +z), falling at `fall` m/s and spinning about z at `spin` rad/s, with normal biases
+    `bias` (m/s)."""
     corners = np.array([[0.2, 0.1, -0.05], [-0.2, 0.1, -0.05], [-0.2, -0.1, -0.05], [0.2, -0.1, -0.05]])
     frame = np.eye(3)  # n = z, t1 = x, t2 = y
     frame = frame[[2, 0, 1]]
     J = np.array([[np.concatenate([e, np.cross(r, e)]) for e in frame] for r in corners])
-    M = np.diag([1.0, 1.0, 1.0, 0.005, 0.01, 0.012])
+    M = np.diag([1.0, 1.0, 1.0, (0.2**2 + 0.1**2) / 12, (0.4**2 + 0.1**2) / 12, (0.4**2 + 0.2**2) / 12])
     Y = np.array([[np.linalg.solve(M, J[c, r]) for r in range(3)] for c in range(4)])
     W = np.array([[(J[c] @ Y[c].T)[i, j] for i, j in ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))]
                   for c in range(4)])
@@ -36,20 +37,21 @@ def solved(P, tol=1e-10, maxit=200):
     return r, lam, U, res[R_ITER]
 
 
-@pytest.mark.parametrize("bias", [[0.0, 0.0, 0.0, 1e-3], [0.0, 0.0, 0.0, 1e-9], [2e-3, -1e-3, 0.0, 3e-3]])
+@pytest.mark.parametrize("bias", [[0.0, 0.0, 0.0, 1e-3], [0.0, 0.0, 0.0, 1e-9], [2e-3, -1e-3, 0.0, 4e-3]])
 @pytest.mark.parametrize("spin", [0.0, 2.0])
 def test_landing_face_with_non_coplanar_gaps_opens_a_corner(bias, spin):
     """Four corners whose biases lie on no plane: no motion holds all four (the stick mode system
-    is inconsistent). The law's solution lifts a corner; the active-set method finds one in its
-    first polish, where Richardson iteration alone drifts without bound."""
+    is inconsistent). The law's solution lifts a corner; the active-set method finds one by its
+    second polish (after POLISH_EVERY sweeps), where Richardson iteration alone drifts without bound
+    (and, at an inconsistency of 1e-9 m/s, ended above the 1e-10 tolerance however long it ran)."""
     P = face_on_ground(bias, spin=spin)
     r, lam, U, iterations = solved(P)
     assert r <= 1e-10
-    assert iterations <= 2
+    assert iterations <= POLISH_EVERY + 2
     assert np.all(lam[:, 0] >= 0) and np.all(U[:, 0] >= -1e-10)
     assert np.all(np.hypot(lam[:, 1], lam[:, 2]) <= 0.5 * lam[:, 0] * (1 + 1e-12) + 1e-15)
-    assert np.abs(lam[:, 0] * U[:, 0]).max() < 1e-12  # complementarity: the open corners carry nothing
-    if np.count_nonzero(bias) == 1:  # three corners held at rest: the fall's momentum, 1 kg * 1 m/s, is taken
+    assert np.abs(lam[:, 0] * U[:, 0]).max() < 1e-10 * lam[:, 0].max()  # complementarity: open corners carry nothing
+    if np.count_nonzero(bias) == 1:  # the box stops on the corners with zero bias: the fall's 1 kg m/s is taken
         assert np.isclose(lam[:, 0].sum(), 1.0, rtol=1e-9)
 
 

@@ -189,41 +189,56 @@ def inside(ln, l1, l2, m):
     return m == 0.0 or l1 * l1 + l2 * l2 <= (m * ln) ** 2
 
 
+@jit_inline
+def first_exit(s0, s1, s2, d0, d1, d2, m, amax):
+    """The largest alpha in [0, amax] with s + alpha d in the cone of m (s inside it): amax when the
+    segment stays inside; else bracketed by halving from amax (any scale down to ~1e-300 amax), then
+    bisected to rounding. Along a line the convex cone is left once."""
+    if inside(s0 + amax * d0, s1 + amax * d1, s2 + amax * d2, m):
+        return amax
+    hi = amax
+    lo = 0.5 * hi
+    while lo > 1e-300 * amax and not inside(s0 + lo * d0, s1 + lo * d1, s2 + lo * d2, m):
+        hi, lo = lo, 0.5 * lo
+    if not inside(s0 + lo * d0, s1 + lo * d1, s2 + lo * d2, m):
+        return 0.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if inside(s0 + mid * d0, s1 + mid * d1, s2 + mid * d2, m):
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
 @jit
 def boundary_step(n, base, step, amax, mode, mu, stuck):
     """The active-set step: the largest alpha in [0, amax] for which every loaded contact's
-    base + alpha step stays in its cone (a sliding contact's normal impulse non-negative), and the
-    first contact to reach its boundary (-1 when none does); stuck[c] = 1 for the contacts that
-    cannot move at all (on their boundary and stepping out). Along a line the cone is left once (it
-    is convex); alpha by bisection."""
+    base + alpha step stays in its cone (a sliding contact's: its normal impulse non-negative), and
+    the first contact to reach its boundary (-1 when none does); stuck[c] = 1 for the contacts that
+    cannot move at all (alpha = 0: on their boundary, or outside it, and stepping out)."""
     alpha, block = amax, -1
     for c in range(n):
         stuck[c] = 0
+    for c in range(n):
         if mode[c] == 0:
             continue
         s0, s1, s2 = base[c, 0], base[c, 1], base[c, 2]
         d0, d1, d2 = step[c, 0], step[c, 1], step[c, 2]
         m = mu[c] if mode[c] == 1 else 0.0
-        if inside(s0 + alpha * d0, s1 + alpha * d1, s2 + alpha * d2, m):
-            continue
-        lo, hi = 0.0, alpha
-        if inside(s0, s1, s2, m):
-            for _ in range(64):
-                mid = 0.5 * (lo + hi)
-                if inside(s0 + mid * d0, s1 + mid * d1, s2 + mid * d2, m):
-                    lo = mid
-                else:
-                    hi = mid
-        alpha, block = lo, c
-        if lo == 0.0:
-            stuck[c] = 1
+        a_c = first_exit(s0, s1, s2, d0, d1, d2, m, amax) if inside(s0, s1, s2, m) else 0.0
+        if a_c < amax:
+            stuck[c] = 1 if a_c == 0.0 else 0
+            if a_c < alpha or block < 0:
+                alpha, block = a_c, c
     return alpha, block
 
 
 @jit_inline
 def leaves_cone(c, lam, mode, sdir):
     """Contact c reached its cone's boundary in an active-set step: free when its normal impulse
-    vanished (or it was sliding), else it slides against its tangential impulse."""
+    vanished (or it was sliding; a contact stuck at the apex goes free whatever its step's
+    direction), else it slides against its tangential impulse."""
     l1, l2 = lam[c, 1], lam[c, 2]
     lt = math.sqrt(l1 * l1 + l2 * l2)
     if mode[c] == 2 or lam[c, 0] <= 0.0 or not lt > 0.0:
@@ -248,15 +263,16 @@ def mode_solve(n, J, Y, W, M, lam, bias, mu, ctree, trees, u, mode, sdir, tol, w
     iteration's residual uses the exact velocity u = u_free + M^-1 J^T lambda (kept in u), so the
     accuracy is not limited by H's conditioning; it contracts by ~1 / (1 + rho sigma) per iteration
     on each eigenvalue sigma, and leaves the impulses' part in G's null space where the warm start put
-    it. Ends when every row's residual is <= tol / 10 (m/s) or after MODE_ITERATIONS.
-    An inconsistent system (redundant rows asking for velocities no motion gives: the residual
-    stalls while the impulses drift along G's null space) or one not solved in MODE_ITERATIONS ends
-    with the active-set step: the impulses move from the start towards the iterate only as far as
-    every cone allows (boundary_step), and the contact that reaches its boundary changes mode (free,
-    or sliding against its tangential impulse). When no cone stops the step, the impulses move on
-    along the last iteration's step (the null-space drift: the velocities do not change along it) to
-    the first boundary, however small the inconsistency. Returns (iterations, whether a contact was
-    so blocked); iterations -1 when H is singular."""
+    it. Ends when every row's residual is <= tol / 10 (m/s), after MODE_ITERATIONS, or when the
+    residual stalls (falls by less than 1 - STALL in an iteration): within tol, that is rounding and
+    the system is solved. Otherwise (an inconsistent system: redundant rows asking for velocities
+    no motion gives, the impulses drifting along G's null space; or one not solved in
+    MODE_ITERATIONS) the active-set step: the impulses move from the start towards the iterate only
+    as far as every cone allows (boundary_step), and the contact that reaches its boundary, or every
+    contact that cannot move at all, changes mode (leaves_cone). When no cone stops that segment,
+    the impulses move on along the last iteration's step (the null-space drift of an inconsistent
+    system: the velocities do not change along it) to the first boundary however far. Returns
+    (iterations, whether a contact was so blocked); iterations -1 when H is singular."""
     H, piv, z, gc, start, drift, stuck = work[0], work[1], work[2], work[3], work[7], work[8], work[9]
     for c in range(n):  # the iterate in the modes: free 0, sliding with lambda_t . d = -mu lambda_n
         if mode[c] == 0 or lam[c, 0] < 0.0:
@@ -336,10 +352,10 @@ def mode_solve(n, J, Y, W, M, lam, bias, mu, ctree, trees, u, mode, sdir, tol, w
             rows_axpy(Y, c, s0, s1, s2, u, trees, t0, t1)
     if solved:
         return iterations, False
-    for c in range(n):  # start becomes the step from start to the iterate
+    for c in range(n):  # gc the start, start the step from it to the iterate
         for r in range(3):
-            start[c, r] = lam[c, r] - start[c, r]
-            gc[c, r] = lam[c, r] - start[c, r]  # the start
+            gc[c, r] = start[c, r]
+            start[c, r] = lam[c, r] - gc[c, r]
     alpha, block = boundary_step(n, gc, start, 1.0, mode, mu, stuck)
     alpha -= 1.0  # relative to the iterate
     if block < 0:
@@ -385,7 +401,7 @@ def update_modes(n, J, W, lam, bias, mu, ctree, trees, u, mode, sdir, one_closin
         elif mode[c] == 2:
             U = local_velocity(c, J, u, bias, trees, ctree[c, 0], ctree[c, 1])
             ut = math.sqrt(U[1] * U[1] + U[2] * U[2])
-            if U[1] * sdir[c, 0] + U[2] * sdir[c, 1] <= 0.0:  # the slip stopped or reversed
+            if U[1] * sdir[c, 0] + U[2] * sdir[c, 1] <= 0.0 or not ut > 0.0:  # the slip stopped or reversed
                 mode[c], changed = 1, True
             else:  # the Newton update: linearise about the new slip
                 if (U[1] / ut - sdir[c, 0]) ** 2 + (U[2] / ut - sdir[c, 1]) ** 2 > 1e-24:
@@ -409,9 +425,7 @@ def closes(c, J, W, lam, bias, mu, ctree, trees, u, mode, sdir):
     """A free contact that closes takes the mode of its local problem (its impulse left at zero):
     a contact that lands slipping slides along its slip, where holding it would ask the others for
     a motion they cannot give."""
-    local_step(c, J, W, lam, bias, mu, ctree, trees, u, mode, sdir)
-    if mode[c] == 0:
-        mode[c] = 1
+    local_step(c, J, W, lam, bias, mu, ctree, trees, u, mode, sdir)  # U_n < 0 at zero impulse: not take-off
 
 
 @jit
@@ -419,8 +433,9 @@ def polished(n, J, Y, W, M, lam, bias, mu, ctree, trees, ufree, u, h, tol, slip,
     """The active-set method on the contact modes (Gauss-Seidel is slow on stacks and on contacts
     coupled through a heavy arm, and lets redundant contacts' tangential impulses circulate): from
     the modes in `mode` and `sdir` (probed at the warm start, or left by the last Gauss-Seidel
-    sweep), up to MODE_PASSES passes of mode_solve and update_modes,
-    each projected onto the cones and scored by the NCP residual. Keeps the best iterate (the
+    sweep), up to MODE_PASSES passes of mode_solve and, unless its active-set step changed a mode,
+    update_modes (one closing contact per pass once a step was blocked), each projected onto the
+    cones and scored by the NCP residual. Keeps the best iterate (the
     current one when no pass improves on it), u consistent with it; returns its residual."""
     best, mode, sdir = work[4], work[5], work[6]
     for c in range(n):
