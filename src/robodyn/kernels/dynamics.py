@@ -96,7 +96,8 @@ def finite_row(x):
     return True
 
 
-@jit
+# an explicit signature: called with constant widths, numba would compile one copy per constant
+@jit_signature(types.Tuple((types.Array(F8, 2, "C"), ARRAY, ARRAY, ARRAY))(types.Array(I8, 1, "C"), I8, ARRAY, I8))
 def sample_workspace(mi, width, q, extra):
     """One allocation for a single-sample call: a (nb, width) workspace, `extra` more floats,
     and cos, sin of q."""
