@@ -39,6 +39,14 @@ def polish_work(nv: int, cap: int):
 
 
 @jit_inline
+def slide_against(c, l1, l2, mode, sdir):
+    """Contact c slides against its tangential impulse (l1, l2) (nonzero), tangent stiffness unknown."""
+    lt = math.sqrt(l1 * l1 + l2 * l2)
+    mode[c] = 2
+    sdir[c, 0], sdir[c, 1], sdir[c, 2] = -l1 / lt, -l2 / lt, -1.0
+
+
+@jit_inline
 def local_step(c, J, W, lam, bias, mu, ctree, trees, u, mode, sdir):
     """Contact c's exact local Coulomb solution with the others held: (lambda_n, lambda_1, lambda_2);
     its mode goes to mode[c] (0 free, 1 stick, 2 slide with the slip direction d = -lambda_t /
@@ -52,9 +60,8 @@ def local_step(c, J, W, lam, bias, mu, ctree, trees, u, mode, sdir):
     m0, m1, m2, local = local_coulomb(w[0], w[1], w[2], w[3], w[4], w[5], rn, r1, r2, mu[c])
     mode[c] = 0 if local == LOCAL_TAKEOFF else (1 if local == LOCAL_STICK else 2)
     if mode[c] == 2:
-        lt = math.sqrt(m1 * m1 + m2 * m2)
-        if lt > 0.0:
-            sdir[c, 0], sdir[c, 1], sdir[c, 2] = -m1 / lt, -m2 / lt, -1.0
+        if m1 * m1 + m2 * m2 > 0.0:
+            slide_against(c, m1, m2, mode, sdir)
         else:
             mode[c] = 1
     return m0, m1, m2
@@ -240,12 +247,10 @@ def leaves_cone(c, lam, mode, sdir):
     vanished (or it was sliding; a contact stuck at the apex goes free whatever its step's
     direction), else it slides against its tangential impulse."""
     l1, l2 = lam[c, 1], lam[c, 2]
-    lt = math.sqrt(l1 * l1 + l2 * l2)
-    if mode[c] == 2 or lam[c, 0] <= 0.0 or not lt > 0.0:
+    if mode[c] == 2 or lam[c, 0] <= 0.0 or not l1 * l1 + l2 * l2 > 0.0:
         mode[c] = 0
     else:
-        mode[c] = 2
-        sdir[c, 0], sdir[c, 1], sdir[c, 2] = -l1 / lt, -l2 / lt, -1.0
+        slide_against(c, l1, l2, mode, sdir)
 
 
 @jit
@@ -395,9 +400,8 @@ def update_modes(n, J, W, lam, bias, mu, ctree, trees, u, mode, sdir, one_closin
         if mode[c] != 0 and ln < 0.0:
             mode[c], changed = 0, True
         elif mode[c] == 1 and math.sqrt(l1 * l1 + l2 * l2) > mu[c] * ln * (1.0 + 1e-12):
-            lt = math.sqrt(l1 * l1 + l2 * l2)
-            mode[c], changed = 2, True
-            sdir[c, 0], sdir[c, 1], sdir[c, 2] = -l1 / lt, -l2 / lt, -1.0
+            slide_against(c, l1, l2, mode, sdir)
+            changed = True
         elif mode[c] == 2:
             U = local_velocity(c, J, u, bias, trees, ctree[c, 0], ctree[c, 1])
             ut = math.sqrt(U[1] * U[1] + U[2] * U[2])
