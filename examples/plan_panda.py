@@ -20,8 +20,7 @@ def main(knots: int = 21, method: str = "hermite-simpson", out: str | None = Non
     if verbose:
         print(ex.summary())
     if out:
-        ex.plan.save(f"{out}/plan.npz")
-        ex.plan.plot(out)
+        ex.save(out)
     return ex
 
 

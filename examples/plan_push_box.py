@@ -23,8 +23,7 @@ def main(knots: int = 21, out: str | None = None, verbose: bool = True) -> Examp
     if verbose:
         print(ex.summary())
     if out:
-        ex.plan.save(f"{out}/plan.npz")
-        ex.plan.plot(out)
+        ex.save(out)
     return ex
 
 

@@ -43,8 +43,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
             raise
         ex, failed = Example(args.example, None, e.plan, notes=[f"FAILED: {e}"]), e
     with staged_output(args.out, OUTPUTS) as stage:
-        files = [ex.plan.save(stage / ("failed-plan.npz" if failed else "plan.npz"))]
-        files += ex.plan.plot(stage)
+        files = ex.save(stage, "failed-plan.npz" if failed else "plan.npz")
         (stage / "report.md").write_text(ex.report(), encoding="utf-8")
         names = [f.name for f in files] + ["report.md"]
     print(ex.summary())

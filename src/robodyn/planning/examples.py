@@ -15,8 +15,10 @@ arm-push: a two-link arm (10 N m joints) pushes the same box 0.3 m with its tip 
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -48,6 +50,10 @@ class Example:
                          f"{r.final_v_error:.3g} of the plan (max over knots {r.max_q_error:.3g})")
         lines += [f"  {n}" for n in self.notes]
         return "\n".join(lines)
+
+    def save(self, out_dir: str | os.PathLike, plan_name: str = "plan.npz") -> list[Path]:
+        """The plan as out_dir/plan_name and its plots (Plan.plot) in out_dir; the files written."""
+        return [self.plan.save(Path(out_dir) / plan_name)] + self.plan.plot(out_dir)
 
     def report(self) -> str:
         """A short markdown report."""
