@@ -32,6 +32,7 @@ def solved(P, tol=1e-10, maxit=200):
     lam, u, res = np.zeros((4, 3)), np.zeros(6), np.zeros(NRES)
     r = solve_ncp(4, P["J"], P["Y"], P["W"], P["M"], lam, P["bias"], P["mu"], P["ctree"], P["trees"], P["ufree"],
                   u, 1e-3, tol, maxit, res, polish_work(6, 4))
+    u = P["ufree"] + np.linalg.solve(P["M"], np.einsum("crv,cr->v", P["J"], lam))  # from the impulses, not the solver's u
     U = np.einsum("crv,v->cr", P["J"], u)
     U[:, 0] += P["bias"][:, 0]
     return r, lam, U, res[R_ITER]
