@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV   ?= .venv
 BIN     = $(VENV)/bin
 
-.PHONY: demo test bench clean
+.PHONY: demo test bench clean chromium
 
 $(BIN)/activate:
 	$(PYTHON) -m venv $(VENV)
@@ -24,7 +24,12 @@ $(VENV)/.bench-installed: pyproject.toml | $(BIN)/activate
 demo: $(VENV)/.demo-installed
 	$(BIN)/robodyn demo
 
-test: $(VENV)/.test-installed
+# Debian's chromium for the viewer's browser tests: started in the background before the pip install
+# (root and apt-get only; elsewhere the browser tests are skipped); tests/test_viewer.py waits for it.
+chromium:
+	@sh tools/chromium.sh start
+
+test: chromium $(VENV)/.test-installed
 	$(BIN)/python -m pytest -q
 
 bench: $(VENV)/.bench-installed

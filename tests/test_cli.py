@@ -31,6 +31,10 @@ def test_demo_runs(capsys, tmp_path):
     assert cli.main(["demo", "-o", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "end-effector" in out and "Jacobian" in out
+    # one 3-D replay per section that simulates: control, contact, identification, calibration
+    replays = sorted(p.relative_to(tmp_path).as_posix() for p in tmp_path.rglob("*.html"))
+    assert replays == ["calibration/calibration.html", "contact/push.html", "control/replay.html",
+                       "identify/excitation.html"], replays
 
 
 def robodyn_ur5_path():

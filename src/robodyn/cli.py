@@ -238,6 +238,19 @@ def cmd_identify(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_animate(args: argparse.Namespace) -> int:
+    from .simulation import Trajectory
+    from .viewer import animate
+
+    model = _load(args.model)
+    traj = Trajectory.load(args.trajectory)
+    ee = None if args.end_effector == "none" else args.end_effector
+    out = animate(model, traj, args.out, fps=args.fps, max_bytes=args.max_mb * 1e6, end_effector_frame=ee,
+                  mesh_dirs=args.mesh_dir, title=args.title)
+    print(f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB): open it in a browser, no server needed")
+    return 0
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     from .demo import run_demo
 
@@ -328,6 +341,18 @@ def build_parser() -> argparse.ArgumentParser:
     _loader_arguments(p)
     p.add_argument("-o", "--out", default="out/identify")
     p.set_defaults(func=cmd_identify)
+    p = sub.add_parser("animate", help="write a self-contained HTML replay of a saved trajectory")
+    p.add_argument("trajectory", help="trajectory file written by simulate (.npz keeps the contacts, or .csv)")
+    p.add_argument("--model", required=True, help="the simulated robot or scene: built-in name, URDF or MJCF file")
+    p.add_argument("-o", "--out", default="run.html", help="the .html file to write (default run.html)")
+    p.add_argument("--fps", type=_positive, default=30.0, help="frames per second of simulated time (default 30)")
+    p.add_argument("--max-mb", type=_positive, default=20.0, help="file-size budget in MB (default 20): a long "
+                   "run is shown at a lower frame rate to stay within it")
+    p.add_argument("--end-effector", default="auto", help="frame or body whose path is drawn, 'auto' or 'none'")
+    p.add_argument("--mesh-dir", action="append", default=[], help="a directory to look for mesh files in "
+                   "(package:// roots); may be repeated")
+    p.add_argument("--title", default=None, help="page title")
+    p.set_defaults(func=cmd_animate)
     from .calibration.cli import register as register_calibration
 
     register_calibration(sub)  # calibration-poses, calibrate

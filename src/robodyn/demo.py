@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +14,7 @@ from .dynamics import coriolis_matrix, forward_dynamics, gravity_torques, invers
 from .identification.demo import run_identification_demo
 from .kinematics import frame_jacobian, frame_pose
 from .robots import load
+from .viewer import ViewerWarning, animate
 
 
 def section(title: str) -> None:
@@ -46,6 +48,11 @@ def run_demo(out_dir: str = "out/demo") -> int:
     print(study.summary())
     files = study.write_plots(Path(out_dir) / "control")
     print(f"plots: {len(files)} PNG files in {Path(out_dir) / 'control'}")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ViewerWarning)  # the built-in Panda ships no meshes: capsules
+        replay = animate(model, study.row("computed-torque", "none").trajectory, Path(out_dir) / "control" / "replay.html",
+                         title="computed torque on the Panda")
+    print(f"3-D replay of the computed-torque run (open it in a browser; every simulating section writes one): {replay}")
 
     section("contact: soft contact against analytic cases, the Panda pushing a box")
     print(run_contact_demo(str(Path(out_dir) / "contact")))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import replace
 from pathlib import Path
 
@@ -32,12 +33,22 @@ def run_calibration_demo(out_dir: str = "out/demo/calibration", seed: int = 2024
     report = compare_to_truth(result, sim.truth, held_out)
     out.append(report.summary())
     files = result.write(Path(out_dir), report)
+    files.append(_view(result, Path(out_dir) / "calibration.html"))
     reread = load(str(Path(out_dir) / "model.urdf"))
     urdf_err = _urdf_error(reread, result, sim, held_out)
     out.append(f"model.urdf read back: RMS position error against the true robot {1e3 * urdf_err:.4f} mm "
                "(the calibrated kinematics survive the URDF)")
     out.append("wrote " + ", ".join(str(f) for f in files))
     return "\n\n".join(out)
+
+
+def _view(result, path: Path) -> Path:
+    """The 3-D view of the measured points against the nominal and calibrated predictions."""
+    from ..viewer import ViewerWarning, calibration_view
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ViewerWarning)  # the built-in Panda ships no meshes: capsules
+        return calibration_view(result, path)
 
 
 def _urdf_error(reread, result, sim, Q) -> float:

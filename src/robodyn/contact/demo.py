@@ -56,4 +56,10 @@ def run_contact_demo(out_dir: str) -> str:
                  f"arm RMS tracking error {1e3 * np.sqrt(np.mean(push.rms_error()[:7] ** 2)):.2f} mrad")
     files = push.plot(Path(out_dir))
     lines.append(f"plots: {len(files)} PNG files in {out_dir} (contact_forces.png, penetration.png, ...)")
+    from ..viewer import ViewerWarning, animate
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ViewerWarning)
+        replay = animate(scene, push, Path(out_dir) / "push.html")
+    lines.append(f"3-D replay with contact forces and friction cones: {replay} (open it in a browser)")
     return "\n".join(lines)

@@ -72,6 +72,12 @@ def run_identification_demo(model: Model, out_dir, seed: int = 0) -> str:
                  "(1 % torque noise, 20-bit encoders, 0.01 rad/s velocity noise); physically consistent: "
                  + ("yes" if run.result.standard is not None else "no"))
     lines.append(run.validation.summary())
+    from ..viewer import ViewerWarning, animate
+
+    with warnings.catch_warnings():  # into the folder identify wrote (a later run replaces it whole)
+        warnings.simplefilter("ignore", ViewerWarning)  # the built-in Panda ships no meshes: capsules
+        replay = animate(plant, traj, Path(out_dir) / "identify" / "excitation.html", title="identification: the excitation")
+    lines.append(f"3-D replay of the excitation run: {replay}")
     identified = run.result.identified_model()
     q0 = model.home_configuration()
     ref = study_reference(model, q0)

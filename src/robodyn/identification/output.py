@@ -26,8 +26,9 @@ from pathlib import Path
 
 from ..errors import RobodynError
 
-#: the names identify and calibrate write (patterns); an existing folder with others is not replaced
-OUTPUTS = ("parameters.json", "report.md", "model.urdf", "calibration.json", "*.png")
+#: the names identify and calibrate write (patterns; *.html: the demo's 3-D views); an existing folder with
+#: others is not replaced
+OUTPUTS = ("parameters.json", "report.md", "model.urdf", "calibration.json", "*.png", "*.html")
 
 
 class OutputError(RobodynError, OSError):

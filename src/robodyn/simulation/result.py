@@ -217,6 +217,25 @@ class Trajectory:
             out[ok, 2] = out[ok, 0] + out[ok, 1]
         return out
 
+    def animate(self, path: str | os.PathLike, model=None, **options) -> Path:
+        """Write a self-contained HTML replay of the run (see robodyn.viewer.animate for `options`:
+        fps, max_bytes, end_effector_frame, mesh_dirs, ...). `model` is the simulated one; by default
+        the built-in robot or scene named in meta["model"]."""
+        from ..viewer import animate
+
+        if model is None:
+            from ..robots import load
+
+            name = self.meta.get("model")
+            try:
+                model = load(name) if name else None
+            except DataError:
+                model = None
+            if model is None:
+                raise DataError(f"Trajectory.animate: the run's model {name!r} is not a built-in robot or scene; "
+                                "pass it: traj.animate(path, model)")
+        return animate(model, self, path, **options)
+
     def rms_error(self) -> Array:
         """RMS tracking error per joint over the samples with a reference (NaN without one)."""
         e = self._tracked()
