@@ -137,3 +137,15 @@ def test_info_loader_flags_for_mimic_joints_and_inertias(capsys):
     assert cli.main(["info", path, "--mimic", "independent", "--no-inertia-check"]) == 0
     assert "nq = 10" in capsys.readouterr().out
     assert cli.main(["info", "puma560", "--mimic", "fixed", "--no-inertia-check"]) == 0  # no URDF: nothing to do
+
+
+def test_commands_run_with_one_blas_thread_unless_the_caller_chose(monkeypatch):
+    from threadpoolctl import threadpool_info
+
+    for var in cli.BLAS_THREAD_VARIABLES:
+        monkeypatch.delenv(var, raising=False)
+    with cli._blas_threads():
+        assert {i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"} == {1}
+    monkeypatch.setenv("OMP_NUM_THREADS", "2")
+    with cli._blas_threads() as limits:
+        assert limits is None  # the caller's choice stands: nothing is changed

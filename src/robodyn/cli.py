@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import sys
 from collections.abc import Callable
 
@@ -368,6 +370,23 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: environment variables by which a caller chooses the BLAS threads (then the command leaves them alone)
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def _blas_threads():
+    """One BLAS thread for the command, unless the caller set one of BLAS_THREAD_VARIABLES. The
+    commands' LAPACK calls are small (SVDs and QRs of regressors and Jacobians, a few hundred rows):
+    on a 2-core host shared with other work, two OpenBLAS threads made a 420 x 70 SVD 200x slower
+    (223 ms against 1.1 ms, measured), and the identification part of `robodyn demo`
+    10x slower (74 s against 7 s)."""
+    if any(os.environ.get(v) for v in BLAS_THREAD_VARIABLES):
+        return contextlib.nullcontext()
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1, user_api="blas")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit status (2 for a robodyn error, 130 for Ctrl-C)."""
     command = "robodyn"
@@ -375,7 +394,8 @@ def main(argv: list[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
         command = f"robodyn {args.command}"
         np.set_printoptions(precision=4, suppress=True, linewidth=120)
-        return args.func(args)
+        with _blas_threads():
+            return args.func(args)
     except RobodynError as e:
         print(f"{command}: error: {e}", file=sys.stderr)
         return 2
