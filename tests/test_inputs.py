@@ -95,13 +95,14 @@ def test_single_sample_kernels_are_compiled_for_one_signature_only():
     public functions fall back to converting) instead of compiling again."""
     import subprocess
     import sys
-    check = "import robodyn.kernels.dynamics as k; assert not {'rnea_one', 'crba_one', 'aba_one'} & set(vars(k))"
+    check = ("from robodyn.kernels import aba, crba, rnea; "
+             "assert not {'rnea_one', 'crba_one', 'aba_one'} & (set(vars(rnea)) | set(vars(crba)) | set(vars(aba)))")
     subprocess.run([sys.executable, "-c", "import robodyn; " + check], check=True)
-    from robodyn.kernels import dynamics as kernels
+    from robodyn.kernels import rnea as kernels
     with pytest.raises(AttributeError, match="no attribute 'rnea_two'"):
         _ = kernels.rnea_two
     robodyn.inverse_dynamics(PANDA, Q, V, V)
-    mf, mi = PANDA._buffers
+    mf, mi = PANDA.packed.mf, PANDA.packed.mi
     with pytest.raises(TypeError):
         kernels.rnea_one(mf, mi, Q.astype(np.float32), V, V, 0, np.empty(7))
     assert len(kernels.rnea_one.signatures) == 1

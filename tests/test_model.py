@@ -147,3 +147,57 @@ def test_singular_bodies_are_those_whose_joint_moves_no_inertia():
     empty = robodyn.Model.from_dh(rows)
     assert list(empty.singular_bodies()) == ["link1", "link2", "link3"]
     assert "it and the bodies it carries have no inertia" in empty.singular_bodies()["link1"]
+
+
+# ------------------------------------------------------------------ the packed model
+def test_offsets_number_the_declared_fields_in_order():
+    from robodyn.model.layout import offsets
+
+    assert offsets(a=3, b=1) == (0, 3, 4)
+    assert offsets(a=3, b=1, align=8) == (0, 3, 8)
+    assert offsets(R=9, p=3, v=6, align=4) == (0, 9, 12, 20)
+
+
+@pytest.mark.parametrize("name", ["panda", "puma560", "floating"])
+def test_the_packed_model_holds_each_field_at_its_named_offset(name):
+    """PackedModel's contract: the buffers hold the model's values where the layout's names say,
+    the kernels' accessors read them there, and inertial parameters are mapped into kernel frames."""
+    from robodyn.kernels import spatial as k
+    from robodyn.model import layout as L
+
+    model = robodyn.load("panda", floating_base=True) if name == "floating" else robodyn.load(name)
+    packed = model.packed
+    assert (packed.nb, packed.nq, packed.nv) == (model.nbodies, model.nq, model.nv)
+    np.testing.assert_array_equal(packed.mf[L.MF_GRAVITY:L.MF_GRAVITY + 3], model.gravity)
+    ints = packed.body_ints()
+    for field, values in ((L.I_PARENT, model.parents), (L.I_CODE, model.joint_codes), (L.I_IQ, model.q_index),
+                          (L.I_NQ, model.joint_nq), (L.I_IV, model.v_index), (L.I_NV, model.joint_nv)):
+        np.testing.assert_array_equal(ints[:, field], values)
+        assert [k.body_int(packed.mi, i, field) for i in range(model.nbodies)] == list(values)
+    for i in range(model.nbodies):
+        assert k.dofs_of(packed.mi, i) == (model.v_index[i], model.v_index[i] + model.joint_nv[i])
+        assert packed.mf[k.body_slot(i, L.F_PRISMATIC)] == (model.joint_types[i] == "prismatic")
+        U = packed.user_transforms[i]
+        np.testing.assert_allclose(packed.mf[k.body_slot(i, L.F_PHI):k.body_slot(i, L.F_PHI) + 10],
+                                   transform_parameters(model.inertial[i], U[:3, :3], U[:3, 3]), atol=1e-15)
+    for field, values in ((L.F_ARMATURE, model.armature), (L.F_VISCOUS, model.viscous), (L.F_COULOMB, model.coulomb)):
+        np.testing.assert_array_equal(packed.dof_floats()[:, field], values)
+        assert [packed.mf[k.dof_slot(packed.mi, d, field)] for d in range(model.nv)] == list(values)
+    assert packed.identity_frames == (name != "puma560")  # a DH model's body frames are not its joint frames
+    assert (packed.fast_path is None) == (name == "floating")
+    assert not packed.user_transforms.flags.writeable
+    # what kernels read is C-contiguous, so that each kernel compiles once for every model
+    assert all(a.flags.c_contiguous for a in (packed.mf, packed.mi, packed.parameter_maps, packed.frame_placements))
+
+
+def test_a_packed_model_with_other_floats_shares_the_kinematics():
+    from robodyn.model.layout import F_PHI
+
+    model = robodyn.load("panda")
+    mf = model.packed.mf.copy()
+    model.packed.body_floats(mf)[:, F_PHI:F_PHI + 10] = 0.0  # no inertia: no single-sample fast path
+    other = model.packed.with_floats(mf)
+    assert other.mi is model.packed.mi and other.frame_placements is model.packed.frame_placements
+    assert other.mf is mf and other.fast_path is None and model.packed.fast_path is not None
+    with pytest.raises(ValueError, match="float buffer of shape"):
+        model.packed.with_floats(mf[:-1].copy())

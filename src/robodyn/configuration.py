@@ -33,7 +33,7 @@ def integrate(model: Model, q: ArrayLike, v: ArrayLike, dt: float = 1.0) -> Arra
 
     (Q, V), single = checked_states(model, q=q, v=v)
     out = np.empty_like(Q)
-    _k.integrate_batch(model._buffers[1], np.ascontiguousarray(Q), np.ascontiguousarray(V), float(dt), out)
+    _k.integrate_batch(model.packed.mi, np.ascontiguousarray(Q), np.ascontiguousarray(V), float(dt), out)
     return out[0] if single else out
 
 

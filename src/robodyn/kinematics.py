@@ -64,8 +64,8 @@ def forward_kinematics(model: Model, q: ArrayLike) -> Poses:
     """World poses of all bodies and frames at configuration(s) q."""
     Q, single = _configurations(model, q)
     n = Q.shape[0]
-    mf, mi = model._buffers
-    fb, fT = model._frame_buffers  # the model's frames, then the body frames
+    mf, mi = model.packed.mf, model.packed.mi
+    fb, fT = model.packed.frame_bodies, model.packed.frame_placements  # the model's frames, then the body frames
     out = np.empty((n, fb.shape[0], 4, 4))
     _parallel.split_run(n, lambda s, e: _k.frame_poses(mf, mi, fb, fT, Q[s:e], out[s:e]))
     frames, bodies = out[:, : model.nframes], out[:, model.nframes :]
@@ -76,8 +76,7 @@ def forward_kinematics(model: Model, q: ArrayLike) -> Poses:
 
 def _frame(model: Model, frame: str | int) -> tuple[int, Array]:
     k = model.frame_id(frame)
-    fb, fT = model._frame_buffers
-    return int(fb[k]), np.ascontiguousarray(fT[k])
+    return int(model.packed.frame_bodies[k]), np.ascontiguousarray(model.packed.frame_placements[k])
 
 
 def frame_pose(model: Model, q: ArrayLike, frame: str | int) -> Array:
@@ -86,7 +85,7 @@ def frame_pose(model: Model, q: ArrayLike, frame: str | int) -> Array:
     body, fT = _frame(model, frame)
     n = Q.shape[0]
     out = np.empty((n, 1, 4, 4))
-    mf, mi = model._buffers
+    mf, mi = model.packed.mf, model.packed.mi
     fb = np.array([body], dtype=np.int64)
     fT2 = fT.reshape(1, 12)
     _parallel.split_run(n, lambda s, e: _k.frame_poses(mf, mi, fb, fT2, Q[s:e], out[s:e]))
@@ -100,7 +99,7 @@ def frame_jacobian(model: Model, q: ArrayLike, frame: str | int, reference: str 
     ref = _reference(reference)
     n = Q.shape[0]
     J = np.empty((n, 6, model.nv))
-    mf, mi = model._buffers
+    mf, mi = model.packed.mf, model.packed.mi
     _parallel.split_run(n, lambda s, e: _k.frame_jacobian(mf, mi, Q[s:e], body, fT, ref, J[s:e]))
     return J[0] if single else J
 
@@ -112,7 +111,7 @@ def _frame_motion(model: Model, q: ArrayLike, v: ArrayLike, a: ArrayLike, frame:
     ref = _reference(reference)
     n = Q.shape[0]
     vel, acc = np.empty((n, 6)), np.empty((n, 6))
-    mf, mi = model._buffers
+    mf, mi = model.packed.mf, model.packed.mi
     _parallel.split_run(n, lambda s, e: _k.frame_motion(mf, mi, Q[s:e], V[s:e], A[s:e], body, fT, ref,
                                                         classical, vel[s:e], acc[s:e]))
     return (vel[0], acc[0]) if single else (vel, acc)

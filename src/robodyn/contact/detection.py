@@ -41,7 +41,7 @@ def detect_contacts(model: Model, q: ArrayLike | None = None, margin: float = 0.
     scene, ids = pack_scene(model, law)
     ng = len(ids)
     work = contact_work(model.nbodies, ng, max(4 * ng, 4), max(4 * ng, 4))
-    mf, mi = model._buffers
+    mf, mi = model.packed.mf, model.packed.mi
     cq, sq = np.empty(model.nq), np.empty(model.nq)
     while ng and st.detect_once(mf, mi, scene, Q[0], np.zeros(model.nv), work.kin, work.broad, work.found, cq,
                                 sq) == st.STATUS_CAPACITY:

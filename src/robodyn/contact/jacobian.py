@@ -21,10 +21,10 @@ def point_jacobian(model: Model, q: ArrayLike, body: int, point: ArrayLike) -> A
         return np.zeros((3, model.nv))
     T = np.eye(4)
     T[:3, 3] = point
-    T = model._user_transforms[body] @ T
+    T = model.packed.user_transforms[body] @ T
     fT = np.concatenate([T[:3, :3].ravel(), T[:3, 3]])
     J = np.empty((1, 6, model.nv))
-    mf, mi = model._buffers
+    mf, mi = model.packed.mf, model.packed.mi
     _kin.frame_jacobian(mf, mi, Q[:1], int(body), fT, _kin.REFERENCE_ALIGNED, J)
     return J[0, :3]
 

@@ -17,9 +17,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..kernels.spatial import jit
+from ..kernels.spatial import body_int, jit
 from ..model.joints import FREE
-from ..model.layout import BI, HI, I_CODE, I_IQ, I_IV, I_NV
+from ..model.layout import I_CODE, I_IQ, I_IV, I_NV, MI_NB
 from .trees import contact_rows
 
 
@@ -27,12 +27,10 @@ def limited_dofs(model) -> int:
     """How many joint-limit rows a model can need at once (one per 1-DoF joint with a finite limit)."""
     lower, upper = np.asarray(model.lower), np.asarray(model.upper)
     count = 0
-    mf, mi = model._buffers
-    for i in range(int(mi[0])):
-        b = HI + BI * i
-        if int(mi[b + I_CODE]) == FREE or int(mi[b + I_NV]) != 1:
+    for b in model.packed.body_ints():
+        if int(b[I_CODE]) == FREE or int(b[I_NV]) != 1:
             continue
-        iq = int(mi[b + I_IQ])
+        iq = int(b[I_IQ])
         count += int(np.isfinite(lower[iq]) or np.isfinite(upper[iq]))
     return count
 
@@ -54,11 +52,10 @@ def limit_rows(mi, lower, upper, q, v, h, beta, margin, Minv, trees, body_tree, 
     side (+ lower, - upper). Returns the number of rows; stops at the buffers' capacity."""
     count = 0
     cap = J.shape[0]
-    for i in range(mi[0]):
-        b = HI + BI * i
-        if mi[b + I_CODE] == FREE or mi[b + I_NV] != 1:
+    for i in range(mi[MI_NB]):
+        if body_int(mi, i, I_CODE) == FREE or body_int(mi, i, I_NV) != 1:
             continue
-        iq, iv = mi[b + I_IQ], mi[b + I_IV]
+        iq, iv = body_int(mi, i, I_IQ), body_int(mi, i, I_IV)
         for side in range(2):
             if side == 0:
                 gap, sign, bound = q[iq] - lower[iq], 1.0, lower[iq]
@@ -103,11 +100,10 @@ def limits_out(n, count, lam, limit_dof, limit_lam):
 @jit
 def near_limit(mi, lower, upper, q, v, h, margin):
     """Whether some 1-DoF joint needs a limit row (see limit_rows)."""
-    for i in range(mi[0]):
-        b = HI + BI * i
-        if mi[b + I_CODE] == FREE or mi[b + I_NV] != 1:
+    for i in range(mi[MI_NB]):
+        if body_int(mi, i, I_CODE) == FREE or body_int(mi, i, I_NV) != 1:
             continue
-        iq, iv = mi[b + I_IQ], mi[b + I_IV]
+        iq, iv = body_int(mi, i, I_IQ), body_int(mi, i, I_IV)
         if needs_row(q[iq] - lower[iq], v[iv], h, margin) or needs_row(upper[iq] - q[iq], -v[iv], h, margin):
             return True
     return False

@@ -67,10 +67,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import DataError
-from ..kernels.dynamics import crba
-from ..kernels.spatial import add, cross, dot, jit, jit_inline, scale, store3, vec3
+from ..kernels.crba import crba
+from ..kernels.spatial import add, body_int, cross, dofs_of, dot, jit, jit_inline, mat3, scale, store3, vec3, world_axis
 from ..model.joints import FREE
-from ..model.layout import BI, HI, I_CODE, I_IV, I_NV, I_PARENT
+from ..model.layout import I_CODE, I_IV, I_NV, I_PARENT, MI_NB
 from . import collision as col
 from . import stage as st
 from .coulomb import R_ITER, R_NCON, R_NCP, R_PAINLEVE, R_PENETRATION
@@ -94,7 +94,8 @@ NP = 8
 NRES = R_STATUS + 1
 STATUS_OK, STATUS_NONFINITE = -1, 1
 
-RigidWork = namedtuple("RigidWork", "params M Minv wd trees body_tree J Y W lam bias mu ctree u ufree res polish lcp relaxed limits")
+RigidWork = namedtuple("RigidWork", "params M Minv wd trees body_tree J Y W lam bias mu ctree u ufree res polish lcp relaxed limits "
+                                    "mass_state")
 RigidWork.__doc__ = ("Rigid contact buffers: parameters, mass matrix and its inverse per tree (nv, nv), world motion subspaces "
                      "(nv, 6), tree DoF ranges (ntrees, 2) and each body's tree; per contact Jacobian and M^-1 J^T "
                      "(cap, 3, nv), Delassus block (cap, 6: nn n1 n2 11 12 22), impulse (cap, 3), bias and the "
@@ -102,7 +103,9 @@ RigidWork.__doc__ = ("Rigid contact buffers: parameters, mass matrix and its inv
                      "the direct solve's buffers (G, rhs, rows, columns, backup impulses, modes, slip directions); "
                      "the polyhedral solvers' (edge table (k, 4), Lemke's tableau and basis, backup impulses: "
                      "robodyn.contact.lcp.lcp_work); the relaxed solver's active-set buffers "
-                     "(robodyn.contact.relaxed.relaxed_work).")
+                     "(robodyn.contact.relaxed.relaxed_work); the joint-limit rows' buffers; mass_state "
+                     "[constant, known] (int64, 2): every tree is one free body, whose M in body coordinates is "
+                     "constant, and M, Minv already hold it.")
 
 
 class ContactSolverWarning(UserWarning):
@@ -203,26 +206,35 @@ class RigidContact:
 def model_trees(model) -> tuple[np.ndarray, np.ndarray]:
     """((ntrees, 2) DoF ranges [lo, hi) of the root subtrees, (nb,) each kernel body's tree). When a
     subtree's DoFs are not contiguous, one tree spans all DoFs (M is then factorised whole)."""
-    mf, mi = model._buffers
-    nb = int(mi[0])
+    ints = model.packed.body_ints()
+    nb = len(ints)
     tree = np.full(max(nb, 1), -1, dtype=np.int64)
     ranges = []
     for i in range(nb):
-        b = HI + BI * i
-        parent = int(mi[b + I_PARENT])
+        b = ints[i]
+        parent = int(b[I_PARENT])
         if parent < 0:
             tree[i] = len(ranges)
-            ranges.append([int(mi[b + I_IV]), int(mi[b + I_IV]) + int(mi[b + I_NV])])
+            ranges.append([int(b[I_IV]), int(b[I_IV]) + int(b[I_NV])])
         else:
             tree[i] = tree[parent]
-            lo, hi = int(mi[b + I_IV]), int(mi[b + I_IV]) + int(mi[b + I_NV])
+            lo, hi = int(b[I_IV]), int(b[I_IV]) + int(b[I_NV])
             r = ranges[tree[i]]
-            if mi[b + I_NV] and lo != r[1]:
+            if b[I_NV] and lo != r[1]:
                 return np.array([[0, model.nv]], dtype=np.int64), np.zeros(max(nb, 1), dtype=np.int64)
             r[1] = max(r[1], hi)
     if not ranges:
         ranges = [[0, 0]]
     return np.array(ranges, dtype=np.int64), tree
+
+
+def constant_mass(model, trees: np.ndarray) -> bool:
+    """Whether every tree is a single free body: its mass matrix in body coordinates (the free
+    joint's velocity convention) is then the body's constant spatial inertia, and so is M."""
+    ints = model.packed.body_ints()
+    if len(ints) == 0 or trees.shape[0] != len(ints):
+        return False
+    return all(int(b[I_PARENT]) < 0 and int(b[I_CODE]) == FREE for b in ints)
 
 
 def limit_work(nv: int):
@@ -240,7 +252,8 @@ def rigid_work(model, contact: RigidContact | None, capacity: int) -> RigidWork:
     return RigidWork(params, e((nv, nv)), e((nv, nv)), e((max(nv, 1), 6)), trees, body_tree, e((cap, 3, nv)), e((cap, 3, nv)),
                      e((cap, 6)), e((cap, 3)), e((cap, 4)), e(cap), np.full((cap, 2), -1, dtype=np.int64), e(nv),
                      e(nv), e(NRES), polish_work(nv, cap), _lcp_buffers(params, cap),
-                     relaxed_work(nv, cap if int(params[P_SOLVER]) == SOLVER_RELAXED else 1), limit_work(nv))
+                     relaxed_work(nv, cap if int(params[P_SOLVER]) == SOLVER_RELAXED else 1), limit_work(nv),
+                     np.array([constant_mass(model, trees), 0], dtype=np.int64))
 
 
 def _lcp_buffers(params: np.ndarray, cap: int):
@@ -258,7 +271,7 @@ def rigid_stub(nv: int, nb: int) -> RigidWork:
                      np.zeros(max(nb, 1), dtype=np.int64), e((1, 3, nv)), e((1, 3, nv)), e((1, 6)), e((1, 3)),
                      e((1, 4)), e(1), np.full((1, 2), -1, dtype=np.int64), e(nv), e(nv), e(NRES),
                      polish_work(nv, 1), _lcp_buffers(e(NP), 1), relaxed_work(nv, 1),
-                     limit_work(nv))
+                     limit_work(nv), np.zeros(2, dtype=np.int64))
 
 
 def regrown(work: RigidWork, capacity: int) -> RigidWork:
@@ -272,19 +285,32 @@ def regrown(work: RigidWork, capacity: int) -> RigidWork:
 # ---------------------------------------------------------------- linear algebra per tree
 # ---------------------------------------------------------------- setting up the contacts
 @jit_inline
+def world_subspaces(mf, mi, pose, wd):
+    """wd (nv, 6): every DoF's motion subspace column in world coordinates (at the world origin),
+    from the bodies' kernel-frame world poses (robodyn.contact.stage.body_states), as crba writes it."""
+    for i in range(mi[MI_NB]):
+        R, p = mat3(pose[i], 0), vec3(pose[i], 9)
+        d0, d1 = dofs_of(mi, i)
+        for d in range(d0, d1):
+            sv, sw = world_axis(mf, mi, i, d - d0, R, p)
+            store3(wd[d], 0, sv)
+            store3(wd[d], 3, sw)
+
+
+@jit_inline
 def jacobian_rows(mi, wd, J, c, body, sign, x, n, t1, t2):
     """Add sign * the rows [n, t1, t2] of the world velocity of point x moving with `body` to J[c]:
     e . (s_v + s_w x x) = e . s_v + (x x e) . s_w for each world motion subspace column (s_v, s_w)."""
     xn, x1, x2 = cross(x, n), cross(x, t1), cross(x, t2)
     j = body
     while j >= 0:
-        b = HI + BI * j
-        for d in range(mi[b + I_IV], mi[b + I_IV] + mi[b + I_NV]):
+        d0, d1 = dofs_of(mi, j)
+        for d in range(d0, d1):
             sv, sw = vec3(wd[d], 0), vec3(wd[d], 3)
             J[c, 0, d] += sign * (dot(n, sv) + dot(xn, sw))
             J[c, 1, d] += sign * (dot(t1, sv) + dot(x1, sw))
             J[c, 2, d] += sign * (dot(t2, sv) + dot(x2, sw))
-        j = mi[b + I_PARENT]
+        j = body_int(mi, j, I_PARENT)
 
 
 @jit
@@ -293,10 +319,9 @@ def free_velocity(mi, v, qdd, h, u):
     step in the frame of its start, as semi_implicit_update moves it)."""
     for j in range(v.shape[0]):
         u[j] = v[j] + h * qdd[j]
-    for i in range(mi[0]):
-        b = HI + BI * i
-        if mi[b + I_CODE] == FREE:
-            iv = mi[b + I_IV]
+    for i in range(mi[MI_NB]):
+        if body_int(mi, i, I_CODE) == FREE:
+            iv = body_int(mi, i, I_IV)
             w, vb = vec3(v, iv + 3), vec3(v, iv)
             c = cross(w, vb)
             for r in range(3):
@@ -390,9 +415,13 @@ def rigid_step(mf, mi, use_armature, h, scene, kin, broad, found, memory, rig, q
             limit_lam[:, :] = 0.0
             nlimit[0] = 0
         return STATUS_OK
-    crba(mf, mi, q, dyn.cq, dyn.sq, use_armature, rig.M, dyn.w, rig.wd)
-    if not invert_trees(rig.M, rig.trees, rig.Minv):
-        return STATUS_NONFINITE
+    if rig.mass_state[1]:  # free bodies only, M known: the world motion subspaces are all that changes
+        world_subspaces(mf, mi, kin.pose, rig.wd)
+    else:
+        crba(mf, mi, q, dyn.cq, dyn.sq, use_armature, rig.M, dyn.w, rig.wd)
+        if not invert_trees(rig.M, rig.trees, rig.Minv):
+            return STATUS_NONFINITE
+        rig.mass_state[1] = rig.mass_state[0]
     res[R_PENETRATION] = setup_contacts(mi, scene.gi, scene.gf, found.contacts, found.cgeom, n, v, h, rig.params,
                                         rig.wd, rig.Minv, rig.trees, rig.body_tree, rig.J, rig.Y, rig.W, rig.lam,
                                         rig.bias, rig.mu, rig.ctree, memory.table, memory.prev_key, memory.prev_slip,

@@ -65,7 +65,7 @@ def pack_scene(model: Model, law: np.ndarray | None, record: bool = True,
     ng = len(ids)
     gi = np.zeros((ng, 2), dtype=np.int64)
     gf = np.zeros((ng, st.GF))
-    U = model._user_transforms
+    U = model.packed.user_transforms
     for r, k in enumerate(ids):
         g = model.geometries[k]
         T = g.placement if g.body < 0 else U[g.body] @ g.placement  # in the body's kernel frame

@@ -33,6 +33,7 @@ import numpy as np
 
 from ..kernels.spatial import (
     add,
+    body_int,
     cross,
     dot,
     jit,
@@ -54,7 +55,7 @@ from ..kernels.spatial import (
 )
 from ..kernels.trig import sincos_block
 from ..model.joints import FREE
-from ..model.layout import BI, HI, I_CODE, I_IV, I_PARENT
+from ..model.layout import I_CODE, I_IV, I_PARENT, MI_NB
 from . import collision as col
 
 # geometry float columns
@@ -77,17 +78,16 @@ MATCH_DISTANCE = 1e-3
 def body_states(mf, mi, q, v, cq, sq, pose, twist):
     """World pose [R (9), p (3)] of every body's kernel frame, and its spatial velocity
     [v at the world origin (3), w (3)] in world coordinates (a point x moves at v + w x x)."""
-    for i in range(mi[0]):
-        b = HI + BI * i
+    for i in range(mi[MI_NB]):
         R, p = joint_transform(mf, mi, i, q, cq, sq)
-        parent = mi[b + I_PARENT]
+        parent = body_int(mi, i, I_PARENT)
         if parent >= 0:
             R, p = pose_in_world(pose, parent, R, p)
             vp, wp = vec3(twist[parent], 0), vec3(twist[parent], 3)
         else:
             vp = wp = (0.0, 0.0, 0.0)
-        iv = mi[b + I_IV]
-        if mi[b + I_CODE] == FREE:
+        iv = body_int(mi, i, I_IV)
+        if body_int(mi, i, I_CODE) == FREE:
             vj, wj = motion_to_parent(R, p, vec3(v, iv), vec3(v, iv + 3))
         else:
             sv, sw = joint_axis(mf, i)

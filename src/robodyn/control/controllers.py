@@ -27,7 +27,7 @@ from .._inputs import per_joint
 from ..dynamics import mass_matrix
 from ..errors import DataError, ModelError
 from ..kernels import simulation as _k
-from ..kernels.dynamics import JOINT_ARMATURE, JOINT_FRICTION
+from ..kernels.common import JOINT_ARMATURE, JOINT_FRICTION
 from ..model.layout import HF, HI
 from ..model.model import Model
 
@@ -79,7 +79,7 @@ class Controller:
             return np.zeros(HF), np.zeros(HI, dtype=np.int64)
         if cmodel.nv != nv:
             raise DataError(f"the controller's model has nv = {cmodel.nv}, the plant nv = {nv}")
-        return cmodel._buffers
+        return cmodel.packed.mf, cmodel.packed.mi
 
     def controlled_dofs(self, plant: Model) -> int:
         """How many of the plant's first coordinates this controller drives: the 1-DoF joints before

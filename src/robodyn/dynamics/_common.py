@@ -66,9 +66,9 @@ def external_forces(model: Model, f_ext: ArrayLike | None, n: int, single: bool)
 
 def forces_in_kernel_frames(model: Model, F: Array) -> Array:
     """Spatial forces (n, nb, 6) given in user body frames, re-expressed in the kernel frames."""
-    if model._kernel_frames_are_user_frames:
+    if model.packed.identity_frames:
         return F
-    U = model._user_transforms
+    U = model.packed.user_transforms
     R, p = U[:, :3, :3], U[:, :3, 3]
     f = np.einsum("bij,nbj->nbi", R, F[..., :3])
     n = np.einsum("bij,nbj->nbi", R, F[..., 3:]) + np.cross(p[None], f)
@@ -79,7 +79,7 @@ def run_state_kernel(model: Model, kernel: Callable[..., int], Q: Array, V: Arra
                      f_ext: ArrayLike | None, *options: float | int) -> Array:
     """Run a batch kernel ``kernel(mf, mi, Q, V, X, FE, use_fext, *options, OUT) -> first bad sample``
     (RNEA with X = accelerations, ABA with X = torques) over threads; OUT is (N, nv), or (nv,) when `single`."""
-    mf, mi = model._buffers
+    mf, mi = model.packed.mf, model.packed.mi
     n = Q.shape[0]
     FE, use_fext = external_forces(model, f_ext, n, single)
     out = np.empty((n, model.nv))

@@ -28,8 +28,8 @@ from numpy.typing import ArrayLike
 
 from ..errors import DataError
 from ..kernels import derivatives as kernels
+from ..kernels.common import JOINT_ARMATURE, JOINT_FRICTION
 from ..kernels.derivatives import MODE_FORWARD, MODE_INVERSE, frame_jacobian_derivative
-from ..kernels.dynamics import JOINT_ARMATURE, JOINT_FRICTION
 from ..model.model import Model
 from ._common import NDARRAY, NO_FORCES, empty, external_forces, raise_nonfinite, require_inertia, run, state_batches
 
@@ -48,8 +48,8 @@ def run_derivatives(model: Model, mode: int, Q: Array, V: Array, X: Array, outpu
                     dt: float = 0.0, mf: Array | None = None) -> int:
     """derivatives_batch in `mode` over (Q, V, X) (N, .) into `outputs` (N, ., .), split over threads;
     returns the first sample with non-finite inputs, or -1."""
-    mf = model._buffers[0] if mf is None else mf
-    mi = model._buffers[1]
+    mf = model.packed.mf if mf is None else mf
+    mi = model.packed.mi
     kernel = kernels.derivatives_batch
     if Q.shape[0] == 1:
         return kernel(mf, mi, mode, integrator, dt, Q, V, X, FE, use_fext, terms, *outputs)
@@ -64,7 +64,7 @@ def _derivatives(model: Model, mode: int, what: str, q: ArrayLike, v: ArrayLike,
     if f_ext is None and type(q) is NDARRAY and type(v) is NDARRAY and type(x) is NDARRAY and model.has_inertia:
         # one sample as writable contiguous float64 arrays: no conversions (the kernel checks sizes,
         # finiteness and quaternions; its exact signature refuses other arrays)
-        (mf, mi), nv = model._buffers, model.nv
+        mf, mi, nv = model.packed.mf, model.packed.mi, model.nv
         out = empty((3, 1, nv, nv))
         try:
             if kernels.derivatives_batch(mf, mi, mode, 0, 0.0, q[None], v[None], x[None],
@@ -127,9 +127,9 @@ def frame_jacobian_time_derivative(model: Model, q: ArrayLike, v: ArrayLike, fra
         raise DataError(f"reference must be 'world', 'local' or 'aligned', got {reference!r}")
     (Q, V), single = checked_states(model, q=q, v=v)
     k = model.frame_id(frame)
-    fb, fT = model._frame_buffers
-    body, placement = int(fb[k]), np.ascontiguousarray(fT[k])
-    mf, mi = model._buffers
+    packed = model.packed
+    body, placement = int(packed.frame_bodies[k]), np.ascontiguousarray(packed.frame_placements[k])
+    mf, mi = packed.mf, packed.mi
     n = Q.shape[0]
     J, dJ = np.empty((n, 6, model.nv)), np.empty((n, 6, model.nv))
     run(n, lambda s, e: frame_jacobian_derivative(mf, mi, Q[s:e], V[s:e], body, placement, _REFERENCES[reference],

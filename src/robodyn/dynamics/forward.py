@@ -11,8 +11,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..kernels import dynamics as kernels
-from ..kernels.dynamics import JOINT_ARMATURE, JOINT_FRICTION, aba_batch
+from ..kernels import aba as kernels
+from ..kernels.aba import aba_batch
+from ..kernels.common import JOINT_ARMATURE, JOINT_FRICTION
 from ..model.model import Model
 from ._common import NDARRAY, empty, require_inertia, run_state_kernel, state_batches
 
@@ -27,7 +28,7 @@ def forward_dynamics(model: Model, q: ArrayLike, v: ArrayLike, tau: ArrayLike, f
     friction=True subtracts the joint friction, armature=False drops the rotor inertia.
     """
     terms = (JOINT_FRICTION if friction else 0) | (JOINT_ARMATURE if armature else 0)
-    fast = model._single_sample
+    fast = model.packed.fast_path
     # fast path, one sample as contiguous 1-D float64 arrays: the kernel checks sizes and finiteness
     if fast is not None and f_ext is None and type(q) is NDARRAY and type(v) is NDARRAY and type(tau) is NDARRAY:
         mf, mi, nv, _ = fast

@@ -16,8 +16,9 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._inputs import report_nonfinite
-from ..kernels import dynamics as kernels
-from ..kernels.dynamics import JOINT_ARMATURE, JOINT_FRICTION, rnea_batch
+from ..kernels import rnea as kernels
+from ..kernels.common import JOINT_ARMATURE, JOINT_FRICTION
+from ..kernels.rnea import rnea_batch
 from ..model.model import Model
 from ._common import NDARRAY, empty, require_inertia, run_state_kernel, state_batches
 
@@ -41,7 +42,7 @@ def inverse_dynamics(model: Model, q: ArrayLike, v: ArrayLike, a: ArrayLike, f_e
     about the body origin] in body coordinates.
     """
     terms = (JOINT_FRICTION if friction else 0) | (JOINT_ARMATURE if armature else 0)
-    fast = model._single_sample
+    fast = model.packed.fast_path
     # fast path, one sample as contiguous 1-D float64 arrays: the kernel checks sizes and finiteness
     if fast is not None and f_ext is None and type(q) is NDARRAY and type(v) is NDARRAY and type(a) is NDARRAY:
         mf, mi, nv, _ = fast

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..kernels import dynamics as kernels
+from ..kernels import crba as kernels
 from ..kernels.coriolis import coriolis_batch
-from ..kernels.dynamics import crba_batch
+from ..kernels.crba import crba_batch
 from ..model.model import Model
 from ._common import NDARRAY, empty, raise_nonfinite, require_inertia, run, state_batches
 
@@ -16,7 +16,7 @@ Array = np.ndarray
 
 def mass_matrix(model: Model, q: ArrayLike, *, armature: bool = True) -> Array:
     """Joint-space inertia matrix M(q), symmetric positive definite, (nv, nv) or (N, nv, nv)."""
-    fast = model._single_sample
+    fast = model.packed.fast_path
     if fast is not None and type(q) is NDARRAY:  # fast path: the kernel checks size and finiteness
         mf, mi, _, shape = fast
         M = empty(shape)
@@ -32,7 +32,7 @@ def mass_matrix(model: Model, q: ArrayLike, *, armature: bool = True) -> Array:
 
 def _crba(model: Model, Q: Array, single: bool, armature: bool) -> Array:
     """CRBA over a batch from `state_batches` (one sample when `single`)."""
-    mf, mi = model._buffers
+    mf, mi = model.packed.mf, model.packed.mi
     n = Q.shape[0]
     M = np.empty((n, model.nv, model.nv))
     bad = run(n, lambda s, e: crba_batch(mf, mi, Q[s:e], armature, M[s:e]))
@@ -44,7 +44,7 @@ def _crba(model: Model, Q: Array, single: bool, armature: bool) -> Array:
 def coriolis_matrix(model: Model, q: ArrayLike, v: ArrayLike) -> Array:
     """C(q, qd) (nv, nv) or (N, nv, nv) with C qd the Coriolis/centripetal torques and Mdot - 2C skew."""
     require_inertia(model, "coriolis_matrix")
-    mf, mi = model._buffers
+    mf, mi = model.packed.mf, model.packed.mi
     (Q, V), single = state_batches(model, q=q, v=v)
     n = Q.shape[0]
     C = np.empty((n, model.nv, model.nv))

@@ -19,7 +19,7 @@ from numpy.typing import ArrayLike
 from .._inputs import report_nonfinite
 from ..kernels.regressor import regressor_batch
 from ..kinematics import forward_kinematics
-from ..model.inertia import PARAMETER_NAMES, transform_parameters
+from ..model.inertia import PARAMETER_NAMES
 from ..model.model import Model
 from ._common import raise_nonfinite, require_inertia, run, state_batches
 from .mass import _crba
@@ -35,13 +35,13 @@ def joint_torque_regressor(model: Model, q: ArrayLike, v: ArrayLike, a: ArrayLik
     friction: append viscous (qd) and Coulomb (sign qd) columns per joint; offset: a constant
     column per joint; armature (default on): a rotor-inertia (qdd) column per joint.
     """
-    mf, mi = model._buffers
+    mf, mi = model.packed.mf, model.packed.mi
     (Q, V, A), single = state_batches(model, q=q, v=v, a=a)
     n, nv, p_in = Q.shape[0], model.nv, 10 * model.nbodies
     extra = nv * (2 * friction + offset + armature)
     Y = np.empty((n, nv, p_in + extra))  # the kernel zeroes each sample's block, then fills the first p_in columns
-    convert = not model._kernel_frames_are_user_frames
-    maps = parameter_maps(model) if convert else NO_MAPS
+    convert = not model.packed.identity_frames
+    maps = model.packed.parameter_maps if convert else NO_MAPS
     bad = run(n, lambda s, e: regressor_batch(mf, mi, Q[s:e], V[s:e], A[s:e], maps, convert, Y[s:e]))
     if bad >= 0:
         raise_nonfinite(model, bad, single, q=Q, v=V, a=A)
@@ -56,18 +56,6 @@ def joint_torque_regressor(model: Model, q: ArrayLike, v: ArrayLike, a: ArrayLik
 
 
 NO_MAPS = np.zeros((1, 10, 10))
-
-
-def parameter_maps(model: Model) -> Array:
-    """(nb, 10, 10): each body's map from its standard parameters to those in its kernel frame."""
-    maps = getattr(model, "_parameter_maps", None)
-    if maps is None:
-        U = model._user_transforms
-        eye = np.eye(10)
-        maps = np.stack([np.column_stack([transform_parameters(e, U[i, :3, :3], U[i, :3, 3]) for e in eye])
-                         for i in range(model.nbodies)])
-        object.__setattr__(model, "_parameter_maps", maps)
-    return maps
 
 
 def regressor_parameter_names(model: Model, *, friction: bool = False, offset: bool = False,

@@ -3,7 +3,11 @@ fit, validate on held-out data, and write the files (see :mod:`.report`)."""
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+from numpy.typing import ArrayLike
 
 from ..errors import DataError
 from ..model.model import Model
@@ -16,6 +20,12 @@ from .preprocess import Samples, prepare
 from .report import Validation, predictions, validate, write_outputs
 from .result import IdentificationResult
 
+if TYPE_CHECKING:
+    from .tuning import Choices
+
+#: a log: a MotionLog or the path of a log file
+LogSource = MotionLog | str | os.PathLike
+
 
 @dataclass
 class Identification:
@@ -26,7 +36,7 @@ class Identification:
     fit_samples: Samples
     validation: Validation | None
     files: list = field(default_factory=list)
-    choices: object = None  # robodyn.identification.tuning.Choices when made by cross-validation
+    choices: Choices | None = None  # when made by cross-validation
 
     def summary(self) -> str:
         parts = [self.result.summary()]
@@ -35,10 +45,11 @@ class Identification:
         return "\n\n".join(parts)
 
 
-def identify(model: Model, log, *, method: str = "physical", validation_log=None, validation_fraction: float = 0.3,
-             columns=None, torque_constants=None, prepare_options: dict | None = None, out_dir=None,
-             progress=None, friction: str | dict = "viscous-coulomb", folds: int = 5,
-             **estimator_options) -> Identification:
+def identify(model: Model, log: LogSource, *, method: str = "physical", validation_log: LogSource | None = None,
+             validation_fraction: float = 0.3, columns: dict[str, str] | None = None,
+             torque_constants: ArrayLike | None = None, prepare_options: dict | None = None,
+             out_dir: str | os.PathLike | None = None, progress=None, friction: str | dict = "viscous-coulomb",
+             folds: int = 5, **estimator_options) -> Identification:
     """The whole pipeline: read, prepare, fit, validate; with out_dir, write the files.
 
     log: a path or a MotionLog. Validation uses `validation_log` when given, else the last
@@ -52,33 +63,71 @@ def identify(model: Model, log, *, method: str = "physical", validation_log=None
     strength="cv" chooses the pull toward the CAD prior by cross-validation. Each choice is
     reported in report.md and parameters.json ("choices").
     """
+    tune = _check_options(method, friction, estimator_options.get("strength"))
+    opts = _prepare_options(prepare_options, features=tune or isinstance(friction, dict))
+    samples = prepare(_read(model, log, columns, torque_constants), **opts)
+    validation_samples = (None if validation_log is None else
+                          prepare(_read(model, validation_log, columns, torque_constants), **opts))
+    fit, held = _split(samples, validation_samples, validation_fraction)
+    if out_dir is not None:
+        check_output(out_dir)  # before minutes of work
+    choices = _choose_structure(model, fit, friction, folds, estimator_options)
+    estimator = ESTIMATORS[method](model, progress=progress, **estimator_options).fit(fit)
+    held_predicted = predictions(estimator, held) if held is not None else None
+    validation = validate(estimator, held, predicted=held_predicted) if held is not None else None
+    run = Identification(estimator, estimator.result_, fit, validation, choices=choices)
+    if out_dir is not None:
+        run.files = write_outputs(run, out_dir, held, held_predicted)
+    return run
+
+
+def _check_options(method: str, friction: str | dict, strength: object) -> bool:
+    """DataError for an unknown method or friction choice; whether some choice is made by cross-validation."""
     if method not in ESTIMATORS:
         raise DataError(f"method must be one of {sorted(ESTIMATORS)}, got {method!r}")
     if not (friction in ("viscous-coulomb", "auto") or isinstance(friction, dict)):
         raise DataError(f"friction must be 'viscous-coulomb', 'auto' or {{joint: model}} with models from "
                         f"{', '.join(CANDIDATES)}; got {friction!r}")
-    strength = estimator_options.get("strength")
     if strength == "cv" and method != "regularized":
         raise DataError(f"strength='cv' chooses the pull toward the prior of method 'regularized', not {method!r}")
-    tune = friction == "auto" or strength == "cv"
-    opts = dict(cutoff=10.0, trim=0.2, decimate=5, min_speed=0.05) | (prepare_options or {})
-    if tune or isinstance(friction, dict):
+    return friction == "auto" or strength == "cv"
+
+
+def _prepare_options(options: dict | None, features: bool) -> dict:
+    """The options of `prepare`: robodyn's defaults, the caller's, and every friction feature when
+    friction models are chosen (by cross-validation or per joint)."""
+    opts = dict(cutoff=10.0, trim=0.2, decimate=5, min_speed=0.05) | (options or {})
+    if features:
         opts["features"] = tuple(FEATURES)
-    raw = check_log(model, log) if isinstance(log, MotionLog) else load_log(model, log, columns=columns,
-                                                                             torque_constants=torque_constants)
-    samples = prepare(raw, **opts)
-    if validation_log is not None:
-        vraw = (check_log(model, validation_log) if isinstance(validation_log, MotionLog)
-                else load_log(model, validation_log, columns=columns, torque_constants=torque_constants))
-        fit, held = samples, prepare(vraw, **opts)
-    elif validation_fraction > 0:
-        fit, held = samples.split(1.0 - validation_fraction)
+    return opts
+
+
+def _read(model: Model, log: LogSource, columns: dict[str, str] | None, torque_constants: ArrayLike | None) -> MotionLog:
+    """A MotionLog checked against the model, from a MotionLog or a file."""
+    if isinstance(log, MotionLog):
+        return check_log(model, log)
+    return load_log(model, log, columns=columns, torque_constants=torque_constants)
+
+
+def _split(samples: Samples, validation: Samples | None, fraction: float) -> tuple[Samples, Samples | None]:
+    """(fit, held-out) samples: the validation log's when given, else the last `fraction` of the log
+    in time; held-out is None when there is none."""
+    if validation is not None:
+        fit, held = samples, validation
+    elif fraction > 0:
+        fit, held = samples.split(1.0 - fraction)
     else:
         fit, held = samples, None
-    if out_dir is not None:
-        check_output(out_dir)  # before minutes of work
-    choices = None
-    if tune:
+    return fit, (held if held is not None and len(held) > 0 else None)
+
+
+def _choose_structure(model: Model, fit: Samples, friction: str | dict, folds: int,
+                      estimator_options: dict) -> Choices | None:
+    """The base parameters (friction models per joint) and the prior's strength when they are chosen:
+    by cross-validation on the fit samples (friction="auto", strength="cv") or given per joint.
+    Sets estimator_options["base"] (and "strength"); returns the cross-validation's Choices or None."""
+    strength = estimator_options.get("strength")
+    if friction == "auto" or strength == "cv":
         from .tuning import choose
 
         base = find_base_parameters(model, friction=True, offset=estimator_options.get("offset", True),
@@ -89,17 +138,11 @@ def identify(model: Model, log, *, method: str = "physical", validation_log=None
         estimator_options["base"] = base
         if strength == "cv":
             estimator_options["strength"] = choices.strength
-    elif isinstance(friction, dict):
+        return choices
+    if isinstance(friction, dict):
         estimator_options["base"] = _fixed_friction(model, find_base_parameters(model, friction=True, offset=True),
                                                     friction)
-    estimator = ESTIMATORS[method](model, progress=progress, **estimator_options).fit(fit)
-    has_held = held is not None and len(held) > 0
-    held_predicted = predictions(estimator, held) if has_held else None
-    validation = validate(estimator, held, predicted=held_predicted) if has_held else None
-    run = Identification(estimator, estimator.result_, fit, validation, choices=choices)
-    if out_dir is not None:
-        run.files = write_outputs(run, out_dir, held, held_predicted)
-    return run
+    return None
 
 
 def _fixed_friction(model: Model, base, friction: dict):

@@ -8,19 +8,25 @@ ancestor body (or of j itself):
     C[e, d] = Psi_e . (Ic_j Psidot_d + Bc_j Psi_d)
     C[d, e] = Psidot_e . (Ic_j Psi_d) + Psi_e . (Bc_j^T Psi_d)
 with Psi the world motion subspace columns and Psidot = v_body x Psi.
+
+Inputs: the packed model (mf, mi: robodyn.model.layout), q, qd. Output: C (nv, nv), zero
+between unrelated branches.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..model.layout import BF, BI, F_PHI, HF, HI, I_IV, I_NV, I_PARENT
-from .dynamics import finite_row
+from ..model.layout import F_PHI, I_PARENT, MI_BRANCHED, MI_NB, MI_NV, offsets
+from .common import finite_row
 from .spatial import (
     BLOCK,
     add,
+    body_int,
+    body_slot,
     cross_force,
     cross_motion,
+    dofs_of,
     dot,
     free_axis,
     inertia_times,
@@ -42,12 +48,11 @@ from .spatial import (
     world_axis,
 )
 
-# workspace per body: world R (9), p (3), body velocity in body coordinates (6), world inertia (10), Bc (36);
-# (R, p) in columns 0:12, where pose_in_world reads the parent's
-K_R, K_P, K_V, K_I, K_B = 0, 9, 12, 18, 28
-K_BODY = 64
-# workspace per dof: Psi (6), Psidot (6)
-K_PSI, K_PSID = 0, 6
+#: workspace per body: world pose (R, p: in columns 0:12, where pose_in_world reads the parent's),
+#: the body velocity in body coordinates, the composite world inertia Ic and Bc (6x6, row-major)
+K_R, K_P, K_V, K_I, K_B, K_BODY = offsets(R=9, p=3, v=6, Ic=10, Bc=36)
+#: workspace per dof: Psi, Psidot
+K_PSI, K_PSID, K_DOF = offsets(Psi=6, Psidot=6)
 
 
 @jit
@@ -64,13 +69,12 @@ def matvec6(w, o, v, om, transpose, out):
 
 @jit
 def coriolis(mf, mi, q, cq, sq, qd, C, w, wd, s6):
-    nb = mi[0]
-    if mi[3]:  # branched tree: entries between unrelated branches stay zero (a chain writes every entry)
+    nb = mi[MI_NB]
+    if mi[MI_BRANCHED]:  # branched tree: entries between unrelated branches stay zero (a chain writes every entry)
         C[:, :] = 0.0
     for i in range(nb):
-        b = HI + BI * i
         R, p = joint_transform(mf, mi, i, q, cq, sq)
-        parent = mi[b + I_PARENT]
+        parent = body_int(mi, i, I_PARENT)
         if parent >= 0:
             v, om = motion_to_child(R, p, vec3(w[parent], K_V), vec3(w[parent], K_V + 3))
             R, p = pose_in_world(w, parent, R, p)
@@ -84,12 +88,12 @@ def coriolis(mf, mi, q, cq, sq, qd, C, w, wd, s6):
         store3(w[i], K_V + 3, om)
         # world-frame quantities: velocity at the world origin, inertia, motion subspace
         vw, ww = motion_to_parent(R, p, v, om)
-        Iw = transform_inertia_to_parent(mf, HF + BF * i + F_PHI, R, p)
+        Iw = transform_inertia_to_parent(mf, body_slot(i, F_PHI), R, p)
         for k in range(10):
             w[i, K_I + k] = Iw[k]
-        for c in range(mi[b + I_NV]):
-            d = mi[b + I_IV] + c
-            sv, sw = world_axis(mf, mi, i, c, R, p)
+        d0, d1 = dofs_of(mi, i)
+        for d in range(d0, d1):
+            sv, sw = world_axis(mf, mi, i, d - d0, R, p)
             store3(wd[d], K_PSI, sv)
             store3(wd[d], K_PSI + 3, sw)
             dv, dw = cross_motion(vw, ww, sv, sw)
@@ -109,28 +113,28 @@ def coriolis(mf, mi, q, cq, sq, qd, C, w, wd, s6):
                 w[i, K_B + 6 * r + c] = col_f[r]
                 w[i, K_B + 6 * (3 + r) + c] = col_n[r]
     for j in range(nb - 1, -1, -1):
-        bj = HI + BI * j
-        for d in range(mi[bj + I_IV], mi[bj + I_IV] + mi[bj + I_NV]):
+        d0, d1 = dofs_of(mi, j)
+        for d in range(d0, d1):
             sv, sw = vec3(wd[d], K_PSI), vec3(wd[d], K_PSI + 3)
             dv, dw = vec3(wd[d], K_PSID), vec3(wd[d], K_PSID + 3)
             a_f, a_n = inertia_times(w[j], K_I, dv, dw)
             b_f, b_n = matvec6(w[j], K_B, sv, sw, False, s6)
             f1, n1 = add(a_f, b_f), add(a_n, b_n)
-            for e in range(mi[bj + I_IV], mi[bj + I_IV] + mi[bj + I_NV]):
+            for e in range(d0, d1):
                 C[e, d] = dot(vec3(wd[e], K_PSI), f1) + dot(vec3(wd[e], K_PSI + 3), n1)
-            a = mi[bj + I_PARENT]
+            a = body_int(mi, j, I_PARENT)
             if a >= 0:  # the entries with ancestor dofs need Ic Psi_d and Bc^T Psi_d
                 f2, n2 = inertia_times(w[j], K_I, sv, sw)
                 f3, n3 = matvec6(w[j], K_B, sv, sw, True, s6)
             while a >= 0:
-                ba = HI + BI * a
-                for e in range(mi[ba + I_IV], mi[ba + I_IV] + mi[ba + I_NV]):
+                e0, e1 = dofs_of(mi, a)
+                for e in range(e0, e1):
                     pe_v, pe_w = vec3(wd[e], K_PSI), vec3(wd[e], K_PSI + 3)
                     C[e, d] = dot(pe_v, f1) + dot(pe_w, n1)
                     C[d, e] = (dot(vec3(wd[e], K_PSID), f2) + dot(vec3(wd[e], K_PSID + 3), n2)
                                + dot(pe_v, f3) + dot(pe_w, n3))
-                a = mi[ba + I_PARENT]
-        parent = mi[bj + I_PARENT]
+                a = body_int(mi, a, I_PARENT)
+        parent = body_int(mi, j, I_PARENT)
         if parent >= 0:
             for k in range(10):
                 w[parent, K_I + k] += w[j, K_I + k]
@@ -140,8 +144,8 @@ def coriolis(mf, mi, q, cq, sq, qd, C, w, wd, s6):
 
 @kernel
 def coriolis_batch(mf, mi, Q, V, C):
-    w = np.empty((max(mi[0], 1), K_BODY))
-    wd = np.empty((max(mi[2], 1), 12))
+    w = np.empty((max(mi[MI_NB], 1), K_BODY))
+    wd = np.empty((max(mi[MI_NV], 1), K_DOF))
     s6 = np.empty(6)
     cq, sq = trig_buffers(Q)
     bad = -1

@@ -43,9 +43,24 @@ import numpy as np
 from numba import types, uint64
 
 from ..model.joints import FREE
-from ..model.layout import BF, BI, DF, F_ARMATURE, F_PHI, F_VISCOUS, HF, HI, I_CODE, I_IQ, I_IV, I_NV, I_PARENT
+from ..model.layout import (
+    F_ARMATURE,
+    F_PHI,
+    F_VISCOUS,
+    I_CODE,
+    I_IQ,
+    I_IV,
+    I_PARENT,
+    MF_GRAVITY,
+    MI_BRANCHED,
+    MI_NB,
+    MI_NQ,
+    MI_NV,
+    offsets,
+)
 from . import simulation as sim
-from .dynamics import A_BODY, JOINT_ARMATURE, JOINT_FRICTION, dof_offset, finite_row, friction_torque
+from .aba import A_BODY
+from .common import JOINT_ARMATURE, JOINT_FRICTION, finite_row, friction_torque
 from .spatial import (
     ARRAY,
     BLOCK,
@@ -54,10 +69,14 @@ from .spatial import (
     MAT3,
     VEC3,
     add,
+    body_int,
+    body_slot,
     compile_on_first_use,
     cross,
     cross_force,
     cross_motion,
+    dof_slot,
+    dofs_of,
     dot,
     force_to_parent,
     inertia_times,
@@ -75,6 +94,7 @@ from .spatial import (
     refresh_trig,
     scale,
     store3,
+    store6,
     store_mat3,
     sub,
     transform_inertia_to_parent,
@@ -87,11 +107,10 @@ from .trig import sincos_block
 # workspace per body: world pose R, p; velocity v; acceleration a; composite inertia Ic (10
 # standard parameters), composite B (hf, S, hn: 12), composite force F (Ic, Bc, F contiguous);
 # the body's own inertia I; an added acceleration da and its subtree force dF (add_accelerations)
-D_R, D_P, D_V, D_A, D_I, D_B, D_F, D_I0, D_DA, D_DF = 0, 9, 12, 18, 24, 34, 46, 52, 62, 68
-D_BODY = 74
+D_R, D_P, D_V, D_A, D_I, D_B, D_F, D_I0, D_DA, D_DF, D_BODY = offsets(
+    R=9, p=3, v=6, a=6, Ic=10, Bc=12, F=6, I=10, da=6, dF=6)
 # workspace per dof: Psi, dV, dA, dAv (6 each); Ic Psi (6) and Bc^T Psi (its angular part, 3)
-G_S, G_DV, G_DA, G_DAV, G_Y, G_Z = 0, 6, 12, 18, 24, 30
-G_DOF = 33
+G_S, G_DV, G_DA, G_DAV, G_Y, G_Z, G_DOF = offsets(Psi=6, dV=6, dA=6, dAv=6, Y=6, Z=3)
 
 
 # ---------------------------------------------------------------- small helpers
@@ -115,12 +134,6 @@ def sym_times(S, x):
 def dot6(w, o, f, n):
     """The stored 6-vector w[o:o+6] dotted with the pair (f, n)."""
     return w[o] * f[0] + w[o + 1] * f[1] + w[o + 2] * f[2] + w[o + 3] * n[0] + w[o + 4] * n[1] + w[o + 5] * n[2]
-
-
-@jit_signature(types.none(ARRAY, I8, VEC3, VEC3))
-def store6(w, o, x, y):
-    store3(w, o, x)
-    store3(w, o + 3, y)
 
 
 @jit
@@ -167,12 +180,12 @@ def bias_transpose_times(w, o, sv, sw):
 def forward_sweep(mf, mi, q, cq, sq, qd, qdd, fext, use_fext, w, wd):
     """Root to leaf, per body: world pose, v, a (then body_forces); per dof: Psi, dV, dA, dAv.
     w (nb * D_BODY) and wd (nv * G_DOF) are flat: body i at D_BODY * i, dof d at G_DOF * d."""
-    g = vec3(mf, 0)
+    g = vec3(mf, MF_GRAVITY)
     zero = (0.0, 0.0, 0.0)
-    for i in range(mi[0]):
-        b, o = HI + BI * i, D_BODY * i
+    for i in range(mi[MI_NB]):
+        o = D_BODY * i
         R, p = joint_transform(mf, mi, i, q, cq, sq)
-        parent = mi[b + I_PARENT]
+        parent = body_int(mi, i, I_PARENT)
         if parent >= 0:
             op = D_BODY * parent
             Rp = mat3(w, op + D_R)
@@ -183,14 +196,14 @@ def forward_sweep(mf, mi, q, cq, sq, qd, qdd, fext, use_fext, w, wd):
             vp, wp, ap, awp = zero, zero, scale(g, -1.0), zero
         store_mat3(w, o + D_R, R)
         store3(w, o + D_P, p)
-        d0, n = mi[b + I_IV], mi[b + I_NV]
+        d0, d1 = dofs_of(mi, i)
         v, om = vp, wp
-        for d in range(d0, d0 + n):
+        for d in range(d0, d1):
             sv, sw = world_axis(mf, mi, i, d - d0, R, p)
             store6(wd, G_DOF * d + G_S, sv, sw)
             v, om = add(v, scale(sv, qd[d])), add(om, scale(sw, qd[d]))
         a, aw = ap, awp
-        for d in range(d0, d0 + n):
+        for d in range(d0, d1):
             od = G_DOF * d
             sv, sw = vec3(wd, od + G_S), vec3(wd, od + G_S + 3)
             dvv, dvw = cross_motion(vp, wp, sv, sw)
@@ -213,7 +226,7 @@ def body_forces(mf, i, R, p, fext, use_fext, w):
     and the motion stored in w; the added-force slot dF is zeroed."""
     o = D_BODY * i
     v, om, a, aw = vec3(w, o + D_V), vec3(w, o + D_V + 3), vec3(w, o + D_A), vec3(w, o + D_A + 3)
-    I = transform_inertia_to_parent(mf, HF + BF * i + F_PHI, R, p)
+    I = transform_inertia_to_parent(mf, body_slot(i, F_PHI), R, p)
     for k in range(10):
         w[o + D_I + k] = I[k]
         w[o + D_I0 + k] = I[k]
@@ -233,20 +246,13 @@ def body_forces(mf, i, R, p, fext, use_fext, w):
     store6(w, o + D_F, f, n)
 
 
-@jit_signature(types.UniTuple(I8, 2)(types.Array(I8, 1, "C"), I8))
-def dofs_of(mi, j):
-    """The dof range (start, stop) of body j."""
-    b = HI + BI * j
-    return mi[b + I_IV], mi[b + I_IV] + mi[b + I_NV]
-
-
 @jit
 def backward_inertia_terms(mi, w, wd, DV, cv, M, tau):
     """Leaf to root: the subtree composites Ic, Bc, F, and with them M, dtau/dv (into DV[:, cv:cv + nv];
     both independent of the accelerations) and tau = Psi . F, between each dof and the dofs of its
     body and its ancestors."""
-    for i in range(mi[0] - 1, -1, -1):
-        parent = mi[HI + BI * i + I_PARENT]
+    for i in range(mi[MI_NB] - 1, -1, -1):
+        parent = body_int(mi, i, I_PARENT)
         o = D_BODY * i
         d0, d1 = dofs_of(mi, i)
         for d in range(d0, d1):
@@ -266,7 +272,7 @@ def backward_inertia_terms(mi, w, wd, DV, cv, M, tau):
                     m = dot6(wd, ok + G_S, yf, yn)
                     M[d, k] = m
                     M[k, d] = m
-                j = mi[HI + BI * j + I_PARENT]
+                j = body_int(mi, j, I_PARENT)
             if parent < 0:
                 continue
             # d as the deeper dof against the dofs e of the strict ancestors
@@ -278,7 +284,7 @@ def backward_inertia_terms(mi, w, wd, DV, cv, M, tau):
                 e0, e1 = dofs_of(mi, j)
                 for e in range(e0, e1):
                     DV[e, cv + d] = dot6(wd, G_DOF * e + G_S, uf, un)
-                j = mi[HI + BI * j + I_PARENT]
+                j = body_int(mi, j, I_PARENT)
         if parent >= 0:
             op = D_BODY * parent
             for k in range(D_I, D_F + 6):  # Ic, Bc and F are contiguous
@@ -288,8 +294,8 @@ def backward_inertia_terms(mi, w, wd, DV, cv, M, tau):
 @jit
 def backward_configuration_terms(mi, w, wd, DQ, cq):
     """dtau/dq into DQ[:, cq:cq + nv] from the composites left by backward_inertia_terms (and add_accelerations)."""
-    for i in range(mi[0] - 1, -1, -1):
-        parent = mi[HI + BI * i + I_PARENT]
+    for i in range(mi[MI_NB] - 1, -1, -1):
+        parent = body_int(mi, i, I_PARENT)
         o = D_BODY * i
         d0, d1 = dofs_of(mi, i)
         for d in range(d0, d1):
@@ -301,7 +307,7 @@ def backward_configuration_terms(mi, w, wd, DQ, cq):
                 for k in range(k0, k1):
                     ok = G_DOF * k
                     DQ[d, cq + k] = dot6(wd, ok + G_DA, yf, yn) + dot(z, vec3(wd, ok + G_DV + 3))
-                j = mi[HI + BI * j + I_PARENT]
+                j = body_int(mi, j, I_PARENT)
             if parent < 0:
                 continue
             sv, sw = vec3(wd, od + G_S), vec3(wd, od + G_S + 3)
@@ -314,7 +320,7 @@ def backward_configuration_terms(mi, w, wd, DQ, cq):
                 e0, e1 = dofs_of(mi, j)
                 for e in range(e0, e1):
                     DQ[e, cq + d] = dot6(wd, G_DOF * e + G_S, tf, tn)
-                j = mi[HI + BI * j + I_PARENT]
+                j = body_int(mi, j, I_PARENT)
 
 
 @jit
@@ -323,8 +329,8 @@ def add_accelerations(mi, w, wd, qdd):
     body's acceleration grows by da_i = da_p + sum Psi qdd, so dA_k by da_p x Psi_k and the
     composite forces F by the subtree sums of I da."""
     zero = (0.0, 0.0, 0.0)
-    for i in range(mi[0]):
-        parent = mi[HI + BI * i + I_PARENT]
+    for i in range(mi[MI_NB]):
+        parent = body_int(mi, i, I_PARENT)
         o = D_BODY * i
         dav, daw = zero, zero
         if parent >= 0:
@@ -338,8 +344,8 @@ def add_accelerations(mi, w, wd, qdd):
             store6(wd, od + G_DA, add(vec3(wd, od + G_DA), cv), add(vec3(wd, od + G_DA + 3), cw))
             av, aw = add(av, scale(sv, qdd[d])), add(aw, scale(sw, qdd[d]))
         store6(w, o + D_DA, av, aw)
-    for i in range(mi[0] - 1, -1, -1):
-        parent = mi[HI + BI * i + I_PARENT]
+    for i in range(mi[MI_NB] - 1, -1, -1):
+        parent = body_int(mi, i, I_PARENT)
         o = D_BODY * i
         f, n = inertia_times(w, o + D_I0, vec3(w, o + D_DA), vec3(w, o + D_DA + 3))
         f, n = add(f, vec3(w, o + D_DF)), add(n, vec3(w, o + D_DF + 3))
@@ -353,23 +359,21 @@ def add_accelerations(mi, w, wd, qdd):
 def add_joint_derivatives(mf, mi, joint_terms, DV, cv, M):
     """Armature on the diagonal of M, viscous friction on that of dtau/dv (DV[:, cv:cv + nv]; Coulomb
     friction's derivative is zero away from v = 0)."""
-    base = HF + BF * mi[0]
-    for d in range(mi[2]):
-        o = base + DF * d
+    for d in range(mi[MI_NV]):
         if joint_terms & JOINT_ARMATURE:
-            M[d, d] += mf[o + F_ARMATURE]
+            M[d, d] += mf[dof_slot(mi, d, F_ARMATURE)]
         if joint_terms & JOINT_FRICTION:
-            DV[d, cv + d] += mf[o + F_VISCOUS]
+            DV[d, cv + d] += mf[dof_slot(mi, d, F_VISCOUS)]
 
 
 @jit_inline
 def rnea_derivatives(mf, mi, q, cq, sq, qd, qdd, fext, use_fext, joint_terms, DQ, DV, M, ws):
     """dtau/dq, dtau/dv (nv, nv) and M = dtau/dqdd of tau = RNEA(q, qd, qdd) - J^T fext (+ joint terms)."""
-    if mi[3]:  # branched tree: entries between unrelated branches stay zero
+    if mi[MI_BRANCHED]:  # branched tree: entries between unrelated branches stay zero
         DQ[:, :] = 0.0
         DV[:, :] = 0.0
         M[:, :] = 0.0
-    first = mi[0] * 0  # column 0, not as a literal (numba would compile a specialisation for it)
+    first = mi[MI_NB] * 0  # column 0, not as a literal (numba would compile a specialisation for it)
     forward_sweep(mf, mi, q, cq, sq, qd, qdd, fext, use_fext, ws.w, ws.wd)
     backward_inertia_terms(mi, ws.w, ws.wd, DV, first, M, ws.x)
     backward_configuration_terms(mi, ws.w, ws.wd, DQ, first)
@@ -383,9 +387,9 @@ def rnea_derivatives(mf, mi, q, cq, sq, qd, qdd, fext, use_fext, joint_terms, DQ
 @jit
 def dof_parents(mi, lam):
     """lam[d]: the dof before d on the path to the root (-1 for a root dof)."""
-    for i in range(mi[0]):
+    for i in range(mi[MI_NB]):
         d0, d1 = dofs_of(mi, i)
-        parent = mi[HI + BI * i + I_PARENT]
+        parent = body_int(mi, i, I_PARENT)
         lam[d0] = dofs_of(mi, parent)[1] - 1 if parent >= 0 else -1
         for d in range(d0 + 1, d1):
             lam[d] = d - 1
@@ -444,7 +448,7 @@ DerivativeWork.__doc__ = ("Scratch of the derivative kernels: the sweeps' per-bo
 @jit
 def workspace(mi):
     """A DerivativeWork for the model (two allocations: the floats and the dof parents)."""
-    nb, nq, nv = max(mi[0], 1), max(mi[1], 1), max(mi[2], 1)
+    nb, nq, nv = max(mi[MI_NB], 1), max(mi[MI_NQ], 1), max(mi[MI_NV], 1)
     buf = np.empty(nb * D_BODY + nv * G_DOF + 4 * nv * nv + nv + 2 * BLOCK * nq)
     w, rest = buf[: nb * D_BODY], buf[nb * D_BODY :]
     wd, rest = rest[: nv * G_DOF], rest[nv * G_DOF :]
@@ -468,7 +472,7 @@ def aba_derivatives(mf, mi, q, cq, sq, qd, tau, fext, use_fext, joint_terms, DQ,
     qdd, L, S = ws.x, ws.L, ws.S  # S: [M^-1, dtau/dq, dtau/dv] (n, 3n), solved in one go
     for d in range(n):
         qdd[d] = 0.0
-    if mi[3]:
+    if mi[MI_BRANCHED]:
         S[:, :] = 0.0
         L[:, :] = 0.0
     forward_sweep(mf, mi, q, cq, sq, qd, qdd, fext, use_fext, ws.w, ws.wd)
@@ -478,7 +482,7 @@ def aba_derivatives(mf, mi, q, cq, sq, qd, tau, fext, use_fext, joint_terms, DQ,
     for d in range(n):
         qdd[d] = tau[d] - qdd[d]
         if joint_terms & JOINT_FRICTION:
-            qdd[d] -= friction_torque(mf, dof_offset(mi, d), qd[d])
+            qdd[d] -= friction_torque(mf, mi, d, qd[d])
     ltdl(L, ws.lam)
     ltdl_solve(L, ws.lam, qdd, 1)
     add_accelerations(mi, ws.w, ws.wd, qdd)
@@ -515,6 +519,8 @@ def dynamics_loop(mf, mi, inverse, Q, V, X, FE, use_fext, joint_terms, D1, D2, D
 # ---------------------------------------------------------------- frame Jacobian time derivative
 
 REFERENCE_WORLD, REFERENCE_LOCAL, REFERENCE_ALIGNED = 0, 1, 2  # as robodyn.kernels.kinematics
+# workspace per body: world pose (R, p: as pose_in_world reads it) and velocity
+J_R, J_P, J_V, J_BODY = offsets(R=9, p=3, v=6)
 
 
 @kernel
@@ -525,42 +531,42 @@ def frame_jacobian_derivative(mf, mi, Q, V, body, fT, reference, J, DJ):
     World columns Psi_k move with their body: dPsi_k/dt = v_k x Psi_k. Aligned rows are
     (Psi_v + Psi_w x p_f, Psi_w), whose derivative adds pdot_f x ... terms; local rows are R_f^T
     times aligned ones, so dJ_local = R_f^T (dJ_aligned - w_f x J_aligned)."""
-    nb = max(mi[0], 1)
-    w = np.empty((nb, 18))  # world R, p, velocity
+    nb = max(mi[MI_NB], 1)
+    w = np.empty((nb, J_BODY))
     cq, sq = trig_buffers(Q)
     zero = (0.0, 0.0, 0.0)
     for k in range(Q.shape[0]):
         refresh_trig(Q, k, cq, sq)
         q, qd = Q[k], V[k]
-        for i in range(mi[0]):
+        for i in range(mi[MI_NB]):
             R, p = joint_transform(mf, mi, i, q, cq[k % BLOCK], sq[k % BLOCK])
-            parent = mi[HI + BI * i + I_PARENT]
+            parent = body_int(mi, i, I_PARENT)
             vv, vw = zero, zero
             if parent >= 0:
                 R, p = pose_in_world(w, parent, R, p)
-                vv, vw = vec3(w[parent], 12), vec3(w[parent], 15)
+                vv, vw = vec3(w[parent], J_V), vec3(w[parent], J_V + 3)
             d0, d1 = dofs_of(mi, i)
             for d in range(d0, d1):
                 sv, sw = world_axis(mf, mi, i, d - d0, R, p)
                 vv, vw = add(vv, scale(sv, qd[d])), add(vw, scale(sw, qd[d]))
-            store_mat3(w[i], 0, R)
-            store3(w[i], 9, p)
-            store6(w[i], 12, vv, vw)
+            store_mat3(w[i], J_R, R)
+            store3(w[i], J_P, p)
+            store6(w[i], J_V, vv, vw)
         J[k] = 0.0
         DJ[k] = 0.0
         if body < 0:
             continue
-        Rb, pb = mat3(w[body], 0), vec3(w[body], 9)
+        Rb, pb = mat3(w[body], J_R), vec3(w[body], J_P)
         Rf, pf = mul_mm(Rb, mat3(fT, 0)), add(pb, mul_mv(Rb, vec3(fT, 9)))
-        vf, wf = vec3(w[body], 12), vec3(w[body], 15)
+        vf, wf = vec3(w[body], J_V), vec3(w[body], J_V + 3)
         pf_dot = add(vf, cross(wf, pf))  # velocity of the frame origin
         i = body
         while i >= 0:
-            R, p = mat3(w[i], 0), vec3(w[i], 9)
+            R, p = mat3(w[i], J_R), vec3(w[i], J_P)
             d0, d1 = dofs_of(mi, i)
             for d in range(d0, d1):
                 sv, sw = world_axis(mf, mi, i, d - d0, R, p)
-                ev, ew = cross_motion(vec3(w[i], 12), vec3(w[i], 15), sv, sw)
+                ev, ew = cross_motion(vec3(w[i], J_V), vec3(w[i], J_V + 3), sv, sw)
                 if reference == REFERENCE_WORLD:
                     jv, jw, dv, dw = sv, sw, ev, ew
                 else:
@@ -572,7 +578,7 @@ def frame_jacobian_derivative(mf, mi, Q, V, body, fT, reference, J, DJ):
                 for r in range(3):
                     J[k, r, d], J[k, 3 + r, d] = jv[r], jw[r]
                     DJ[k, r, d], DJ[k, 3 + r, d] = dv[r], dw[r]
-            i = mi[HI + BI * i + I_PARENT]
+            i = body_int(mi, i, I_PARENT)
 
 
 # ---------------------------------------------------------------- SO(3) and SE(3) helpers
@@ -722,10 +728,9 @@ def euler_step_derivatives(mi, v, dt, DQ, DV, MINV, qdd, FX, FU, Jl):
     """FX = d(q+, v+)/d(q, v) (2nv, 2nv) and FU = d(q+, v+)/dtau (2nv, nv) of semi-implicit Euler,
     given qdd and its derivatives DQ, DV, MINV at (q, v, tau)."""
     nv = v.shape[0]
-    for i in range(mi[0]):
-        b = HI + BI * i
-        d0 = mi[b + I_IV]
-        if mi[b + I_CODE] != FREE:  # v+ = v + dt qdd, q+ = q + dt v+
+    for i in range(mi[MI_NB]):
+        d0 = body_int(mi, i, I_IV)
+        if body_int(mi, i, I_CODE) != FREE:  # v+ = v + dt qdd, q+ = q + dt v+
             rv = nv + d0
             for c in range(nv):
                 FX[rv, c] = dt * DQ[d0, c]
@@ -758,10 +763,9 @@ def integrate_tangent(mi, u, s, T, out, Aq, Au):
     """out (nv, m) = d(q (+) u)/dq [1 0 0] + d(q (+) u)/du s T for tangents T (nv, m) of u / s;
     the columns of [1 0 0] are the first nv (the tangent of q)."""
     nv, m = T.shape
-    for i in range(mi[0]):
-        b = HI + BI * i
-        d0 = mi[b + I_IV]
-        if mi[b + I_CODE] != FREE:
+    for i in range(mi[MI_NB]):
+        d0 = body_int(mi, i, I_IV)
+        if body_int(mi, i, I_CODE) != FREE:
             for c in range(m):
                 out[d0, c] = s * T[d0, c]
             out[d0, d0] += 1.0
@@ -814,7 +818,7 @@ def rk4_step_derivatives(mf, mi, terms, q, v, tau, dt, FX, FU, ws, rk):
         qs[j] = q[j]
     for stage in range(4):
         sincos_block(qs, cq, sq)
-        aba_derivatives(mf, mi, qs, cq, sq, vs, tau, fe, mi[0] < 0, terms, DQ, DV, MINV, ws)
+        aba_derivatives(mf, mi, qs, cq, sq, vs, tau, fe, mi[MI_NB] < 0, terms, DQ, DV, MINV, ws)
         stage_tangent(DQ, DV, MINV, Tq, Tv, Tk)
         wk = weights[stage]
         for r in range(nv):
@@ -847,7 +851,7 @@ def rk4_step_derivatives(mf, mi, terms, q, v, tau, dt, FX, FU, ws, rk):
 
 @jit
 def rk4_workspace(mi):
-    nq, nv = max(mi[1], 1), max(mi[2], 1)
+    nq, nv = max(mi[MI_NQ], 1), max(mi[MI_NV], 1)
     e = np.empty
     return (e((nv, nv)), e((nv, nv)), e((nv, nv)), e((nv, 3 * nv)), e((nv, 3 * nv)), e((nv, 3 * nv)), e((nv, 3 * nv)),
             e((nv, 3 * nv)), e((6, 6)), e((6, 6)), e(nq), e(nv), e(nv), e(nv), e(nq), e(nq), np.zeros((1, 6)))
@@ -868,7 +872,7 @@ def step_derivatives_loop(mf, mi, terms, integrator, dt, Q, V, TAU, FX, FU):
             rk4_step_derivatives(mf, mi, terms, Q[k], V[k], TAU[k], dt, FX[k], FU[k], ws, rk)
             continue
         sincos_block(Q[k], cq, sq)
-        aba_derivatives(mf, mi, Q[k], cq, sq, V[k], TAU[k], fe, mi[0] < 0, terms, DQ, DV, MINV, ws)
+        aba_derivatives(mf, mi, Q[k], cq, sq, V[k], TAU[k], fe, mi[MI_NB] < 0, terms, DQ, DV, MINV, ws)
         euler_step_derivatives(mi, V[k], dt, DQ, DV, MINV, ws.x, FX[k], FU[k], Jl)
     return bad
 
@@ -884,7 +888,7 @@ StepStages = namedtuple("StepStages", "k1 k2 k3 k4 v2 v3 v4 qs vsum")
 def step_loop(mf, mi, terms, integrator, dt, Q, V, TAU, QN, VN):
     """One step of simulation's free-space integrator for each sample, by its own stage functions
     (as simulation.simulate_chunk, without torque saturation or joint limits). QN (N, 1, nq), VN (N, 1, nv)."""
-    nb, nq, nv = max(mi[0], 1), Q.shape[1], V.shape[1]
+    nb, nq, nv = max(mi[MI_NB], 1), Q.shape[1], V.shape[1]
     e = np.empty
     dyn = StepDynamics(e((nb, A_BODY)), e((6, 6)), e(12), np.zeros((1, 6)), e(nq), e(nq))
     stages = StepStages(e(nv), e(nv), e(nv), e(nv), e(nv), e(nv), e(nv), e(nq), e(nv))
@@ -897,7 +901,7 @@ def step_loop(mf, mi, terms, integrator, dt, Q, V, TAU, QN, VN):
         if integrator == sim.RK4:
             sim.step_rk4(plant, Q[k], V[k], QN[k, 0], VN[k, 0], TAU[k], dyn.fe, stages, dyn)
         else:
-            sim.accelerations(mf, mi, terms, Q[k], V[k], TAU[k], dyn.fe, mi[0] < 0, stages.k1, dyn)
+            sim.accelerations(mf, mi, terms, Q[k], V[k], TAU[k], dyn.fe, mi[MI_NB] < 0, stages.k1, dyn)
             sim.semi_implicit_update(mi, Q[k], V[k], stages.k1, dt, QN[k, 0], VN[k, 0])
     return bad
 
@@ -913,7 +917,7 @@ SIGNATURE = types.int64(ARRAY, types.Array(I8, 1, "C"), I8, I8, F8, BATCH, BATCH
 @jit
 def sizes_match(mi, mode, Q, V, X, O1, O2):
     """The batch sizes agree with the model and the mode's outputs."""
-    n, nq, nv = Q.shape[0], mi[1], mi[2]
+    n, nq, nv = Q.shape[0], mi[MI_NQ], mi[MI_NV]
     ok = Q.shape[1] == nq and V.shape[0] == n and V.shape[1] == nv and X.shape[0] == n and X.shape[1] == nv
     if mode == MODE_STEP:
         rows1, cols1, rows2, cols2 = 1, nq, 1, nv
@@ -928,11 +932,10 @@ def sizes_match(mi, mode, Q, V, X, O1, O2):
 @jit
 def quaternions_ok(mi, Q):
     """Every free joint's quaternion in Q (N, nq) has a norm above 1e-9 (_inputs.check_quaternions' test)."""
-    for i in range(mi[0]):
-        b = HI + BI * i
-        if mi[b + I_CODE] != FREE:
+    for i in range(mi[MI_NB]):
+        if body_int(mi, i, I_CODE) != FREE:
             continue
-        iq = mi[b + I_IQ] + 3
+        iq = body_int(mi, i, I_IQ) + 3
         for k in range(Q.shape[0]):
             if not (Q[k, iq] ** 2 + Q[k, iq + 1] ** 2 + Q[k, iq + 2] ** 2 + Q[k, iq + 3] ** 2 > 1e-18):
                 return False
@@ -956,7 +959,7 @@ def _derivatives_batch(mf, mi, mode, integrator, dt, Q, V, X, FE, use_fext, join
     if not quaternions_ok(mi, Q):
         return -3
     if mode <= MODE_FORWARD:
-        if O3.shape[0] != Q.shape[0] or O3.shape[1] != mi[2] or O3.shape[2] != mi[2]:
+        if O3.shape[0] != Q.shape[0] or O3.shape[1] != mi[MI_NV] or O3.shape[2] != mi[MI_NV]:
             return -2
         return dynamics_loop(mf, mi, mode == MODE_INVERSE, Q, V, X, FE, use_fext, joint_terms, O1, O2, O3)
     if mode == MODE_STEP:

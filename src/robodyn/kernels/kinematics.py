@@ -9,12 +9,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..model.layout import BI, HI, I_IV, I_NV, I_PARENT
+from ..model.layout import I_PARENT, MI_NB
 from .spatial import (
     BLOCK,
     add,
+    body_int,
     cross,
     cross_motion,
+    dofs_of,
     jit,
     joint_motion,
     joint_transform,
@@ -40,9 +42,9 @@ REFERENCE_WORLD, REFERENCE_LOCAL, REFERENCE_ALIGNED = 0, 1, 2
 @jit
 def world_poses(mf, mi, q, cq, sq, pose):
     """Fill pose[i] = [R (9), p (3)] of every body in the world frame."""
-    for i in range(mi[0]):
+    for i in range(mi[MI_NB]):
         R, p = joint_transform(mf, mi, i, q, cq, sq)
-        parent = mi[HI + BI * i + I_PARENT]
+        parent = body_int(mi, i, I_PARENT)
         if parent >= 0:
             R, p = pose_in_world(pose, parent, R, p)
         store_mat3(pose[i], 0, R)
@@ -72,7 +74,7 @@ def store_homogeneous(out, R, p):
 @kernel
 def frame_poses(mf, mi, frame_bodies, frame_T, Q, out):
     """World poses (N, nf, 4, 4) of frames at placements frame_T (nf, 12) on frame_bodies."""
-    pose = np.empty((max(mi[0], 1), 12))
+    pose = np.empty((max(mi[MI_NB], 1), 12))
     cq, sq = trig_buffers(Q)
     for k in range(Q.shape[0]):
         refresh_trig(Q, k, cq, sq)
@@ -96,7 +98,7 @@ def express_twist(v, w, Rf, pf, reference):
 @kernel
 def frame_jacobian(mf, mi, Q, body, fT, reference, J):
     """Jacobians J (N, 6, nv) of the frame at placement fT on `body`, rows [linear; angular]."""
-    pose = np.empty((max(mi[0], 1), 12))
+    pose = np.empty((max(mi[MI_NB], 1), 12))
     cq, sq = trig_buffers(Q)
     for k in range(Q.shape[0]):
         refresh_trig(Q, k, cq, sq)
@@ -106,23 +108,22 @@ def frame_jacobian(mf, mi, Q, body, fT, reference, J):
         i = body
         while i >= 0:
             R, p = mat3(pose[i], 0), vec3(pose[i], 9)
-            b = HI + BI * i
-            for c in range(mi[b + I_NV]):
-                v, w = world_axis(mf, mi, i, c, R, p)
+            d0, d1 = dofs_of(mi, i)
+            for d in range(d0, d1):
+                v, w = world_axis(mf, mi, i, d - d0, R, p)
                 v, w = express_twist(v, w, Rf, pf, reference)
-                d = mi[b + I_IV] + c
                 for r in range(3):
                     J[k, r, d] = v[r]
                     J[k, 3 + r, d] = w[r]
-            i = mi[b + I_PARENT]
+            i = body_int(mi, i, I_PARENT)
 
 
 @jit
 def body_motions(mf, mi, q, cq, sq, qd, qdd, pose, vel, acc):
     """World poses and body spatial velocities and accelerations (no gravity)."""
-    for i in range(mi[0]):
+    for i in range(mi[MI_NB]):
         R, p = joint_transform(mf, mi, i, q, cq, sq)
-        parent = mi[HI + BI * i + I_PARENT]
+        parent = body_int(mi, i, I_PARENT)
         if parent >= 0:
             v, w = motion_to_child(R, p, vec3(vel[parent], 0), vec3(vel[parent], 3))
             av, aw = motion_to_child(R, p, vec3(acc[parent], 0), vec3(acc[parent], 3))
@@ -148,7 +149,7 @@ def frame_motion(mf, mi, Q, V, A, body, fT, reference, classical, vel_out, acc_o
     the world origin. `classical` adds w x v to the linear acceleration (the acceleration of
     the frame origin as a point) instead of the spatial acceleration.
     """
-    n = max(mi[0], 1)
+    n = max(mi[MI_NB], 1)
     pose, vel, acc = np.empty((n, 12)), np.empty((n, 6)), np.empty((n, 6))
     cq, sq = trig_buffers(Q)
     Rf_b, pf_b = mat3(fT, 0), vec3(fT, 9)

@@ -4,19 +4,26 @@ Body j's wrench f_j = I_j a_j + v_j x* I_j v_j is linear in its 10 parameters: f
 with A_j (6 x 10). Then tau_d = S_d . sum over the subtree of d's body of X* f_j, so the block
 of Y for body j and a dof d of an ancestor i (or j itself) is S_d^T X*_{j->i} A_j: A_j is
 carried up the chain, column by column.
+
+Inputs: the packed model (mf, mi: robodyn.model.layout), q, qd, qdd; with `convert`, maps (nb,
+10, 10) from user-frame to kernel-frame parameters (PackedModel.parameter_maps). Output: Y (nv,
+10 nb), the columns for phi in the user body frames (kernel frames without `convert`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..model.layout import BI, HI, I_IV, I_NV, I_PARENT
-from .dynamics import W_A, W_BODY, W_P, W_R, W_V, finite_row, forward_pass
+from ..model.layout import I_PARENT, MI_NB
+from .common import finite_row
+from .rnea import W_A, W_BODY, W_P, W_R, W_V, forward_pass
 from .spatial import (
     BLOCK,
     add,
+    body_int,
     cross_force,
     dof_axis,
+    dofs_of,
     dot,
     force_to_parent,
     inertia_times,
@@ -32,7 +39,7 @@ from .spatial import (
 
 @jit
 def regressor(mf, mi, q, cq, sq, qd, qdd, Y, w, blk, E, maps, convert, tmp):
-    nb = mi[0]
+    nb = mi[MI_NB]
     forward_pass(mf, mi, q, cq, sq, qd, qdd, 1.0, w)
     for j in range(nb):
         v, om = vec3(w[j], W_V), vec3(w[j], W_V + 3)
@@ -54,13 +61,12 @@ def regressor(mf, mi, q, cq, sq, qd, qdd, Y, w, blk, E, maps, convert, tmp):
                     blk[c, r] = tmp[c]
         i = j
         while i >= 0:
-            bi = HI + BI * i
-            for ce in range(mi[bi + I_NV]):
-                d = mi[bi + I_IV] + ce
-                sv, sw = dof_axis(mf, mi, i, ce)
+            d0, d1 = dofs_of(mi, i)
+            for d in range(d0, d1):
+                sv, sw = dof_axis(mf, mi, i, d - d0)
                 for c in range(10):
                     Y[d, 10 * j + c] = dot(sv, vec3(blk[c], 0)) + dot(sw, vec3(blk[c], 3))
-            parent = mi[bi + I_PARENT]
+            parent = body_int(mi, i, I_PARENT)
             if parent >= 0:
                 R, p = mat3(w[i], W_R), vec3(w[i], W_P)
                 for c in range(10):
@@ -78,7 +84,7 @@ def regressor_batch(mf, mi, Q, V, A, maps, convert, Y):
     With `convert`, the columns are for the parameters in the user body frames, maps[j] (10, 10)
     taking body j's user-frame parameters to its kernel-frame ones.
     """
-    w = np.empty((max(mi[0], 1), W_BODY))
+    w = np.empty((max(mi[MI_NB], 1), W_BODY))
     blk = np.empty((10, 6))
     E = np.eye(10)
     tmp = np.empty(10)

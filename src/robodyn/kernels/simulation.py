@@ -25,9 +25,11 @@ import math
 from ..contact import rigid as rigid_contact
 from ..contact import stage as contact_stage
 from ..model.joints import FREE
-from ..model.layout import BI, HI, I_CODE, I_IQ, I_IV
-from .dynamics import JOINT_ARMATURE, aba, finite_row, rnea, runtime_false, runtime_one
-from .spatial import jit, jit_inline, kernel, mul_mtv, mul_mv, quaternion_rotation
+from ..model.layout import I_CODE, I_IQ, I_IV, MI_NB
+from .aba import aba
+from .common import JOINT_ARMATURE, finite_row, runtime_false, runtime_one
+from .rnea import rnea
+from .spatial import body_int, jit, jit_inline, kernel, mul_mtv, mul_mv, quaternion_rotation
 from .trig import sincos_block
 
 # integrators
@@ -46,10 +48,9 @@ STATUS_OK, STATUS_NONFINITE, STATUS_LIMIT, STATUS_CAPACITY = -1, 1, 2, 3
 @jit
 def integrate_configuration(mi, q, v, h, out):
     """out = q (+) h v: coordinates add; a free joint moves along exp(h v) in its body frame."""
-    for i in range(mi[0]):
-        b = HI + BI * i
-        iq, iv = mi[b + I_IQ], mi[b + I_IV]
-        if mi[b + I_CODE] != FREE:
+    for i in range(mi[MI_NB]):
+        iq, iv = body_int(mi, i, I_IQ), body_int(mi, i, I_IV)
+        if body_int(mi, i, I_CODE) != FREE:
             out[iq] = q[iq] + h * v[iv]
             continue
         # SE(3) exponential of the body twist (h v_lin, h w): translation R V(w) v, rotation q * exp(w)
@@ -94,10 +95,9 @@ def semi_implicit_update(mi, q, v, qdd, dt, qn, vn):
     (R (a + w x v)), and its body angular velocity, w+ = w + dt dw; then p+ = p + dt v_w+ and
     R+ = R exp(dt w+). (Stepping the body-frame linear velocity directly would turn it with an
     explicit rotation each step and add energy to a spinning body.)"""
-    for i in range(mi[0]):
-        b = HI + BI * i
-        iq, iv = mi[b + I_IQ], mi[b + I_IV]
-        if mi[b + I_CODE] != FREE:
+    for i in range(mi[MI_NB]):
+        iq, iv = body_int(mi, i, I_IQ), body_int(mi, i, I_IV)
+        if body_int(mi, i, I_CODE) != FREE:
             vn[iv] = v[iv] + dt * qdd[iv]
             qn[iq] = q[iq] + dt * vn[iv]
             continue
@@ -130,11 +130,10 @@ def semi_implicit_update(mi, q, v, qdd, dt, qn, vn):
 @jit
 def apply_limits(mi, lower, upper, q, v, mode):
     """Joint position limits: clamp (an inelastic stop) or report the first joint beyond one (-1: none)."""
-    for i in range(mi[0]):
-        b = HI + BI * i
-        if mi[b + I_CODE] == FREE:
+    for i in range(mi[MI_NB]):
+        if body_int(mi, i, I_CODE) == FREE:
             continue
-        iq, iv = mi[b + I_IQ], mi[b + I_IV]
+        iq, iv = body_int(mi, i, I_IQ), body_int(mi, i, I_IV)
         if q[iq] < lower[iq]:
             if mode == LIMITS_ERROR:
                 return i

@@ -12,7 +12,7 @@ import numpy as np
 from numba import njit, types
 
 from ..model.joints import FREE
-from ..model.layout import BF, BI, F_PP, F_PRISMATIC, F_RP, HF, HI, I_CODE, I_IQ, I_IV, I_NV
+from ..model.layout import BF, BI, DF, F_PP, F_PRISMATIC, F_RP, HF, HI, I_CODE, I_IQ, I_IV, I_NV, MI_NB
 from .trig import sincos_block
 
 # Decorators. error_model="numpy": float division by zero gives inf/nan instead of a Python
@@ -57,9 +57,58 @@ def compile_on_first_use(namespace: dict, **kernels):
     return __getattr__
 
 
+def jit_general(fn):
+    """A small helper compiled once per argument types, lazily. Called from compiled code with a
+    constant argument (a corner index, row 0, a flag), numba would compile one copy per constant
+    (Literal) value; this one types constants as their plain type (int64, bool), so eight calls
+    with eight corner indices share one copy. Unlike `jit_signature`, nothing compiles at import."""
+    dispatcher = jit(fn)
+    typed = dispatcher.get_call_template
+
+    def get_call_template(args, kws):
+        return typed(tuple(types.unliteral(a) for a in args), {k: types.unliteral(a) for k, a in kws.items()})
+
+    dispatcher.get_call_template = get_call_template
+    return dispatcher
+
+
 def jit_signature(signature):
     """A small helper compiled for exactly `signature` (eagerly; loaded from the cache after the first time)."""
     return njit(signature, inline="never", **_OPTIONS)
+
+
+# ---------------------------------------------------------------- the packed model (robodyn.model.layout)
+# The header slots (MI_NB ...) and field offsets (I_*, F_*) are module-level integers, constants
+# to numba; these accessors name the address arithmetic of a record. The two read in the inner
+# loops over ancestors have exact signatures (LLVM inlines them; inlined in numba's IR, the CRBA
+# of a 30-joint chain ran 13 % slower); the offset sums are inlined in numba's IR (no compilation
+# of their own, a constant field stays a constant).
+INTS = types.Array(I8, 1, "C")
+
+
+@jit_signature(I8(INTS, I8, I8))
+def body_int(mi, i, field):
+    """Field `field` (I_PARENT, I_CODE, I_IQ, I_NQ, I_IV, I_NV) of body i in the integer buffer."""
+    return mi[HI + BI * i + field]
+
+
+@jit_inline
+def body_slot(i, field):
+    """Where field `field` (F_RP, F_PP, F_PHI, F_PRISMATIC) of body i starts in the float buffer."""
+    return HF + BF * i + field
+
+
+@jit_inline
+def dof_slot(mi, d, field):
+    """Where field `field` (F_ARMATURE, F_VISCOUS, F_COULOMB) of velocity dof d is in the float buffer."""
+    return HF + BF * mi[MI_NB] + DF * d + field
+
+
+@jit_signature(types.UniTuple(I8, 2)(INTS, I8))
+def dofs_of(mi, i):
+    """The velocity dofs [start, stop) of body i's joint."""
+    iv = mi[HI + BI * i + I_IV]
+    return iv, iv + mi[HI + BI * i + I_NV]
 
 # ---------------------------------------------------------------- 3-vectors
 
@@ -72,6 +121,13 @@ def vec3(a, i):
 @jit_signature(types.none(ARRAY, I8, VEC3))
 def store3(a, i, x):
     a[i], a[i + 1], a[i + 2] = x[0], x[1], x[2]
+
+
+@jit_signature(types.none(ARRAY, I8, VEC3, VEC3))
+def store6(a, i, x, y):
+    """a[i:i+6] = the pair (x, y): a spatial vector."""
+    store3(a, i, x)
+    store3(a, i + 3, y)
 
 
 @jit
@@ -166,13 +222,12 @@ def joint_transform(mf, mi, i, q, cq, sq):
     cos and sin of every coordinate of q (trig.sincos_block); revolute and prismatic joints
     share one branch-free formula through the prismatic flag.
     """
-    b, f = HI + BI * i, HF + BF * i
-    RP, pP = mat3(mf, f + F_RP), vec3(mf, f + F_PP)
-    iq = mi[b + I_IQ]
-    if mi[b + I_CODE] == FREE:
+    RP, pP = mat3(mf, body_slot(i, F_RP)), vec3(mf, body_slot(i, F_PP))
+    iq = body_int(mi, i, I_IQ)
+    if body_int(mi, i, I_CODE) == FREE:
         R = mul_mm(RP, quaternion_rotation(q[iq + 3], q[iq + 4], q[iq + 5], q[iq + 6]))
         return R, add(pP, mul_mv(RP, vec3(q, iq)))
-    pr = mf[f + F_PRISMATIC]
+    pr = mf[body_slot(i, F_PRISMATIC)]
     c = cq[iq] + pr * (1.0 - cq[iq])  # 1 for prismatic joints
     s = sq[iq] * (1.0 - pr)  # 0 for prismatic joints
     lin = pr * q[iq]
@@ -187,7 +242,7 @@ def joint_transform(mf, mi, i, q, cq, sq):
 @jit
 def joint_axis(mf, i):
     """Motion subspace (sv, sw) of the 1-DoF joint of body i: z rotation or z translation."""
-    pr = mf[HF + BF * i + F_PRISMATIC]
+    pr = mf[body_slot(i, F_PRISMATIC)]
     return (0.0, 0.0, pr), (0.0, 0.0, 1.0 - pr)
 
 
@@ -201,7 +256,7 @@ def free_axis(k):
 @jit_inline
 def dof_axis(mf, mi, i, k):
     """Column k of the motion subspace of body i's joint."""
-    if mi[HI + BI * i + I_NV] == 1:
+    if body_int(mi, i, I_NV) == 1:
         return joint_axis(mf, i)
     return free_axis(k)
 
@@ -209,10 +264,9 @@ def dof_axis(mf, mi, i, k):
 @jit_inline
 def joint_motion(mf, mi, i, qd, qdd):
     """S qd and S qdd of body i's joint in its kernel frame: (v, w, av, aw)."""
-    b = HI + BI * i
-    iv = mi[b + I_IV]
-    if mi[b + I_NV] == 1:
-        pr = mf[HF + BF * i + F_PRISMATIC]
+    iv = body_int(mi, i, I_IV)
+    if body_int(mi, i, I_NV) == 1:
+        pr = mf[body_slot(i, F_PRISMATIC)]
         return ((0.0, 0.0, pr * qd[iv]), (0.0, 0.0, (1.0 - pr) * qd[iv]),
                 (0.0, 0.0, pr * qdd[iv]), (0.0, 0.0, (1.0 - pr) * qdd[iv]))
     return vec3(qd, iv), vec3(qd, iv + 3), vec3(qdd, iv), vec3(qdd, iv + 3)

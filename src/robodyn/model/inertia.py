@@ -64,6 +64,23 @@ def transform_parameters(phi: Array, R: Array, p: Array) -> Array:
     return pack_parameters(m, Rh + m * np.asarray(p, dtype=float), I_a)
 
 
+def transform_matrices(R: Array, p: Array) -> Array:
+    """The linear maps (..., 10, 10) of :func:`transform_parameters`: X @ phi == transform_parameters(phi, R, p)
+    (to rounding) for rotations R (..., 3, 3) and origins p (..., 3); exactly the identity for (1, 0)."""
+    R, p = np.asarray(R, dtype=float), np.asarray(p, dtype=float)
+    E = np.eye(10)  # the columns of X are the images of the unit parameter vectors
+    R, p = R[..., None, :, :], p[..., None, :]
+    m, h, I_o = E[:, 0, None, None], E[:, 1:4], inertia_matrix(E)
+    Rh = np.einsum("...ij,...j->...i", R, h)
+    P, H = skew(np.broadcast_to(p, Rh.shape)), skew(Rh)
+    I_a = R @ I_o @ np.swapaxes(R, -1, -2) - H @ P - P @ H - m * (P @ P)
+    I_a = 0.5 * (I_a + np.swapaxes(I_a, -1, -2))
+    first = Rh + m[..., 0] * p
+    images = np.concatenate([np.broadcast_to(E[:, :1], first.shape[:-1] + (1,)), first,
+                             I_a[..., [0, 0, 1, 0, 1, 2], [0, 1, 1, 2, 2, 2]]], axis=-1)
+    return np.ascontiguousarray(np.swapaxes(images, -1, -2))
+
+
 def to_khalil(phi: Array) -> Array:
     """Standard vector(s) (..., 10k) to the SymPyBotics / Khalil order [XX XY XZ YY YZ ZZ MX MY MZ M]."""
     phi = np.asarray(phi, dtype=float)

@@ -25,7 +25,7 @@ from numpy.typing import ArrayLike
 from ..errors import ModelError, suggest
 from . import inertia as _inertia
 from .joints import FREE, JOINT_TYPES, joint_code
-from .layout import pack, pack_frames
+from .layout import PackedModel, pack
 
 Array = np.ndarray
 
@@ -113,7 +113,19 @@ class Model:
     Arrays are per body (length ``nbodies``) unless they say per q or per v coordinate.
     Build one with :meth:`from_urdf`, :meth:`from_dh`, :class:`robodyn.ModelBuilder` or
     :func:`robodyn.load`. Changing anything returns a new model (``with_*`` methods).
+    The attributes before ``name`` are derived on construction, not given.
     """
+
+    nq: int = field(init=False, repr=False)  # configuration size
+    nv: int = field(init=False, repr=False)  # velocity size
+    joint_codes: Array = field(init=False, repr=False)  # (nb,) robodyn.model.joints codes
+    joint_nq: Array = field(init=False, repr=False)  # (nb,) configuration size per joint
+    joint_nv: Array = field(init=False, repr=False)  # (nb,) velocity size per joint
+    q_index: Array = field(init=False, repr=False)  # (nb,) each joint's first configuration coordinate
+    v_index: Array = field(init=False, repr=False)  # (nb,) each joint's first velocity coordinate
+    has_free_joint: bool = field(init=False, repr=False)
+    has_inertia: bool = field(init=False, repr=False)  # False without inertial parameters: dynamics refuse it
+    packed: PackedModel = field(init=False, repr=False)  # the flat buffers the compiled kernels read
 
     name: str
     body_names: tuple[str, ...]
@@ -203,17 +215,9 @@ class Model:
                 raise ModelError(f"model {self.name!r}: contact exclusion ({a}, {b}) names a body out of range")
             pairs.append((min(int(a), int(b)), max(int(a), int(b))))
         set_("contact_exclusions", tuple(sorted(set(pairs))))
-        mf, mi, U = pack(self)
-        set_("_buffers", (mf, mi))
-        set_("_user_transforms", U)
-        set_("_frame_buffers", pack_frames(self, U))
-        set_("_kernel_frames_are_user_frames", bool(np.array_equal(U, np.broadcast_to(np.eye(4), U.shape))))
         set_("has_free_joint", bool(np.any(self.joint_codes == FREE)))
-        # False for a model without inertial parameters (a DH table without them): dynamics refuse it
         set_("has_inertia", bool(np.any(self.inertial != 0.0)))
-        # what the single-sample fast paths of the dynamics functions need, in one lookup
-        fast = not self.has_free_joint and self.has_inertia
-        set_("_single_sample", (mf, mi, self.nv, (self.nv, self.nv)) if fast else None)
+        set_("packed", pack(self))
 
     def replace(self, **changes: Any) -> "Model":
         """A copy of this model with some fields changed (validated as a new model)."""

@@ -42,7 +42,6 @@ from functools import cached_property, lru_cache
 import numpy as np
 
 from ..contact.soft import SoftContact
-from ..dynamics.regressor import parameter_maps
 from ..model.joints import FREE
 from ..model.layout import BF, DF, F_ARMATURE, F_COULOMB, F_PHI, F_VISCOUS, HF
 from ..model.model import Model
@@ -141,17 +140,16 @@ def patched_model(model: Model, *, inertial: Array | None = None, viscous: Array
     same shapes); tests/test_randomisation.py checks the result against Model.replace.
 
     The kinematic fields (and so the frame buffers and the parameter maps of
-    robodyn.dynamics.regressor.parameter_maps) are shared with `model`.
+    PackedModel.parameter_maps) are shared with `model`.
     """
     new = object.__new__(Model)  # a shallow copy (copy.copy without its reduce protocol)
     new.__dict__.update(model.__dict__)
-    mf, mi = model._buffers
-    mf = mf.copy()
+    mf = model.packed.mf.copy()
     put = object.__setattr__
     nb, nv = model.nbodies, model.nv
     if inertial is not None:
         phi = np.array(inertial, dtype=float).reshape(nb, 10)
-        maps = parameter_maps(model)  # (nb, 10, 10), cached on the nominal model and shared by its copies
+        maps = model.packed.parameter_maps  # (nb, 10, 10), shared by the model's copies
         bodies = mf[HF:HF + BF * nb].reshape(nb, BF)  # views into mf
         bodies[:, F_PHI:F_PHI + 10] = np.matmul(maps, phi[:, :, None])[:, :, 0]
         phi.flags.writeable = False
@@ -172,9 +170,7 @@ def patched_model(model: Model, *, inertial: Array | None = None, viscous: Array
         put(new, "gravity", g)
     if geometries is not None:
         put(new, "geometries", tuple(geometries))
-    put(new, "_buffers", (mf, mi))
-    fast = not new.has_free_joint and new.has_inertia
-    put(new, "_single_sample", (mf, mi, nv, (nv, nv)) if fast else None)
+    put(new, "packed", model.packed.with_floats(mf, new.has_inertia))
     return new
 
 
@@ -188,15 +184,13 @@ def with_point_payload(model: Model, payload: Payload) -> Model:
     inertial.flags.writeable = False
     new = object.__new__(Model)  # patched_model for one body: only its 10 packed entries move
     new.__dict__.update(model.__dict__)
-    mf, mi = model._buffers
-    mf = mf.copy()
+    mf = model.packed.mf.copy()
     row = HF + BF * body + F_PHI
-    mf[row:row + 10] += parameter_maps(model)[body] @ delta
+    mf[row:row + 10] += model.packed.parameter_maps[body] @ delta
     put = object.__setattr__
     put(new, "inertial", inertial)
     put(new, "has_inertia", True)
-    put(new, "_buffers", (mf, mi))
-    put(new, "_single_sample", None if new.has_free_joint else (mf, mi, model.nv, (model.nv, model.nv)))
+    put(new, "packed", model.packed.with_floats(mf, True))
     return new
 
 
@@ -205,9 +199,9 @@ _PAYLOADS: dict = {}
 
 def _unit_payload(model: Model, frame: str, com: tuple) -> tuple[int, Array]:
     """(body, parameters of 1 kg at `com` in `frame`, in the body frame), cached per model structure."""
-    key = (id(model._user_transforms), frame, com)
+    key = (id(model.packed.user_transforms), frame, com)
     hit = _PAYLOADS.get(key)
-    if hit is not None and hit[0] is model._user_transforms:
+    if hit is not None and hit[0] is model.packed.user_transforms:
         return hit[1], hit[2]
     k = model.frame_id(frame)
     body = int(model.frame_bodies[k])
@@ -218,7 +212,7 @@ def _unit_payload(model: Model, frame: str, com: tuple) -> tuple[int, Array]:
     unit = np.array([1.0, x, y, z, y * y + z * z, -x * y, x * x + z * z, -x * z, -y * z, x * x + y * y])
     if len(_PAYLOADS) > 64:
         _PAYLOADS.clear()
-    _PAYLOADS[key] = (model._user_transforms, body, unit)  # holding the transforms keeps the id unique
+    _PAYLOADS[key] = (model.packed.user_transforms, body, unit)  # holding the transforms keeps the id unique
     return body, unit
 
 
@@ -367,7 +361,13 @@ def _plan(resolved: Resolved, world: World) -> dict:
             arrays.append((j, head, dofs[rest], mode, nominal[n]))
         else:
             other.append((j, n, head, rest, mode, nominal[n]))
-    plan = {"world": world, "bodies": bodies, "arrays": arrays, "other": other}
+    # bodies whose only change is their mass scale as a whole (phi x m'/m): one array operation for all
+    masses = {b: c[0] for b, c in bodies.items() if len(c) == 1 and c[0][1] == "mass"}
+    mass_plan = None if not masses else (np.array(list(masses), dtype=np.int64),
+                                         np.array([c[0] for c in masses.values()], dtype=np.int64),
+                                         np.array([c[3] for c in masses.values()]))
+    bodies = {b: c for b, c in bodies.items() if b not in masses}
+    plan = {"world": world, "bodies": bodies, "masses": mass_plan, "arrays": arrays, "other": other}
     resolved.__dict__["_plan"] = plan
     return plan
 
@@ -378,13 +378,20 @@ def apply(world: World, resolved: Resolved, values: Array, seed: int = 0, base=N
     first. Only what changes is copied; the model is patched (patched_model), not rebuilt."""
     m = world.model
     plan = _plan(resolved, world)
-    values = [float(v) for v in values]
+    array = np.asarray(values, dtype=float)
+    values = array.tolist()
     changed: dict = {}
     if base is not None:
         changed["inertial"] = np.array(base.inertial, dtype=float)
         if base.viscous is not None:
             changed["viscous"] = np.array(base.viscous, dtype=float)
             changed["coulomb"] = np.array(base.coulomb, dtype=float)
+    if plan["masses"] is not None:
+        phi = changed.setdefault("inertial", m.inertial.copy())
+        b, cols, modes = plan["masses"]
+        m0, v = phi[b, 0], array[cols]
+        mass = np.where(modes == "scale", m0 * v, np.where(modes == "add", m0 + v, v + 0.0 * m0))
+        phi[b] *= (mass / m0)[:, None]
     if plan["bodies"]:
         phi = changed.setdefault("inertial", m.inertial.copy())
         for b, changes in plan["bodies"].items():
@@ -402,8 +409,8 @@ def apply(world: World, resolved: Resolved, values: Array, seed: int = 0, base=N
     out: dict = {"seed": seed}
     if plan["other"]:
         out.update(_apply_other(world, plan["other"], values, changed))
-    noise = out.pop("_noise", world.noise)  # each world its own noise stream, from its seed
-    noise = SensorNoise(noise.q, noise.v, seed) if noise is not None and (noise.q or noise.v) else None
+    noise = out.pop("_noise", None) or ((world.noise.q, world.noise.v) if world.noise is not None else (0.0, 0.0))
+    noise = SensorNoise(noise[0], noise[1], seed) if noise[0] or noise[1] else None  # each world its own stream
     model = patched_model(m, **changed) if changed else m
     new = object.__new__(World)  # dataclasses.replace without re-running __init__ (World has no checks)
     new.__dict__.update({k: v for k, v in world.__dict__.items() if k != "plant"})
@@ -414,13 +421,12 @@ def apply(world: World, resolved: Resolved, values: Array, seed: int = 0, base=N
 def _apply_other(world: World, other: list, values: list, changed: dict) -> dict:
     """The world fields that parameters other than inertias and per-dof arrays change."""
     m = world.model
-    geoms = {g.name: g for g in m.geometries}
+    geoms = {g.name: g for g in m.geometries} if any(head == "geometry" for _, _, head, *_ in other) else None
     sizes: dict[str, list] = {}
     law_changes: dict[str, float] = {}
     q0 = np.array(world.q0, dtype=float)
     payload, rigid_law, latency = world.payload, world.rigid_contact, world.latency
-    noise = world.noise or SensorNoise()
-    noise_q, noise_v = noise.q, noise.v
+    noise_q, noise_v = (world.noise.q, world.noise.v) if world.noise is not None else (0.0, 0.0)
     yaw: dict[int, float] = {}
     data = dict(world.data)
     gravity = None
@@ -428,7 +434,7 @@ def _apply_other(world: World, other: list, values: list, changed: dict) -> dict
         x = _combine(mode, nominal, values[j])
         if head == "payload":
             if n == "payload.mass":
-                payload = replace(payload, mass=x)
+                payload = Payload(payload.frame, x, payload.com)
             else:
                 com = list(payload.com)
                 com[AXES.index(rest[-1])] = x
@@ -467,12 +473,11 @@ def _apply_other(world: World, other: list, values: list, changed: dict) -> dict
         q0[qi:qi + 4] = _yawed(q0[qi:qi + 4], angle)
     if gravity is not None:
         changed["gravity"] = gravity
-    new_geoms = tuple(geoms[g.name] for g in m.geometries)
-    if any(a is not b for a, b in zip(new_geoms, m.geometries)):
-        changed["geometries"] = new_geoms
+    if geoms is not None:
+        changed["geometries"] = tuple(geoms[g.name] for g in m.geometries)
     law = replace(world.contact, **law_changes) if world.contact is not None and law_changes else world.contact
     return {"q0": q0, "contact": law, "payload": payload, "latency": latency, "data": data,
-            "rigid_contact": rigid_law, "_noise": SensorNoise(noise_q, noise_v)}
+            "rigid_contact": rigid_law, "_noise": (noise_q, noise_v)}
 
 
 @lru_cache(maxsize=256)

@@ -57,7 +57,7 @@ def _one_sample(model: Model, mode: int, q: ArrayLike, v: ArrayLike, tau: ArrayL
         return False
     mf, terms, code, dt = plant
     try:
-        return _kd.derivatives_batch(mf, model._buffers[1], mode, code, dt, q[None], v[None], tau[None], NO_FORCES,
+        return _kd.derivatives_batch(mf, model.packed.mi, mode, code, dt, q[None], v[None], tau[None], NO_FORCES,
                                      False, terms, out[0], out[1], NO_OUTPUT) == -1
     except TypeError:  # not contiguous writable float64
         return False

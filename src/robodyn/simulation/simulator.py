@@ -54,8 +54,8 @@ from ..control.controllers import Controller
 from ..control.references import Reference
 from ..errors import DataError, SimulationError
 from ..kernels import simulation as _k
-from ..kernels.dynamics import JOINT_ARMATURE, JOINT_FRICTION
-from ..model.layout import BF, DF, F_ARMATURE, HF
+from ..kernels.common import JOINT_ARMATURE, JOINT_FRICTION
+from ..model.layout import F_ARMATURE
 from ..model.model import Model
 from . import stepper as sp
 from .result import ContactRecord, SolverRecord, Trajectory
@@ -111,13 +111,11 @@ def _state(model: Model, q0, v0) -> tuple[Array, Array]:
 
 
 def _plant_buffers(model: Model, dt: float, implicit: bool, friction: bool, armature: bool):
-    mf, mi = model._buffers
+    mf, mi = model.packed.mf, model.packed.mi
     terms = (JOINT_FRICTION if friction else 0) | (JOINT_ARMATURE if armature else 0)
     if implicit and friction and np.any(model.viscous):
         mf = mf.copy()
-        base = HF + BF * model.nbodies
-        for d in range(model.nv):
-            mf[base + DF * d + F_ARMATURE] = (model.armature[d] if armature else 0.0) + dt * model.viscous[d]
+        model.packed.dof_floats(mf)[:, F_ARMATURE] = (model.armature if armature else 0.0) + dt * model.viscous
         terms |= JOINT_ARMATURE
     return mf, mi, terms
 
@@ -138,6 +136,28 @@ def _references(reference: Reference | None, q0: Array, nv: int, times: Array, c
                         "velocity coordinates")
     ref[:, 0, :n], ref[:, 1, :n], ref[:, 2, :n] = q, v, a
     return ref
+
+
+#: a speed (rad/s or m/s) past which a run is taken as unstable: no robot joint or object gets near it
+RUNAWAY_SPEED = 1e4
+
+
+class UnstableRunWarning(UserWarning):
+    """A run whose velocities grew past RUNAWAY_SPEED: most often a step too large for the
+    controller's gains or the contact stiffness (the run is returned as simulated)."""
+
+
+def _runaway_warning(model: Model, V: Array, dt: float) -> None:
+    """Warn (UnstableRunWarning) naming the first step and velocity past RUNAWAY_SPEED, if any."""
+    fast = np.abs(np.nan_to_num(V, nan=0.0, posinf=np.inf, neginf=np.inf)) > RUNAWAY_SPEED
+    if not fast.any():
+        return
+    k = int(np.argmax(fast.any(axis=1)))
+    j = int(np.argmax(fast[k]))
+    peak = np.nanmax(np.abs(V))
+    warnings.warn(f"the run looks unstable: {model.velocity_names[j]!r} reached {V[k, j]:.3g} at step {k} "
+                  f"(t = {k * dt:.6g} s), past {RUNAWAY_SPEED:g} (rad/s or m/s), and |v| {peak:.3g} by the end; "
+                  f"try a smaller dt (now {dt:g} s), lower gains or softer contact", UnstableRunWarning, stacklevel=3)
 
 
 def _failure(model: Model, status: Array, dt: float) -> str:
@@ -340,6 +360,7 @@ def simulate(model: Model, controller: Controller | Callable | None = None, q0=N
         _rigid.convergence_warnings(record.residuals[:last], contact.tolerance, dt, contact.solver)
     if failure is not None:
         raise SimulationError(failure + f"; the {last + 1} samples simulated so far are in .result", traj)
+    _runaway_warning(model, V[: last + 1], dt)  # a run that ended in the error above has said it
     return traj
 
 

@@ -8,7 +8,8 @@ import numpy as np
 
 from ..contact.rigid import NRES, RigidWork, rigid_stub
 from ..contact.stage import ContactWork, contact_work
-from ..kernels.dynamics import A_BODY, W_BODY
+from ..kernels.aba import A_BODY
+from ..kernels.rnea import W_BODY
 
 Array = np.ndarray
 
