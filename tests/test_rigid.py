@@ -12,7 +12,7 @@ from scipy.spatial.transform import Rotation
 import robodyn
 from robodyn.contact import ContactSolverWarning, PainleveWarning, RigidContact
 from robodyn.model.builder import ModelBuilder
-from robodyn.robots.scenes import free_box, free_sphere, ground, incline_rotation, on_incline
+from robodyn.robots.scenes import free_box, free_sphere, ground, incline_rotation, on_incline, panda_push
 
 G = 9.81
 
@@ -289,3 +289,21 @@ def test_joint_approaching_its_limit_fast_from_beyond_the_margin_never_passes_it
     v0 = np.array([-60.0, 0.0])
     traj = quiet(model, None, np.array([-0.45, 0.0]), v0, 0.05, dt, contact=RigidContact())
     assert traj.q[:, 0].min() >= -0.5 - 1e-9
+
+
+def test_free_bodies_reuse_their_constant_mass_matrix(monkeypatch):
+    """A scene of free bodies only keeps M (body coordinates: constant) from its first contact step;
+    a spinning box that lands and tumbles moves as when CRBA and the inverse run at every step."""
+    from robodyn.contact import rigid
+
+    scene = ground(friction=0.6).combined(free_box("box", position=(0, 0, 0.3), friction=0.6))
+    q0 = scene.initial_configuration()
+    v0 = np.array([0.5, -0.2, 0.0, 4.0, -3.0, 6.0])  # body frame: linear, angular
+    assert rigid.constant_mass(scene, rigid.model_trees(scene)[0])
+    arm = panda_push()
+    assert not rigid.constant_mass(arm, rigid.model_trees(arm)[0])
+    kept = quiet(scene, None, q0, v0, 0.6, 2e-3, contact=RigidContact(record=False))
+    monkeypatch.setattr(rigid, "constant_mass", lambda model, trees: False)
+    recomputed = quiet(scene, None, q0, v0, 0.6, 2e-3, contact=RigidContact(record=False))
+    assert kept.solver.contacts.max() >= 1  # it landed
+    assert np.abs(kept.q - recomputed.q).max() < 1e-9

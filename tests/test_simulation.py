@@ -1,6 +1,8 @@
 """Simulation: energy, a pendulum's period, computed torque as an exact double integrator, the
 controller study, limits, rates, noise, files and bad input."""
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -271,3 +273,20 @@ def test_bad_inputs():
         robodyn.simulate(PANDA, None, q0, None, 0.1, torque_limits=-1.0)
     with pytest.raises(robodyn.DataError, match=r"q0 is not finite at 'panda_joint2'"):
         robodyn.simulate(PANDA, None, np.where(np.arange(7) == 1, np.nan, q0), None, 0.1)
+
+
+def test_a_run_that_blows_up_finitely_warns_with_the_step():
+    """Computed torque at 400 rad/s with dt = 10 ms (omega dt = 4, past the explicit limit) grows to
+    1e12 rad/s in 0.1 s without ever becoming non-finite: a warning names where it went past."""
+    from robodyn.simulation import UnstableRunWarning
+
+    model = robodyn.load("panda")
+    ctrl = ComputedTorque.from_bandwidth(model, 400.0, 1.0)
+    with pytest.warns(UnstableRunWarning, match=r"reached .* at step \d+ \(t = .*try a smaller dt \(now 0.01 s\)"):
+        traj = robodyn.simulate(model, ctrl, model.home_configuration(), np.full(7, 0.1), 0.1, 0.01,
+                                position_limits="ignore", torque_limits=None)
+    assert np.isfinite(traj.v).all() and np.abs(traj.v).max() > 1e4
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UnstableRunWarning)  # a stable run says nothing
+        robodyn.simulate(model, ComputedTorque.from_bandwidth(model, 20.0, 1.0), model.home_configuration(),
+                         np.full(7, 0.1), 0.1, 0.001)

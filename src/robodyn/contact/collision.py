@@ -39,7 +39,7 @@ import math
 
 import numpy as np
 
-from ..kernels.spatial import add, cross, dot, jit, mul_mtv, mul_mv, scale, sub
+from ..kernels.spatial import add, cross, dot, jit, jit_general, mul_mtv, mul_mv, scale, sub
 
 PLANE, SPHERE, CAPSULE, CYLINDER, BOX = 0, 1, 2, 3, 4
 #: floats per contact row: point (3), normal a -> b (3), gap, feature
@@ -55,6 +55,8 @@ _F_VERTEX_A = 4752  # + corner of A (separated boxes, closest feature)
 _F_VERTEX_B = 4760  # + corner of B
 _F_EDGES = 4768  # + 12 edge of A + edge of B
 INF = math.inf
+# Helpers that some caller passes a constant integer or flag (a corner index, row 0, an axis) are
+# `jit_general`: one compiled copy, not one per constant.
 
 # ---------------------------------------------------------------- small helpers
 
@@ -74,7 +76,7 @@ def _zaxis(R):
     return (R[2], R[5], R[8])
 
 
-@jit
+@jit_general
 def _axis(R, k):
     """Column k of R (k a run-time integer)."""
     return (R[k], R[3 + k], R[6 + k])
@@ -90,7 +92,7 @@ def _sgn(x):
     return -1.0 if x < 0.0 else 1.0
 
 
-@jit
+@jit_general
 def _put(out, row, wa, n, gap, feature):
     """Write a contact row from the witness point on a, the normal a -> b, the gap, the feature."""
     h = 0.5 * gap
@@ -284,7 +286,7 @@ def _plane_capsule(Ra, pa, sb, Rb, pb, margin, out, row):
     return k + _plane_point(n, pa, add(pb, z), sb[0], margin, out, row + k, 1.0)
 
 
-@jit
+@jit_general
 def _box_corner(R, p, h, k):
     """World position of box corner k: bit 0, 1, 2 of k set = +h_x, +h_y, +h_z."""
     x = h[0] if k & 1 else -h[0]
@@ -324,7 +326,7 @@ def _plane_box(Ra, pa, sb, Rb, pb, margin, out, row):
     return _deepest_four(_zaxis(Ra), pa, corners, margin, out, row)
 
 
-@jit
+@jit_general
 def _cylinder_rim(a, e1, e2, c, h, r, k):
     """Rim point k of a cylinder: cap k // 4 (0: -h, 1: +h), direction e1, e2, -e1, -e2."""
     j = k % 4
@@ -504,14 +506,14 @@ def _boxes_closest(Ra, pa, ha, Rb, pb, hb):
     return best, wa, wb, feat
 
 
-@jit
+@jit_general
 def _quad_side(U, V, k, x, y):
     """Signed area of (x, y) against the edge k -> k+1 of the quad (U, V)."""
     m = (k + 1) % 4
     return (U[m] - U[k]) * (y - V[k]) - (V[m] - V[k]) * (x - U[k])
 
 
-@jit
+@jit_general
 def _clip_candidate(k, U, V, W, hu, hv, plane, orient):
     """Candidate k (0..23) of the intersection of the incident face (quad, vertex i at
     (U[i], V[i]) in the reference face's coordinates, height W[i] above it) with the
@@ -557,7 +559,7 @@ def _clip_candidate(k, U, V, W, hu, hv, plane, orient):
     return ok, other, lim, w, code
 
 
-@jit
+@jit_general
 def _face_contacts(Rr, pr, hr, i, sr, Ri, pi, hi, ref_is_b, margin, out, row):
     """Face contact: reference face i (sign sr) of box (Rr, pr, hr), incident box (Ri, pi, hi).
     Clip the incident face to the reference face, keep points below the margin, reduce to 4
@@ -750,7 +752,7 @@ def supported(ca, cb):
     return lo == BOX and hi == BOX
 
 
-@jit
+@jit_general
 def _collide_ordered(ca, sa, Ra, pa, cb, sb, Rb, pb, margin, out, row):
     """collide for ca <= cb."""
     if ca == PLANE:
@@ -781,7 +783,7 @@ def _collide_ordered(ca, sa, Ra, pa, cb, sb, Rb, pb, margin, out, row):
     return -1
 
 
-@jit
+@jit_general
 def collide(ca, sa, Ra, pa, cb, sb, Rb, pb, margin, out, row):
     """Contacts between geometry a (ca, sa, Ra, pa) and geometry b (see the module docstring).
 
@@ -842,7 +844,7 @@ def aabb(c, s, R, p, margin, out, row):
         out[row, 3 + i] = p[i] + e + margin
 
 
-@jit
+@jit_general
 def _heapsort(boxes, n, order, axis):
     """Sort order[:n] by boxes[order, axis] (in place)."""
     for start in range(n // 2 - 1, -1, -1):
@@ -852,7 +854,7 @@ def _heapsort(boxes, n, order, axis):
         _sift(boxes, order, 0, end, axis)
 
 
-@jit
+@jit_general
 def _sift(boxes, order, root, end, axis):
     while True:
         child = 2 * root + 1
@@ -867,7 +869,7 @@ def _sift(boxes, order, root, end, axis):
             return
 
 
-@jit
+@jit_general
 def _sort_order(boxes, n, order, axis):
     """Insertion sort of order[:n] by the min along axis (linear when nearly sorted: last step's
     order); falls back to heapsort after 8 n + 64 moves."""
@@ -978,7 +980,7 @@ def _sweep_axis(boxes, n):
     return best_axis, best
 
 
-@jit
+@jit_general
 def _sweep(boxes, nbox, is_static, order, pairs, axis):
     """broad_phase by sweep and prune along axis: order (a permutation of 0..nbox-1, last call's
     order) is sorted by the min along axis in place, then each box is tested against those that
@@ -1010,7 +1012,7 @@ def _sweep(boxes, nbox, is_static, order, pairs, axis):
 _NO_GRID = -(1 << 62)  # _grid's answer when no cell size exists (every box infinite or a point)
 
 
-@jit
+@jit_general
 def _select(a, m, k):
     """The k-th smallest of a[:m] (0-based; a reordered in place): Hoare's quickselect."""
     lo, hi = 0, m - 1

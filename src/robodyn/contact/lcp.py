@@ -46,7 +46,7 @@ import math
 
 import numpy as np
 
-from ..kernels.spatial import jit
+from ..kernels.spatial import jit, jit_general
 from .coulomb import NRES as _NRES_EXACT
 from .coulomb import R_ITER, R_NCP, residuals, stick_impulse
 from .trees import local_velocity, tree_axpy, velocity_from_impulses
@@ -324,7 +324,7 @@ def lcp_tableau(n, J, Y, W, bias, mu, ctree, trees, ufree, table, T):
     return m
 
 
-@jit
+@jit_general  # r is sometimes the constant -1
 def pivot(T, m, r, e):
     width = 2 * m + 2
     p = T[r, e]

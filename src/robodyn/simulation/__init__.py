@@ -1,6 +1,6 @@
 """Simulation: integrate forward dynamics under a controller; the Trajectory result."""
 
 from .result import Trajectory
-from .simulator import INTEGRATORS, SensorNoise, simulate
+from .simulator import INTEGRATORS, SensorNoise, UnstableRunWarning, simulate
 
-__all__ = ["INTEGRATORS", "SensorNoise", "Trajectory", "simulate"]
+__all__ = ["INTEGRATORS", "SensorNoise", "Trajectory", "UnstableRunWarning", "simulate"]
