@@ -177,6 +177,34 @@ def test_delayed_controller_without_latency_is_the_compiled_one():
     assert late.metric > 5 * sc.run(world, {"omega": 200.0, "zeta": 0.4}).metric
 
 
+def test_tracking_metric_in_one_compiled_pass():
+    """The tracking scenario's errors (one compiled pass) against numpy, with NaN and inf entries."""
+    from robodyn.randomisation.scenarios import PandaTracking, _tracking_errors
+
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        n = int(rng.integers(1, 7))
+        q_ref, q, tau = rng.normal(size=(n, 3)), rng.normal(size=(n, 3)), rng.normal(size=(n, 3))
+        for a in (q, tau):
+            for _ in range(int(rng.integers(0, 3))):
+                a[rng.integers(n), rng.integers(3)] = rng.choice([np.nan, np.inf, -np.inf])
+        squares, worst, peak, finite = _tracking_errors(q_ref, q, tau)
+        e, applied = q_ref - q, tau[:-1] if n > 1 else tau
+        np.testing.assert_allclose(squares, np.einsum("ij,ij->", e, e), rtol=1e-12)
+        if np.isfinite(squares):
+            assert worst == np.abs(e).max()
+        assert (finite == 0.0) == bool(np.isfinite(applied).all())
+        if finite == 0.0:
+            assert peak == np.abs(applied).max()
+    sc = PandaTracking(duration=0.05)
+    w = sc.nominal()
+    traj, _ = sc.simulate(w)
+    out = sc.evaluate(w, traj)
+    e = sc._reference.evaluate(traj.t)[0] - traj.q
+    assert out.metric == pytest.approx(math.sqrt(np.mean(e**2)), rel=1e-12)
+    assert out.extra["max_error_rad"] == np.abs(e).max() and out.extra["peak_torque_nm"] == np.abs(traj.tau[:-1]).max()
+
+
 @pytest.mark.parametrize("mu, slides", [(0.2, True), (0.6, False)])
 def test_incline_agrees_with_tan_theta(mu, slides):
     sc = Incline(incline_deg=20.0)
@@ -267,17 +295,17 @@ def test_patched_model_is_the_repacked_model(scene):
     viscous, armature = m.viscous + joints * rng.uniform(0, 0.1, m.nv), m.armature + joints * rng.uniform(0, 0.1, m.nv)
     fast = patched_model(m, inertial=phi, viscous=viscous, armature=armature, gravity=[0.1, 0.0, -9.7])
     full = m.replace(inertial=phi, viscous=viscous, armature=armature, gravity=[0.1, 0.0, -9.7])
-    for a, b in zip(fast._buffers, full._buffers, strict=True):
+    for a, b in zip((fast.packed.mf, fast.packed.mi), (full.packed.mf, full.packed.mi), strict=True):
         np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-15)
-    assert (fast._single_sample is None) == (full._single_sample is None) and fast.has_inertia == full.has_inertia
+    assert (fast.packed.fast_path is None) == (full.packed.fast_path is None) and fast.has_inertia == full.has_inertia
     np.testing.assert_array_equal(fast.inertial, full.inertial)
-    assert m._buffers[0] is not fast._buffers[0] and not fast.inertial.flags.writeable
+    assert m.packed.mf is not fast.packed.mf and not fast.inertial.flags.writeable
     if scene == "panda":
         q = m.random_configuration(seed=1)
         np.testing.assert_allclose(robodyn.mass_matrix(fast, q), robodyn.mass_matrix(full, q), rtol=1e-12)
         payload = Payload(m.frame_names[-1], 1.7, (0.01, -0.02, 0.05))
-        np.testing.assert_allclose(with_point_payload(m, payload)._buffers[0],
-                                   m.with_payload(payload.frame, payload.mass, payload.com)._buffers[0], atol=1e-14)
+        np.testing.assert_allclose(with_point_payload(m, payload).packed.mf,
+                                   m.with_payload(payload.frame, payload.mass, payload.com).packed.mf, atol=1e-14)
 
 
 # ------------------------------------------------------------------ geometry sizes and restitution
@@ -339,6 +367,8 @@ def test_identified_family_has_the_identifications_base_covariance(tmp_path):
     ident = spec.identified
     n = 150
     draws = [fam.realisation(i) for i in range(n)]
+    post = spec.identified.posterior(fam.nominal.model)
+    assert all(np.all(d.x[post.positive] > 0) for d in draws) and len(post.positive) == 14  # friction >= 0
     for d in draws[:20]:  # every drawn body physical, and the base projection is what the scores say
         assert not any(physical_violations(phi) for phi in d.inertial)
         np.testing.assert_allclose(ident.whitened(ident.base_of(d.x)), d.scores, atol=1e-9)
@@ -359,6 +389,45 @@ def test_identified_family_has_the_identifications_base_covariance(tmp_path):
                                                                         for j in m.joint_names]], 0))
     widened = Identified.from_dict(spec.widened(2.0).identified.to_dict())
     assert widened.scale == 2.0 and widened.digest != ident.digest
+
+
+def _body(m, c, spread):
+    """Standard parameters of a body of mass m, centre of mass c, second moments m * spread about it."""
+    S = m * np.diag(spread) + m * np.outer(c, c)
+    I = np.trace(S) * np.eye(3) - S
+    return np.array([m, *(m * np.asarray(c)), I[0, 0], I[0, 1], I[1, 1], I[0, 2], I[1, 2], I[2, 2]])
+
+
+def test_exact_hmc_draws_the_truncated_gaussian():
+    """The chain's law against exact draws (rejection) of a Gaussian on two bodies' 20 parameters
+    restricted to physical bodies and to two half-spaces, where about 1 % of its mass is."""
+    from robodyn.model.inertia import pseudo_inertia
+    from robodyn.randomisation.exact_hmc import chain, inside
+
+    E = pseudo_inertia(np.eye(10))
+    rng = np.random.default_rng(0)
+    mu = np.concatenate([_body(1.0, (0.05, 0.0, 0.02), (1e-3, 4e-4, 5e-5)), _body(0.5, (0.0, 0.1, 0.0), (1e-4, 3e-3, 1e-4))])
+    sd = 0.3 * np.tile([0.05, 0.005, 0.005, 0.005, 3e-4, 1e-4, 3e-4, 1e-4, 1e-4, 3e-4], 2)
+    A = 2.4e-5 * rng.normal(size=(20, 20))
+    F = np.linalg.cholesky(np.diag(sd**2) + A @ A.T)  # x = mu + F z, z ~ N(0, I) before the restriction
+    G = np.ascontiguousarray(np.einsum("kij,bkp->bijp", E, F.reshape(2, 10, 20)).reshape(32, 20))
+    J0 = np.einsum("kij,bk->bij", E, mu.reshape(2, 10))
+    H = np.ascontiguousarray(rng.normal(size=(2, 20)))
+    h0 = np.array([1.5, 1.0])
+    Z = rng.standard_normal((200_000, 20))
+    J = J0 + (Z @ G.T).reshape(-1, 2, 4, 4)
+    exact = Z[np.all(np.linalg.eigvalsh(J)[..., 0] > 0, axis=1) & np.all(h0 + Z @ H.T > 0, axis=1)]
+    assert 0.005 < len(exact) / len(Z) < 0.1
+    z, stats, n = exact[0].copy(), np.zeros(3, dtype=np.int64), 8000
+    draws = np.empty((n, 20))
+    for k, v in enumerate(rng.standard_normal((n, 1, 20))):
+        draws[k] = chain(z, v, math.pi / 2, G, G @ G.T, J0, H, h0, H @ G.T, H @ H.T, stats)
+    assert stats[1] == 0 and stats[0] > n  # nothing abandoned; the chain met the boundaries
+    assert all(inside(J0, G, h0, H, d) for d in draws[::50])
+    for stat in (lambda a: a.mean(axis=0), lambda a: a.var(axis=0)):
+        err = [np.array([stat(b) for b in np.array_split(a, 40)]).std(axis=0, ddof=1) / math.sqrt(40)
+               for a in (draws, exact)]  # batch means: the chain's draws are correlated
+        assert np.all(np.abs(stat(draws) - stat(exact)) < 4.5 * np.hypot(*err))
 
 
 def test_identified_spec_errors_name_key_and_line(tmp_path):

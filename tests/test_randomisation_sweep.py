@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import socket
 import subprocess
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -77,6 +79,39 @@ def test_a_world_that_raises_is_its_failure_and_the_sweep_goes_on(tmp_path):
     assert "1 worlds raised" in res.summary() or f"{int(res.failed.sum())} worlds raised" in res.summary()
 
 
+class Unbuildable(Incline):
+    """The incline scenario whose worlds with mu above 0.5 cannot be built (finalise raises)."""
+
+    name = "unbuildable"
+
+    def finalise(self, world):
+        if next(g.friction for g in world.model.geometries if g.name == "box") > 0.5:
+            raise ValueError("the test scenario cannot build mu > 0.5")
+        return super().finalise(world)
+
+
+def test_a_batch_is_built_first_and_gives_each_worlds_own_row():
+    """Worlds drawn and built together, then run: the same rows as one world at a time, and a world
+    that cannot be built is that world's failure."""
+    from robodyn.randomisation import Family
+    from robodyn.randomisation.backends import evaluate_world, evaluate_worlds
+
+    fam = Family(spec_from_dict(INCLINE, seed=2), Unbuildable())
+    idx = list(range(6))
+    np.testing.assert_array_equal(fam.values_batch(idx), np.array([fam.values(i) for i in idx]))
+    rows = evaluate_worlds(fam, idx, None)
+    mu = np.array([r["geometry.box.mu"] for r in rows])
+    assert [r["index"] for r in rows] == idx and (mu > 0.5).any() and (mu <= 0.5).any()
+    for i, r in zip(idx, rows, strict=True):
+        one = evaluate_world(fam, i, None)
+        assert r["failed"] == (r["geometry.box.mu"] > 0.5) == one["failed"]
+        assert (r["error"] or "") == (one["error"] or "") and r["world_seed"] == one["world_seed"]
+        if r["failed"]:
+            assert "cannot build mu > 0.5" in r["error"] and math.isnan(r["metric"])
+        else:
+            assert r["metric"] == one["metric"] and r["wall_s"] > 0
+
+
 def test_full_disk_stops_cleanly_keeps_parts_and_resumes(tmp_path, monkeypatch):
     spec = spec_from_dict(INCLINE, seed=4)
     real, calls = Store.write, []
@@ -92,12 +127,54 @@ def test_full_disk_stops_cleanly_keeps_parts_and_resumes(tmp_path, monkeypatch):
         run_sweep(spec, "incline", 12, tmp_path, backend="serial", batch=4)
     monkeypatch.setattr(Store, "write", real)
     assert len(list((tmp_path / "parts").glob("part-*.parquet"))) == 1
+    live = tmp_path / "parts" / f".part-{os.getppid()}-000007-0a1b2c3d.parquet.tmp"  # a live writer's half-written part
+    dead = tmp_path / "parts" / f".part-{2**22 + 5}-000001-0a1b2c3d.parquet.tmp"  # no such process
+    live.write_bytes(b"half")
+    dead.write_bytes(b"half")
+    meta = (tmp_path / "sweep.json").read_bytes()
+    assert len(Store.open(tmp_path).done_indices()) == 4 and SweepResult.load(tmp_path).n == 4
+    assert live.exists() and dead.exists() and (tmp_path / "sweep.json").read_bytes() == meta  # reading changes nothing
     res = run_sweep(spec, "incline", 12, tmp_path, backend="serial", batch=4, resume=True)
+    assert live.exists() and not dead.exists()  # resuming clears a dead writer's leftovers only
     assert sorted(res.columns["index"]) == list(range(12))
     with pytest.raises(SweepError, match="already holds a sweep"):
         run_sweep(spec, "incline", 12, tmp_path, backend="serial")
     with pytest.raises(SweepError, match="its spec differs"):
         run_sweep(spec_from_dict(INCLINE, seed=5), "incline", 12, tmp_path, backend="serial", resume=True)
+
+
+_KILLER = """
+import os, signal
+from robodyn.randomisation.scenarios import Incline
+
+class Killer(Incline):
+    name = "killer"
+
+    def run(self, world, gains=None):
+        if next(g.friction for g in world.model.geometries if g.name == "box") > 0.5:
+            os.kill(os.getpid(), signal.SIGKILL)  # this world kills the worker process that runs it
+        return super().run(world, gains)
+"""
+
+
+def test_a_killed_worker_fails_only_its_world(tmp_path, monkeypatch):
+    """A world that kills its worker is recorded as failed, with its seed; the worlds that were in
+    flight with it run again, none is lost or stored twice, and none is blamed."""
+    from robodyn.randomisation import backends
+
+    monkeypatch.setattr(backends, "MAX_TRIES", 0)  # no retries: each death is the world's last (keeps the test short)
+    (tmp_path / "killer.py").write_text(_KILLER)
+    spec = spec_from_dict(INCLINE, seed=6)  # world 2 of 0..4 has mu > 0.5: it dies with worlds 0, 1, 3 in flight
+    res = run_sweep(spec, f"{tmp_path / 'killer.py'}:Killer", 5, tmp_path / "out", backend="local", workers=2, batch=1)
+    order = np.argsort(res.columns["index"])
+    np.testing.assert_array_equal(res.columns["index"][order], np.arange(5))
+    failed = res.failed[order]
+    np.testing.assert_array_equal(failed, res.columns["geometry.box.mu"][order] > 0.5)
+    assert failed.tolist() == [False, False, True, False, False]
+    row = res.row(2)
+    assert "worker process died 1 times" in row["error"] and row["world_seed"] > 0
+    ref = run_sweep(spec, "incline", 5, tmp_path / "ref", backend="serial")
+    np.testing.assert_array_equal(res.metric[order][~failed], ref.metric[np.argsort(ref.columns["index"])][~failed])
 
 
 _KILLABLE = """
@@ -116,16 +193,19 @@ def _wait_for_parts(parts: Path, count: int, proc, timeout: float = 60.0) -> Non
         time.sleep(0.05)
 
 
-def _children(pid: int) -> set[int]:
-    """Process ids whose parent is `pid` (Linux /proc)."""
-    out = set()
+def _descendants(pid: int) -> set[int]:
+    """Process ids of `pid`'s children, their children, ... (Linux /proc): the workers, whether the
+    sweep started them or a fork server it started did."""
+    parents: dict[int, int] = {}
     for stat in Path("/proc").glob("[0-9]*/stat"):
         try:
-            fields = stat.read_text().rsplit(")", 1)[1].split()
-        except OSError:
+            parents[int(stat.parent.name)] = int(stat.read_text().rsplit(")", 1)[1].split()[1])
+        except (OSError, ValueError, IndexError):
             continue
-        if int(fields[1]) == pid:
-            out.add(int(stat.parent.name))
+    out, frontier = set(), {pid}
+    while frontier:
+        frontier = {p for p, parent in parents.items() if parent in frontier} - out
+        out |= frontier
     return out
 
 
@@ -142,7 +222,7 @@ def test_sigkill_then_resume_loses_no_world_and_runs_none_twice(tmp_path):
     script = _KILLABLE.format(spec=INCLINE, n=n, backend="local")
     proc = subprocess.Popen([sys.executable, "-c", script, str(tmp_path)])
     _wait_for_parts(tmp_path / "parts", 4, proc)
-    workers = _children(proc.pid)
+    workers = _descendants(proc.pid)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     if Path("/proc").is_dir():  # the workers notice their parent's death and exit (not left running batches)
@@ -152,7 +232,7 @@ def test_sigkill_then_resume_loses_no_world_and_runs_none_twice(tmp_path):
             time.sleep(0.05)
         assert not [p for p in workers if _alive(p)], "worker processes outlived the killed sweep"
     before = {p.name: p.read_bytes() for p in (tmp_path / "parts").glob("part-*.parquet")}
-    stored = Store(tmp_path, json.loads((tmp_path / "sweep.json").read_text()), resume=True).done_indices()
+    stored = Store.open(tmp_path).done_indices()
     assert 0 < len(stored) < n
     res = run_sweep(spec_from_dict(INCLINE, seed=6), "incline", n, tmp_path, backend="serial", resume=True)
     idx = np.sort(res.columns["index"])
@@ -248,24 +328,42 @@ def test_robust_tuning_against_nominal_with_a_transfer_gap_table(tmp_path):
 
 def test_tuned_with_soft_contact_tested_with_rigid_contact():
     """The transfer test of the book's claim: gains tuned on soft-contact push worlds, evaluated on
-    held-out worlds under rigid contact (robodyn.RigidContact) with uncertain restitution."""
+    new worlds of the training family, on held-out worlds, and on the same held-out worlds under
+    rigid contact (robodyn.RigidContact) with uncertain restitution; the defaults as a baseline."""
     from robodyn import RigidContact
+    from robodyn.contact.rigid import ContactSolverWarning
     from robodyn.randomisation import Family, SpecError
     from robodyn.randomisation.tuning import evaluate
 
     push = {"mass.box": {"distribution": "uniform", "low": 0.7, "high": 1.5},
             "geometry.box.mu": {"distribution": "uniform", "low": 0.3, "high": 0.7}}
+    soft = spec_from_dict(push, seed=6)
     held = spec_from_dict({**push, "contact.restitution": {"distribution": "uniform", "low": 0.0, "high": 0.3}}, seed=6)
     with pytest.raises(SpecError, match="restitution is the rigid contact law's"):
         tune(held, "panda-push", trials=2, train=1, holdout=1)  # the soft training worlds have no restitution
-    res = tune(spec_from_dict(push, seed=5), "panda-push", trials=2, train=2, holdout=2, holdout_spec=held,
-               holdout_rigid=True)
-    assert res.holdout_kind.endswith("rigid contact") and "transfer gap" in res.table()
+    res = tune(spec_from_dict(push, seed=5), "panda-push", trials=2, train=1, holdout=1, test=1, holdout_spec=soft,
+               rigid_spec=held, baseline=True)
+    labels = ["training worlds", "training family, new worlds", "held-out family", "held out, rigid contact"]
+    assert [r.tuned_on for r in res.rows] == ["randomised family", "nominal world", "none (the defaults)"]
+    assert res.rows[2].gains == {"omega": 20.0, "zeta": 1.0} and list(res.evaluations) == labels
     for r in res.rows:
-        assert 0 <= r.success_holdout <= 1 and r.holdout_low <= r.success_holdout <= r.holdout_high
-    same = spec_from_dict(push, seed=6)  # one world under both contact models
-    rigid = Family(same, "panda-push", rigid=True)
+        assert list(r.results) == labels and np.isfinite(r.nominal_metric)
+        for e in r.results.values():
+            assert e["n"] == 1 and e["low"] <= e["rate"] <= e["high"] and e["successes"] == round(e["rate"])
+        assert r.success_holdout == r.results["held-out family"]["rate"]
+    table = res.table()
+    assert "held out, rigid contact (95 % Wilson)" in table and "transfer gap" in table
+    rigid = Family(held, "panda-push", rigid=True)  # world 0 of both held-out families: the same box
+    np.testing.assert_array_equal(rigid.values(0)[:2], Family(soft, "panda-push").values(0))
     assert isinstance(rigid.world(0).contact_law(), RigidContact)
-    m_rigid, _ = evaluate(rigid, [0], res.rows[0].gains)
-    m_soft, _ = evaluate(Family(same, "panda-push"), [0], res.rows[0].gains)
+    warned: list = []
+    m_rigid, _ = evaluate(rigid, [0], res.rows[0].gains, warned=warned)
+    m_soft, _ = evaluate(Family(soft, "panda-push"), [0], res.rows[0].gains)
     assert np.isfinite(m_rigid[0]) and m_rigid[0] != m_soft[0]
+    with warnings.catch_warnings(record=True) as caught:  # rigid runs report the solver's convergence
+        warnings.simplefilter("always", ContactSolverWarning)
+        out = rigid.scenario.run(rigid.world(0), res.rows[0].gains)
+    unconverged = out.extra["solver_unconverged_steps"]
+    assert unconverged >= 0 and out.extra["solver_worst_residual"] >= 0
+    assert (unconverged > 0) == any(issubclass(w.category, ContactSolverWarning) for w in caught)
+    assert (unconverged > 0) == (0 in warned)  # tuning.evaluate counted the world that warned

@@ -1,9 +1,11 @@
 """Where worlds run: "serial" (this process), "local" (worker processes, the default) or "ray".
 
 Each backend takes a Job and batches of world indices and yields (batch, rows) as batches
-finish, in any order. A worker that dies (killed, out of memory) breaks its batches: they are run
-again, split into single worlds after MAX_TRIES, and a world that still kills its worker is
-recorded as a failure with its seed, so the sweep goes on.
+finish, in any order. A local worker that dies (killed, out of memory) breaks its pool and every
+batch in flight: those run again one at a time, which finds the one that killed it (the others
+count no try and lose nothing); that batch runs again, split into single worlds after MAX_TRIES
+deaths, and a world that still kills its worker is recorded as a failure with its seed, so the
+sweep goes on. Ray retries the task whose worker died (max_retries=MAX_TRIES), then the same.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from collections.abc import Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from .store import SweepError
@@ -61,29 +64,71 @@ def _family(job: Job):
 
 
 def evaluate_world(family, index: int, gains: dict | None) -> dict:
-    """One world's row: index, world_seed, parameters, metric, success, failed, error, warnings,
-    wall_s, worker, and the scenario's extras as x.<name>. Exceptions become a failed row."""
-    from .sampling import world_seed
+    """One world's row (evaluate_worlds of one index)."""
+    return evaluate_worlds(family, [index], gains)[0]
 
-    t0 = time.perf_counter()
-    seed = world_seed(family.spec.seed, index)
-    values = family.values(index)
-    row: dict = {"index": int(index), "world_seed": seed}
-    row.update({n: float(v) for n, v in zip(family.names, values)})
+
+def evaluate_worlds(family, indices: list[int], gains: dict | None) -> list[dict]:
+    """The rows of worlds `indices`: index, world_seed, parameters, metric, success, failed, error,
+    warnings, wall_s, worker, threads, and the scenario's extras as x.<name>. An exception while
+    building or running a world becomes that world's failed row.
+
+    The batch's worlds are drawn and built first, all together; then they are simulated one after
+    another, and the rows are written after the last. Python work done between two simulations
+    ran 3-5x slower than the same work back to back (building a Panda world: 57 us, and 217-353 us
+    after a 5 ms simulation; benchmarks/sweep.py measures it): the time away leaves it cold in the
+    caches. Doing the per-world Python work together is what keeps the runner's overhead small. A batch holds at most 32 worlds (run_sweep's
+    batches), and a world takes a few kB beyond the nominal model that it shares."""
+    clock = time.perf_counter
+    pid, threads = os.getpid(), _threads()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        try:
-            out = family.scenario.run(family.world_at(values, seed, family.realisation(index)), gains)
+        built = build_worlds(family, indices, caught)
+        runs = []
+        for _, world, _, wall in built:  # per world only the run
+            t1, mark, out = clock(), len(caught), world
+            if not isinstance(world, str):  # (a str: the error that building it raised)
+                try:
+                    out = family.scenario.run(world, gains)
+                except Exception as e:  # a world that raises is that world's failure; the sweep goes on
+                    out = f"{type(e).__name__}: {e}"[:2000]
+            runs.append((out, mark, len(caught), wall + clock() - t1))
+    rows: list[dict] = []
+    for (row, _, early, _), (out, start, end, wall) in zip(built, runs):
+        if isinstance(out, str):
+            row.update(metric=math.nan, success=False, failed=True, error=out)
+        else:
             row.update(metric=float(out.metric), success=bool(out.success), failed=False, error=None)
             row.update({f"x.{k}": float(v) for k, v in out.extra.items()})
-        except Exception as e:  # a world that raises is that world's failure; the sweep goes on
-            row.update(metric=math.nan, success=False, failed=True, error=f"{type(e).__name__}: {e}"[:2000])
-    messages = list(dict.fromkeys(str(w.message) for w in caught))
-    row["warnings"] = "; ".join(messages)[:1000] or None
-    row["wall_s"] = time.perf_counter() - t0
-    row["worker"] = os.getpid()
-    row["threads"] = _threads()
-    return row
+        messages = list(dict.fromkeys(str(w.message) for w in early + caught[start:end]))
+        row.update(warnings="; ".join(messages)[:1000] or None, wall_s=wall, worker=pid, threads=threads)
+        rows.append(row)
+    return rows
+
+
+def build_worlds(family, indices: list[int], caught: list) -> list[tuple]:
+    """(row, world or the error message that building it raised, its warnings, seconds) per index:
+    the rows start with index, world_seed and the parameter values; `caught` is the list that
+    warnings are being recorded in."""
+    from .sampling import world_seed
+
+    clock = time.perf_counter
+    t0 = clock()
+    values = family.values_batch(indices)
+    share = (clock() - t0) / max(len(indices), 1)  # the batch's draw, split evenly between its worlds
+    seed0, names, built = family.spec.seed, family.names, []
+    for index, v in zip(indices, values):
+        t1, seed = clock(), world_seed(seed0, index)
+        row: dict = {"index": int(index), "world_seed": seed}
+        row.update(zip(names, v.tolist()))
+        mark = len(caught)
+        try:
+            world = family.world_at(v, seed, family.realisation(index))
+            world.plant  # noqa: B018  (the plant is built here, with the other worlds)
+        except Exception as e:  # a world that cannot be built is that world's failure
+            world = f"{type(e).__name__}: {e}"[:2000]
+        built.append((row, world, caught[mark:], share + clock() - t1))
+    return built
 
 
 def _threads() -> int:
@@ -98,9 +143,7 @@ def _threads() -> int:
 
 def evaluate_batch(job: Job, indices: list[int]) -> list[dict]:
     """Rows of the worlds `indices` (the function the workers run)."""
-    family = _family(job)
-    gains = dict(job.gains) if job.gains else None
-    return [evaluate_world(family, i, gains) for i in indices]
+    return evaluate_worlds(_family(job), list(indices), dict(job.gains) if job.gains else None)
 
 
 def died_rows(job: Job, batch: list[int], reason: str) -> list[dict]:
@@ -118,26 +161,66 @@ def died_rows(job: Job, batch: list[int], reason: str) -> list[dict]:
     return rows
 
 
-def _worker_init(parent: int | None = None) -> None:
-    """One thread per worker (one world per core: no nested numba or BLAS threads); with `parent`
-    (the sweep's process id), a watchdog that ends this worker within WATCHDOG_S of the parent's
-    death, so that a killed sweep leaves no orphan workers running their batches."""
+def _worker_init(sweep: int | None = None, started: str | None = None) -> None:
+    """One thread per worker (one world per core: no nested numba or BLAS threads); with `sweep` (the
+    sweep's process id, and `started` its start time as _started gives it), a watchdog that ends
+    this worker within WATCHDOG_S of the sweep's death, so that a killed sweep leaves no orphan
+    workers running their batches. (Not the parent's death: a fork server's workers are its
+    children, and it lives as long as they do.)"""
     from .. import set_num_threads
 
     set_num_threads(1)
-    if parent is not None:
+    if sweep is not None:
         import threading
 
-        def watch():
+        def watchdog():
             while True:
                 time.sleep(WATCHDOG_S)
-                if os.getppid() != parent:  # re-parented: the sweep is gone
+                if not _running(sweep, started):
                     os._exit(3)
 
-        threading.Thread(target=watch, name="robodyn-parent-watchdog", daemon=True).start()
+        threading.Thread(target=watchdog, name="robodyn-sweep-watchdog", daemon=True).start()
+
+
+def _started(pid: int) -> str | None:
+    """A process's start time (Linux /proc: its stat field 22), None where unknown."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[19]
+    except (OSError, IndexError):
+        return None
+
+
+def _running(pid: int, started: str | None) -> bool:
+    """Process `pid` exists, is not a zombie, and (where known) is the one that started at `started`."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # the id belongs to another user's process now
+        return False
+    if started is None:
+        return True
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return False
+    return fields[0] != "Z" and fields[19] == started
 
 
 WATCHDOG_S = 0.25
+
+
+def _context():
+    """Where the platform has it, the fork server: it imports robodyn once, and every worker of every
+    pool forks from it (a new pool of workers starts in about a second instead of one import per
+    worker, and they share its memory); else spawn. Both give workers that share no state with the
+    caller. The fork server starts with the first pool and keeps that pool's environment (one
+    thread per worker)."""
+    if "forkserver" in multiprocessing.get_all_start_methods():
+        ctx = multiprocessing.get_context("forkserver")
+        ctx.set_forkserver_preload(["robodyn.randomisation.backends", "robodyn.randomisation.family"])
+        return ctx
+    return multiprocessing.get_context("spawn")
 
 
 class SerialBackend:
@@ -152,7 +235,8 @@ class SerialBackend:
 
 
 class LocalBackend:
-    """Worker processes on this machine (spawned: no state shared with the caller)."""
+    """Worker processes on this machine (forked from a fork server, or spawned: no state shared with
+    the caller)."""
 
     name = "local"
 
@@ -160,8 +244,8 @@ class LocalBackend:
         self.workers = max(1, int(workers or os.cpu_count() or 1))
 
     def _pool(self) -> ProcessPoolExecutor:
-        return ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"),
-                                   initializer=_worker_init, initargs=(os.getpid(),))
+        return ProcessPoolExecutor(self.workers, mp_context=_context(), initializer=_worker_init,
+                                   initargs=(os.getpid(), _started(os.getpid())))
 
     def run(self, job: Job, batches: list[list[int]]) -> Iterator[tuple[list[int], list[dict]]]:
         """As _run, with the workers started on one thread each (NUMBA_, OMP_, OPENBLAS_NUM_THREADS=1 in the
@@ -178,21 +262,30 @@ class LocalBackend:
                     os.environ[k] = v
 
     def _run(self, job: Job, batches: list[list[int]]) -> Iterator[tuple[list[int], list[dict]]]:
+        """A dead worker breaks the whole pool and every batch in flight with it, so which one killed it
+        is not known: those batches become suspects, run again one at a time (no try counted) before
+        the others go on. A suspect that breaks the pool alone killed it: that counts as its try."""
         pending = deque((b, 0) for b in batches)
-        pool, inflight = self._pool(), {}
+        suspects: deque = deque()
+        pool, inflight, finished = self._pool(), {}, False
         try:
-            while pending or inflight:
-                while pending and len(inflight) < 2 * self.workers:
-                    b, tries = pending.popleft()
-                    inflight[pool.submit(evaluate_batch, job, b)] = (b, tries)
+            while pending or suspects or inflight:
+                if suspects:
+                    if not inflight:
+                        b, tries = suspects.popleft()
+                        inflight[pool.submit(evaluate_batch, job, b)] = (b, tries, True)
+                else:
+                    while pending and len(inflight) < 2 * self.workers:
+                        b, tries = pending.popleft()
+                        inflight[pool.submit(evaluate_batch, job, b)] = (b, tries, False)
                 done, _ = wait(inflight, return_when=FIRST_COMPLETED)
                 lost = []
                 for f in done:
-                    b, tries = inflight.pop(f)
+                    b, tries, alone = inflight.pop(f)
                     try:
                         rows = f.result()
                     except BrokenProcessPool:
-                        lost.append((b, tries))
+                        lost.append((b, tries, alone))
                         continue
                     yield b, rows
                 if lost:  # every batch in flight is lost with the pool: run them again in a new one
@@ -200,20 +293,24 @@ class LocalBackend:
                     inflight.clear()
                     _terminate(pool)
                     pool = self._pool()
-                    for b, tries in lost:
-                        dead = _requeue(b, tries, pending)
-                        if dead:
+                    for b, tries, alone in lost:
+                        if not alone:
+                            suspects.append((b, tries))
+                        elif _requeue(b, tries, suspects):
                             yield b, died_rows(job, b, f"worker process died {tries + 1} times running this world")
+            pool.shutdown(wait=True)  # idle workers: a clean exit (terminating them leaks the queues' semaphores)
+            finished = True
         finally:
-            _terminate(pool)
+            if not finished:  # stopped early (Ctrl-C, an error, the caller stopped reading): end the workers now
+                _terminate(pool)
 
 
 def _requeue(batch: list[int], tries: int, pending: deque) -> bool:
-    """Put a lost batch back (split into single worlds after MAX_TRIES losses); True when it is a
-    single world lost more than MAX_TRIES times (record it as failed)."""
+    """Put a batch that killed its worker back (split into single worlds after MAX_TRIES deaths); True
+    when it is a single world that did so more than MAX_TRIES times (record it as failed)."""
     tries += 1
     if len(batch) > 1 and tries >= MAX_TRIES:
-        pending.extendleft(([i], 0) for i in batch)
+        pending.extendleft(([i], 0) for i in reversed(batch))
         return False
     if tries > MAX_TRIES:
         return True

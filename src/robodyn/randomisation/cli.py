@@ -2,6 +2,8 @@
 
     robodyn randomise spec.toml --scenario panda-tracking -n 10000 --backend local|ray [--resume] -o out/
     robodyn tune spec.toml --scenario panda-tracking --trials 40 --train 64 --holdout 200 -o out/
+    robodyn tune push.toml --trials 40 --train 32 --test 200 --holdout 200 --holdout-spec held.toml \
+        --rigid-spec held-rigid.toml --baseline -o out/   (soft-tuned gains tested with rigid contact too)
 """
 
 from __future__ import annotations
@@ -74,8 +76,10 @@ def cmd_tune(args) -> int:
 
     spec, scenario = _spec_and_scenario(args)
     holdout = load_spec(args.holdout_spec) if args.holdout_spec else None
+    rigid = load_spec(args.rigid_spec) if args.rigid_spec else None
     result = tune(spec, scenario, trials=args.trials, train=args.train, holdout=args.holdout, widen=args.widen,
-                  holdout_spec=holdout, holdout_rigid=args.rigid, seed=args.seed)
+                  holdout_spec=holdout, holdout_rigid=args.rigid, rigid_spec=rigid, test=args.test,
+                  baseline=args.baseline, seed=args.seed)
     files = result.write(args.out)
     print(result.summary())
     print("wrote " + ", ".join(str(f) for f in files))
@@ -108,6 +112,9 @@ def register(sub) -> None:
     p.add_argument("--widen", type=float, default=1.5, help="held-out family: spreads x this, default 1.5")
     p.add_argument("--holdout-spec", default=None, help="a spec of its own for the held-out worlds")
     p.add_argument("--rigid", action="store_true", help="run the held-out worlds with rigid contact (robodyn.RigidContact)")
+    p.add_argument("--rigid-spec", default=None, help="a further held-out family (spec) run with rigid contact")
+    p.add_argument("--test", type=int, default=0, help="new worlds of the training family to evaluate on, default 0")
+    p.add_argument("--baseline", action="store_true", help="evaluate the scenario's default gains too")
     p.add_argument("--seed", type=int, default=0, help="optuna sampler seed")
     p.add_argument("-o", "--out", default="out/tune")
     p.set_defaults(func=cmd_tune)

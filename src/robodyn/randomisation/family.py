@@ -87,6 +87,17 @@ class Family:
         real = self.realisation(index)
         return values if real is None else np.concatenate([values, real.scores])
 
+    def values_batch(self, indices) -> Array:
+        """values(i) of every index in `indices`, (n, d'): the same numbers, with one inverse CDF call
+        per distribution for the whole batch instead of one per world."""
+        idx = [int(i) for i in indices]
+        d = self.resolved.dimension
+        u = np.array([uniforms(self.spec.seed, i, d, self.spec.design) for i in idx], dtype=float).reshape(len(idx), d)
+        values = self.resolved.values(u)
+        if self.posterior is None:
+            return values
+        return np.concatenate([values, np.array([self.realisation(i).scores for i in idx]).reshape(len(idx), -1)], axis=1)
+
     def world(self, index: int) -> World:
         return self.world_at(self.values(index), world_seed(self.spec.seed, index), self.realisation(index))
 

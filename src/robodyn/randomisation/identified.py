@@ -5,21 +5,29 @@ full parameter vector x (p,: 10 per body, then joint friction, offsets, armature
 Sigma; the data say nothing about the null space of B. A spec's ``[identified]`` table draws each
 world's model from the posterior of x given that result and physics:
 
-    p(x | data) ~ N(B x; phi_b, Sigma) * N(x; x_cad, P) * [every body's pseudo-inertia J_b(x) > 0],
+    p(x | data) ~ N(B x; phi_b, Sigma) * N(x; x_cad, P) * [every body's pseudo-inertia J_b(x) > 0]
+                  * [every joint's viscous and Coulomb friction > 0],
 
 the CAD prior N(x_cad, P) (the scenario's model; per body standard deviations `prior_width` x
 (m, m l, m l^2) for mass, first moments and inertias, l the body's length scale; wide ones for
-friction and offsets) deciding only what the data leave open. Without the last factor this is a
-Gaussian N(mu, S) (conjugate: S^-1 = B^T Sigma^-1 B + P^-1); with it, that Gaussian restricted to
-the physical cone C, a convex set. Each world runs its own Markov chain on it, seeded by (spec
+friction and offsets) deciding only what the data leave open. Without the last two factors this is a
+Gaussian N(mu, S) (conjugate: S^-1 = B^T Sigma^-1 B + P^-1); with them, that Gaussian restricted
+to the physical set C, a convex set. Each world runs its own Markov chain on it, seeded by (spec
 seed, world index) and started from a point inside C near the restricted mode (Newton's method on
-the Gaussian's log-density plus a log-det barrier): `steps` block Gibbs sweeps over (b, w), the
-base parameters and the null-space coordinates (x[dependent] = w, x[independent] = b - K w),
-each block moved by one elliptical slice sampling step (Murray, Adams and MacKay 2010) on its
-Gaussian conditional: along an ellipse through the current point and a fresh Gaussian draw,
-shrinking the bracket until the point is physical. The chain stays in C, needs no tuning and
-rejects nothing; a world is an independent draw of the chain's law, which tends to the posterior
-as `steps` grows (Posterior.diagnostics compares with twice the steps).
+the Gaussian's log-density plus log-det and log barriers): `steps` trajectories of exact
+Hamiltonian Monte Carlo (robodyn.randomisation.exact_hmc; Pakman and Paninski 2014). In the
+Gaussian's whitened coordinates a trajectory is an ellipse, followed exactly and reflected where
+it meets C's boundary; nothing is rejected, every state is physical, and a trajectory of time
+pi / 2 is an independent draw wherever physics does not bind. A world is an independent draw of
+the chain's law, which tends to the posterior as `steps` grows; Posterior.diagnostics compares
+it with one long chain. On the Panda log in shared/data (64 base parameters of 91, 7 bodies, 14
+friction coefficients) a trajectory meets ~75 boundaries; worlds of 5 trajectories have, along
+Sigma's principal axes, the variance of a 4000-trajectory chain (ratio min / median / max 0.78 /
+1.00 / 1.24 over 200 worlds, within sampling error) at the cost of 10 sweeps of the elliptical
+slice sampler (block Gibbs over the base and null-space coordinates) that this replaces (3.9 and
+3.8 ms a world in the same run). That one shrank its ellipses towards the current point in the
+thin set: after 10, 40 and 160 sweeps its worlds had 0.28, 0.56 and 0.87 of its own target's
+variance (median; benchmarks/sweep.py prints the new chains' figures, docs/benchmarks.md both).
 
 Why not draw b ~ N(phi_b, Sigma) and find a physical x for each draw? That was tried first: the
 null space left free, the physically consistent x nearest the CAD found by a convex projection,
@@ -36,9 +44,9 @@ base covariance is Sigma shrunk only by the prior (tests/test_randomisation.py c
 base covariance against Sigma within sampling error); where it binds, it is narrower, as it must be
 (benchmarks/sweep.py prints the variance ratios for the Panda).
 
-Joint viscous and Coulomb friction are applied to the plant (`friction`, default on), each at least
-zero (the posterior does not constrain their sign); offsets are a sensor's and are not applied. The
-draws are not those of a sample design: a spec with [identified] takes design "random".
+Joint viscous and Coulomb friction are applied to the plant (`friction`, default on; they are
+positive in every draw, as the posterior requires); offsets are a sensor's and are not applied.
+The draws are not those of a sample design: a spec with [identified] takes design "random".
 """
 
 from __future__ import annotations
@@ -63,7 +71,7 @@ Array = np.ndarray
 class Identified:
     """An identification result's base parameters, their covariance and the base map, with the
     spec's settings: `scale` multiplies Sigma's standard deviations (held-out families: a wider
-    one), `prior_width` the CAD prior's relative width, `steps` the chain length per world,
+    one), `prior_width` the CAD prior's relative width, `steps` the exact HMC trajectories per world,
     `friction` applies the drawn joint viscous and Coulomb friction to the plant."""
 
     names: tuple[str, ...]
@@ -78,7 +86,7 @@ class Identified:
     method: str = ""
     scale: float = 1.0
     prior_width: float = 0.5
-    steps: int = 30
+    steps: int = 5
     friction: bool = True
     line: int | None = field(default=None, compare=False)
 
@@ -170,7 +178,7 @@ class Identified:
                    np.array(d["K"], dtype=float).reshape(len(d["phi"]), -1), np.array(d["phi"], dtype=float),
                    np.array(d["covariance"], dtype=float),
                    None if d.get("standard") is None else np.array(d["standard"], dtype=float), d.get("source", ""),
-                   d.get("robot", ""), d.get("method", ""), float(d.get("scale", 1.0)), float(d.get("prior_width", 0.5)), int(d.get("steps", 30)),
+                   d.get("robot", ""), d.get("method", ""), float(d.get("scale", 1.0)), float(d.get("prior_width", 0.5)), int(d.get("steps", 5)),
                    bool(d.get("friction", True)))
 
     @property
@@ -223,19 +231,19 @@ class Identified:
 class Realisation:
     """A drawn model: inertial parameters (nb, 10) of the world's model, its joint viscous and
     Coulomb friction (nv,) (None: the model's), the full vector x (p,), its base parameters'
-    scores z (r,) on Sigma's principal axes, and the slice sampler's shrinking steps."""
+    scores z (r,) on Sigma's principal axes, and how often its chain met a body's boundary."""
 
     inertial: Array
     viscous: Array | None
     coulomb: Array | None
     x: Array
     scores: Array
-    shrinks: int
+    bounces: int
 
 
 _E = pseudo_inertia(np.eye(10))  # (10, 4, 4): d J / d phi_k (the pseudo-inertia is linear in phi)
 _E_FLAT = _E.reshape(10, 16)
-MAX_SHRINKS = 200
+TRAJECTORY_TIME = math.pi / 2  # of each exact HMC trajectory: an independent draw where no body binds
 
 
 class Posterior:
@@ -244,6 +252,7 @@ class Posterior:
 
     def __init__(self, ident: Identified, model: Model):
         self.ident, self.model = ident, model
+        self.abandoned = 0  # exact HMC trajectories given up (numerical trouble) in this process
         names, p, where = ident.names, len(ident.names), f"identification {ident.source!r}"
         bodies: list[str] = []
         for k, n in enumerate(names):
@@ -293,31 +302,28 @@ class Posterior:
                 x_cad[c] = values[d]
         prior_sd = np.concatenate([ident.prior_width * sd.reshape(-1), np.ones(p - pin)])  # linear: 1 (SI), wide
         self.x_cad = x_cad
-        # the Gaussian part: precision B^T Sigma^-1 B + P^-1, mean, and a factor F with F F^T = its inverse
+        # the Gaussian part: precision B^T Sigma^-1 B + P^-1 = L L^T, its mean, F = L^-T (F F^T = its inverse)
         sdev, V = ident.axes
         sdev = np.maximum(ident.scale * sdev, max(sdev[0], 1e-300) * 1e-9)
         WB = (V / sdev).T @ B
         precision = WB.T @ WB + np.diag(prior_sd**-2.0)
         L = np.linalg.cholesky(precision)
+        self.L = L
         self.F = scipy.linalg.solve_triangular(L.T, np.eye(p), lower=False)  # F F^T = precision^-1
         self.mu = scipy.linalg.cho_solve((L, True), WB.T @ ((V / sdev).T @ ident.phi) + x_cad / prior_sd**2)
         self.precision = precision
-        # block Gibbs coordinates z = (b, w): base parameters and the dependent columns, x = T z exactly
-        # (x[dependent] = w, x[independent] = b - K w). Their joint Gaussian, and per block the factor
-        # of its conditional covariance and the map of the other block into its conditional mean.
-        r, dep = ident.count, ident.dependent
-        T = np.zeros((p, r + len(dep)))
-        T[ident.independent, :r] = np.eye(r)
-        T[ident.independent, r:] = -ident.K
-        T[dep, r:] = np.eye(len(dep))
-        self.T = T
-        Lz = T.T @ precision @ T
-        self.mu_z = np.linalg.solve(Lz, T.T @ precision @ self.mu)
-        self.blocks = []
-        for block in (np.arange(r), np.arange(r, r + len(dep))):
-            other = np.setdiff1d(np.arange(len(self.mu_z)), block)
-            C = np.linalg.inv(Lz[np.ix_(block, block)])
-            self.blocks.append((block, other, C @ Lz[np.ix_(block, other)], np.linalg.cholesky(0.5 * (C + C.T))))
+        # whitened coordinates w (x = mu + F w, N(0, I) before physics): body b's pseudo-inertia is
+        # J0_b + G_b w, its 16 entries at rows 16 b .. 16 b + 15 of G (robodyn.randomisation.exact_hmc)
+        nb = len(bodies)
+        self.G = np.ascontiguousarray(np.einsum("kij,bkp->bijp", _E, self.F[:pin].reshape(nb, 10, p)).reshape(16 * nb, p))
+        self.gram = self.G @ self.G.T
+        self.J0 = np.ascontiguousarray(np.einsum("kij,bk->bij", _E, self.mu[:pin].reshape(nb, 10)))
+        # and the joint viscous and Coulomb friction coefficients, x_c = h0 + H w > 0
+        self.positive = np.array(sorted(c for key in ("viscous", "coulomb") for c, _ in self.friction_cols[key]),
+                                 dtype=np.int64)
+        self.H = np.ascontiguousarray(self.F[self.positive])
+        self.h0 = np.ascontiguousarray(self.mu[self.positive])
+        self.HG, self.HH = self.H @ self.G.T, self.H @ self.H.T
 
     def physical(self, x: Array) -> bool:
         """Every body's pseudo-inertia positive definite (a Cholesky factorisation exists)."""
@@ -329,26 +335,31 @@ class Posterior:
 
     @cached_property
     def start(self) -> Array:
-        """A physical point near the mode of the restricted Gaussian, where every chain starts: the
-        minimiser of (x - mu)^T S^-1 (x - mu) / 2 - sum_b log det J_b(x) by damped Newton from the CAD."""
-        pin, nb = self.pin, len(self.bodies)
+        """A point inside the support near the mode of the restricted Gaussian, where every chain
+        starts: the minimiser of (x - mu)^T S^-1 (x - mu) / 2 - sum_b log det J_b(x) - sum_c log x_c
+        (c: the friction coefficients) by damped Newton from the CAD (its friction moved inside)."""
+        pin, nb, cols = self.pin, len(self.bodies), self.positive
         x = self.x_cad.copy()
+        sd = np.sqrt(np.einsum("ij,ij->i", self.F, self.F))
+        x[cols] = np.maximum(np.maximum(x[cols], self.mu[cols]), 0.0) + sd[cols]
 
         def value(x):
             J = pseudo_inertia(x[:pin].reshape(nb, 10))
             sign, logdet = np.linalg.slogdet(J)
-            if np.any(sign <= 0) or not self.physical(x):
+            if np.any(sign <= 0) or not self.physical(x) or np.any(x[cols] <= 0.0):
                 return math.inf
             d = x - self.mu
-            return 0.5 * d @ self.precision @ d - float(np.sum(logdet))
+            return 0.5 * d @ self.precision @ d - float(np.sum(logdet)) - float(np.sum(np.log(x[cols])))
 
         f = value(x)
         for _ in range(200):
             Jinv = np.linalg.inv(pseudo_inertia(x[:pin].reshape(nb, 10)))
             g = self.precision @ (x - self.mu)
             g[:pin] -= np.einsum("kij,bji->bk", _E, Jinv).reshape(-1)
+            g[cols] -= 1.0 / x[cols]
             M = Jinv[:, None] @ _E[None]
             H = self.precision.copy()
+            H[cols, cols] += x[cols] ** -2.0
             Hb = np.einsum("bkij,blji->bkl", M, M)
             for b in range(nb):
                 H[10 * b:10 * b + 10, 10 * b:10 * b + 10] += Hb[b]
@@ -367,39 +378,32 @@ class Posterior:
             x, f = x + t * step, f_new
         return x
 
+    @property
+    def _constraints(self) -> tuple:
+        return self.G, self.gram, self.J0, self.H, self.h0, self.HG, self.HH
+
     @cached_property
-    def start_z(self) -> Array:
-        x = self.start
-        return np.concatenate([self.ident.base_of(x), x[self.ident.dependent]])
+    def start_w(self) -> Array:
+        """`start` in the whitened coordinates w = L^T (x - mu)."""
+        return self.L.T @ (self.start - self.mu)
 
     def sample(self, seed, steps: int | None = None) -> tuple[Array, int]:
-        """(x, shrinks): the state after `steps` sweeps from `start` of a chain seeded by `seed` (an int,
-        a sequence of ints or a numpy Generator); each sweep is one elliptical slice
-        step on the base parameters b given the null-space coordinates w, then one on w given b (a
-        joint step would leave C at almost every angle where the prior's null-space spread is wide)."""
+        """(x, reflections): the state after `steps` exact HMC trajectories (robodyn.randomisation.
+        exact_hmc, each of time pi / 2) from `start` of a chain seeded by `seed` (an int, a sequence of
+        ints or a numpy Generator), and the number of times they met a body's boundary."""
+        from .exact_hmc import chain
+
         rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(np.random.SeedSequence(seed))
-        T, mu, shrinks = self.T, self.mu_z, 0
-        z = self.start_z.copy()
-        for _ in range(self.ident.steps if steps is None else steps):
-            for block, other, G, F in self.blocks:
-                mean = mu[block] - G @ (z[other] - mu[other])
-                nu = F @ rng.standard_normal(len(block))
-                angle = rng.uniform(0.0, 2.0 * math.pi)
-                low, high, current = angle - 2.0 * math.pi, angle, z[block] - mean
-                for _ in range(MAX_SHRINKS):
-                    trial = z.copy()
-                    trial[block] = mean + current * math.cos(angle) + nu * math.sin(angle)
-                    if self.physical(T @ trial):
-                        z = trial
-                        break
-                    shrinks += 1
-                    low, high = (angle, high) if angle < 0 else (low, angle)
-                    angle = rng.uniform(low, high)
-        return T @ z, shrinks
+        steps = self.ident.steps if steps is None else int(steps)
+        velocities = rng.standard_normal((steps, len(self.mu)))
+        stats = np.zeros(3, dtype=np.int64)
+        w = chain(self.start_w.copy(), velocities, TRAJECTORY_TIME, *self._constraints, stats)
+        self.abandoned += int(stats[1])
+        return self.mu + self.F @ w, int(stats[0])
 
     def realise(self, seed, steps: int | None = None) -> Realisation:
         """The model of one world: a chain seeded by `seed` (an int, a sequence of ints or a Generator)."""
-        x, shrinks = self.sample(seed, steps)
+        x, bounces = self.sample(seed, steps)
         inertial = self.model.inertial.copy()
         inertial[self.bodies] = x[: self.pin].reshape(-1, 10)
         viscous = coulomb = None
@@ -409,26 +413,55 @@ class Posterior:
                 viscous[d] = max(x[c], 0.0)
             for c, d in self.friction_cols["coulomb"]:
                 coulomb[d] = max(x[c], 0.0)
-        return Realisation(inertial, viscous, coulomb, x, self.ident.whitened(self.ident.base_of(x)), shrinks)
+        return Realisation(inertial, viscous, coulomb, x, self.ident.whitened(self.ident.base_of(x)), bounces)
 
-    def diagnostics(self, n: int = 300, seed: int = 0) -> dict:
+    def long_chain(self, trajectories: int, seed: int = 0) -> Array:
+        """The whitened base-parameter scores (trajectories, r) of one chain from `start` after each of
+        its trajectories: a reference for the per-world chains (discard its first few)."""
+        from .exact_hmc import chain
+
+        rng = np.random.default_rng(np.random.SeedSequence([seed, 0x10C]))
+        w, stats = self.start_w.copy(), np.zeros(3, dtype=np.int64)
+        X = np.empty((trajectories, len(self.mu)))
+        for k in range(trajectories):
+            chain(w, rng.standard_normal((1, len(self.mu))), TRAJECTORY_TIME, *self._constraints, stats)
+            X[k] = self.mu + self.F @ w
+        self.abandoned += int(stats[1])
+        return self.ident.whitened(self.ident.base_of(X))
+
+    def diagnostics(self, n: int = 300, seed: int = 0, reference: int = 0) -> dict:
         """How the family compares with the identification, from n worlds: `variance_ratio` (min,
         median, max over Sigma's principal axes of the family's base-parameter variance over Sigma's
         (times scale^2); `variance_ratios` all of them), `mean_shift` (largest |mean| of the
-        family's whitened base parameters), `shrinks` (mean shrinking steps per world),
+        family's whitened base parameters), `bounces` (mean reflections per world), `abandoned`
+        (trajectories given up for numerical trouble, the chain staying where it was),
         `converged` (the largest change of a variance ratio with twice the steps, in units of its
         sampling error: about 1-3 when the chains have converged), `friction_clipped` (share of
-        worlds with a friction coefficient below zero, applied as zero)."""
+        worlds with a friction coefficient below zero, applied as zero). With `reference` > 0, also
+        one chain of that many trajectories (long_chain, its first tenth discarded):
+        `reference_ratio` (min, median, max of its variance ratios) and `against_reference` (min,
+        median, max over the axes of the family's variance over the long chain's; 1 within about
+        sqrt(2 / n) when the worlds' chains have converged)."""
         steps = self.ident.steps
         out = {}
         for k, s in ((1, steps), (2, 2 * steps)):
             draws = [self.realise([seed, i, k], s) for i in range(n)]
             w = np.array([d.scores for d in draws]) / self.ident.scale
-            out[k] = (np.var(w, axis=0, ddof=1), w.mean(axis=0), np.mean([d.shrinks for d in draws]), draws)
-        var, mean, shrinks, draws = out[1]
+            out[k] = (np.var(w, axis=0, ddof=1), w.mean(axis=0), np.mean([d.bounces for d in draws]), draws)
+        var, mean, bounces, draws = out[1]
         cols = [c for key in ("viscous", "coulomb") for c, _ in self.friction_cols[key]]
         clipped = float(np.mean(np.any(np.array([d.x[cols] for d in draws]) < 0, axis=1))) if cols else 0.0
         change = float(np.max(np.abs(out[2][0] - var) / (np.maximum(var, out[2][0]) * math.sqrt(4.0 / n))))
         return {"worlds": n, "steps": steps, "variance_ratio": (float(var.min()), float(np.median(var)), float(var.max())),
-                "variance_ratios": var, "mean_shift": float(np.abs(mean).max()), "shrinks": float(shrinks),
-                "converged": change, "friction_clipped": clipped}
+                "variance_ratios": var, "mean_shift": float(np.abs(mean).max()), "bounces": float(bounces),
+                "abandoned": self.abandoned,
+                "converged": change, "friction_clipped": clipped, **self._against(var, reference, seed)}
+
+    def _against(self, var: Array, reference: int, seed: int) -> dict:
+        if reference <= 0:
+            return {}
+        scores = self.long_chain(reference, seed)[reference // 10:] / self.ident.scale
+        ref = np.var(scores, axis=0, ddof=1)
+        r = var / ref
+        return {"reference": reference, "reference_ratio": (float(ref.min()), float(np.median(ref)), float(ref.max())),
+                "against_reference": (float(r.min()), float(np.median(r)), float(r.max()))}

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import numpy as np
+from numba import njit
 
 from ..contact.soft import SoftContact
 from ..control import ComputedTorque
@@ -91,7 +92,7 @@ class Scenario:
     tunable: dict[str, tuple[float, float, bool]] = {"omega": (5.0, 200.0, True), "zeta": (0.3, 2.0, False)}
     default_gains: dict[str, float] = {"omega": 20.0, "zeta": 1.0}
 
-    _CACHES = ("_nominal", "_reference", "_controllers", "_reference_cache")  # per process, never pickled
+    _CACHES = ("_nominal", "_reference", "_controllers", "_reference_cache", "_last_controller")  # per process
 
     def __getstate__(self) -> dict:
         return {k: v for k, v in self.__dict__.items() if k not in self._CACHES}
@@ -116,6 +117,9 @@ class Scenario:
     def controller(self, gains: dict | None = None):
         """The controller for `gains` (default_gains filled in), built on the nominal plant once per
         gains and process (a built-in controller is stateless between runs: simulate resets it)."""
+        last = self.__dict__.get("_last_controller")  # a sweep asks for the same gains world after world
+        if last is not None and last[0] is gains and (gains is None or gains == last[1]):
+            return last[2]
         g = {**self.default_gains, **(gains or {})}
         key = tuple(sorted(g.items()))
         cache = self.__dict__.setdefault("_controllers", {})
@@ -123,6 +127,7 @@ class Scenario:
             if len(cache) >= 64:  # a tuning study visits many gains: keep the cache small
                 cache.clear()
             cache[key] = self.build_controller(g)
+        self.__dict__["_last_controller"] = (gains, None if gains is None else dict(gains), cache[key])
         return cache[key]
 
     def build_controller(self, gains: dict):
@@ -136,7 +141,12 @@ class Scenario:
         traj, diverged = self.simulate(world, gains)
         if diverged:
             return Outcome(math.inf, False, {"diverged": 1.0})
-        return self.evaluate(world, traj)
+        out = self.evaluate(world, traj)
+        solver = getattr(traj, "solver", None)
+        if solver is not None and len(solver):  # rigid contact: how closely the solver met its tolerance
+            out.extra.setdefault("solver_unconverged_steps", float(np.count_nonzero(~solver.converged)))
+            out.extra.setdefault("solver_worst_residual", float(np.max(solver.residual)))
+        return out
 
     def simulate(self, world: World, gains: dict | None = None):
         """(trajectory, diverged?) of one world under the controller for `gains`."""
@@ -188,22 +198,61 @@ class PandaTracking(Scenario):
         return self._reference
 
     def _reference_at(self, t: Array) -> Array:
-        """The reference positions at the trajectory's times (evaluated once per time grid)."""
-        key = (len(t), float(t[-1]) if len(t) else 0.0)
+        """The reference positions at the trajectory's times (evaluated once per time grid: a
+        simulation's grid k dt is fixed by its length, first step and end)."""
+        n = len(t)
+        key = (n, float(t[1]) if n > 1 else 0.0, float(t[-1]) if n else 0.0)
         cache = self.__dict__.setdefault("_reference_cache", {})
         if key not in cache:
             cache.clear()
-            cache[key] = (np.array(t), self._reference.evaluate(t)[0])
-        times, q = cache[key]
-        return q if np.array_equal(times, t) else self._reference.evaluate(t)[0]
+            cache[key] = self._reference.evaluate(t)[0]
+        return cache[key]
 
     def evaluate(self, world: World, traj) -> Outcome:
-        e = self._reference_at(traj.t) - traj.q  # the reference itself: a delayed controller's run has none
-        rms = math.sqrt(float(np.einsum("ij,ij->", e, e)) / e.size)
-        tau = traj.tau[:-1] if len(traj.tau) > 1 else traj.tau  # the last sample's torque is never applied
-        peak = float(np.abs(tau).max()) if np.isfinite(tau).all() else float(np.nanmax(np.abs(traj.tau)))
-        return Outcome(rms, rms < self.threshold, {"max_error_rad": float(np.abs(e, out=e).max()),
-                                                   "peak_torque_nm": peak})
+        q_ref = self._reference_at(traj.t)  # the reference itself: a delayed controller's run has none
+        if q_ref.shape != traj.q.shape:
+            raise ValueError(f"trajectory positions {traj.q.shape} do not match the reference's {q_ref.shape}")
+        # one compiled pass (a dozen numpy calls cost ~100 us between simulations, this ~35 us)
+        squares, worst, peak, finite = _tracking_errors(q_ref, traj.q, traj.tau)
+        if squares != squares:  # some error is NaN
+            worst = math.nan
+        if finite != 0.0:  # some applied torque is not finite: the largest of all that is not NaN
+            peak = float(np.nanmax(np.abs(traj.tau)))
+        rms = math.sqrt(squares / traj.q.size)
+        return Outcome(rms, rms < self.threshold, {"max_error_rad": worst, "peak_torque_nm": peak})
+
+
+@njit(cache=True, nogil=True)
+def _tracking_errors(q_ref, q, tau):
+    """(sum of squared errors, largest |error|, peak |torque| over every sample but the last (whose
+    torque is never applied), a number that is 0 when those torques are finite and NaN otherwise)
+    of a tracking run; four partial sums and maxima break the loops' dependency chains."""
+    a, b = q_ref.ravel(), q.ravel()
+    s0 = s1 = s2 = s3 = w0 = w1 = w2 = w3 = 0.0
+    k, n = 0, a.size
+    while k + 4 <= n:
+        e0, e1, e2, e3 = abs(a[k] - b[k]), abs(a[k + 1] - b[k + 1]), abs(a[k + 2] - b[k + 2]), abs(a[k + 3] - b[k + 3])
+        s0, s1, s2, s3 = s0 + e0 * e0, s1 + e1 * e1, s2 + e2 * e2, s3 + e3 * e3
+        w0, w1, w2, w3 = max(w0, e0), max(w1, e1), max(w2, e2), max(w3, e3)
+        k += 4
+    while k < n:
+        e0 = abs(a[k] - b[k])
+        s0, w0 = s0 + e0 * e0, max(w0, e0)
+        k += 1
+    t = tau.ravel()
+    m = (tau.shape[0] - 1 if tau.shape[0] > 1 else tau.shape[0]) * tau.shape[1]
+    p0 = p1 = p2 = p3 = f0 = f1 = f2 = f3 = 0.0
+    k = 0
+    while k + 4 <= m:
+        x0, x1, x2, x3 = abs(t[k]), abs(t[k + 1]), abs(t[k + 2]), abs(t[k + 3])
+        p0, p1, p2, p3 = max(p0, x0), max(p1, x1), max(p2, x2), max(p3, x3)
+        f0, f1, f2, f3 = f0 + 0.0 * x0, f1 + 0.0 * x1, f2 + 0.0 * x2, f3 + 0.0 * x3  # NaN once one is not finite
+        k += 4
+    while k < m:
+        x0 = abs(t[k])
+        p0, f0 = max(p0, x0), f0 + 0.0 * x0
+        k += 1
+    return (s0 + s1) + (s2 + s3), max(max(w0, w1), max(w2, w3)), max(max(p0, p1), max(p2, p3)), f0 + f1 + f2 + f3
 
 
 class Incline(Scenario):

@@ -29,7 +29,7 @@ Models can also be drawn from an identification result (robodyn.randomisation.id
     parameters = "ident/parameters.json"   # written by `robodyn identify` (relative to the spec)
     scale = 1.0                            # x the standard deviations of the base parameters
     prior_width = 0.5                      # the CAD prior's relative width (null space)
-    steps = 20                             # Markov chain sweeps per world
+    steps = 5                              # exact HMC trajectories per world
     friction = true                        # apply the drawn joint viscous and Coulomb friction
 """
 

@@ -42,7 +42,8 @@ def _atomic_write_text(path: Path, text: str) -> None:
 
 
 class Store:
-    """Parquet parts under `out_dir` (created); `meta` is what sweep.json holds."""
+    """Parquet parts under `out_dir` (created); `meta` is what sweep.json holds. This opens the store
+    to write (one writer: the sweep); Store.open reads one, even while its sweep runs."""
 
     def __init__(self, out_dir, meta: dict, resume: bool = False):
         self.dir = Path(out_dir)
@@ -59,11 +60,23 @@ class Store:
                                      f"run's (stored {str(old.get(key))[:80]!r})")
             meta = {**old, "n": max(int(old.get("n", 0)), int(meta["n"]))}
         self.parts.mkdir(parents=True, exist_ok=True)
-        for stale in self.parts.glob(".*.tmp"):  # half-written files of a killed run
-            stale.unlink(missing_ok=True)
+        for stale in self.parts.glob(".*.tmp"):  # half-written files of a killed run (not of a live writer)
+            if not _writer_alive(stale.name):
+                stale.unlink(missing_ok=True)
         _atomic_write_text(meta_path, json.dumps(meta, indent=1))
         self.meta = meta
         self._written = 0
+
+    @classmethod
+    def open(cls, out_dir) -> "Store":
+        """The store of the sweep in `out_dir`, to read: nothing on disk changes, so it is safe while
+        that sweep runs (constructing a Store would clear its half-written parts)."""
+        store = cls.__new__(cls)
+        store.dir = Path(out_dir)
+        store.parts = store.dir / "parts"
+        store.meta = read_meta(out_dir)
+        store._written = 0
+        return store
 
     def part_files(self) -> list[Path]:
         return sorted(self.parts.glob("part-*.parquet"))
@@ -107,6 +120,24 @@ class Store:
         pq.write_table(table, tmp)
         os.replace(tmp, path)
         return path
+
+
+def _writer_alive(name: str) -> bool:
+    """A temporary part `.part-<pid>-...` belongs to a process that still runs (its writer, or one
+    that took its id: then it is kept, harmlessly, until that one ends)."""
+    try:
+        pid = int(name.split("-")[1])
+    except (IndexError, ValueError):
+        return False
+    if pid == os.getpid():
+        return False  # this process is not writing yet
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def read_meta(out_dir) -> dict:

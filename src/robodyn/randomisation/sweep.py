@@ -24,7 +24,7 @@ from .backends import Job, make_backend
 from .family import Family
 from .scenarios import Outcome, Scenario
 from .spec import Spec
-from .store import Store, SweepError, read_meta
+from .store import Store, SweepError
 
 Array = np.ndarray
 
@@ -111,8 +111,8 @@ class SweepResult:
 
     @classmethod
     def load(cls, out_dir, scenario: Scenario | None = None, interrupted: bool = False) -> "SweepResult":
-        meta = read_meta(out_dir)
-        table = Store(out_dir, meta, resume=True).read()
+        store = Store.open(out_dir)
+        meta, table = store.meta, store.read()
         cols = {name: np.asarray(table.column(name).to_numpy(zero_copy_only=False)) for name in table.column_names}
         return cls(cols, meta, Path(out_dir), scenario, interrupted)
 
