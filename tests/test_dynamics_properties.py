@@ -168,7 +168,7 @@ def test_friction_and_armature_enter_both_directions_consistently():
 
 def test_regressor_with_friction_offset_and_armature_columns():
     model = robodyn.load("ur5").with_joint_friction(viscous=0.4, coulomb=1.2).with_armature(0.02)
-    Q, V, A = model.random_configuration(4, rng=1), np.random.default_rng(2).normal(size=(4, 6)), np.ones((4, 6))
+    Q, V, A = model.random_configuration(4, seed=1), np.random.default_rng(2).normal(size=(4, 6)), np.ones((4, 6))
     opts = dict(friction=True, offset=True, armature=True)
     Y = robodyn.joint_torque_regressor(model, Q, V, A, **opts)
     names = robodyn.regressor_parameter_names(model, **opts)
