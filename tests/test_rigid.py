@@ -299,11 +299,10 @@ def test_free_bodies_reuse_their_constant_mass_matrix(monkeypatch):
     scene = ground(friction=0.6).combined(free_box("box", position=(0, 0, 0.3), friction=0.6))
     q0 = scene.initial_configuration()
     v0 = np.array([0.5, -0.2, 0.0, 4.0, -3.0, 6.0])  # body frame: linear, angular
-    assert rigid.constant_mass(scene, rigid.model_trees(scene)[0])
-    arm = panda_push()
-    assert not rigid.constant_mass(arm, rigid.model_trees(arm)[0])
+    assert rigid.constant_mass(scene)
+    assert not rigid.constant_mass(panda_push())
     kept = quiet(scene, None, q0, v0, 0.6, 2e-3, contact=RigidContact(record=False))
-    monkeypatch.setattr(rigid, "constant_mass", lambda model, trees: False)
+    monkeypatch.setattr(rigid, "constant_mass", lambda model: False)
     recomputed = quiet(scene, None, q0, v0, 0.6, 2e-3, contact=RigidContact(record=False))
     assert kept.solver.contacts.max() >= 1  # it landed
     assert np.abs(kept.q - recomputed.q).max() < 1e-9

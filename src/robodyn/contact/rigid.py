@@ -68,7 +68,20 @@ import numpy as np
 
 from ..errors import DataError
 from ..kernels.crba import crba
-from ..kernels.spatial import add, body_int, cross, dofs_of, dot, jit, jit_inline, mat3, scale, store3, vec3, world_axis
+from ..kernels.spatial import (
+    add,
+    body_int,
+    cross,
+    dofs_of,
+    dot,
+    jit,
+    jit_inline,
+    mat3,
+    scale,
+    store3,
+    store_world_axes,
+    vec3,
+)
 from ..model.joints import FREE
 from ..model.layout import I_CODE, I_IV, I_NV, I_PARENT, MI_NB
 from . import collision as col
@@ -228,13 +241,11 @@ def model_trees(model) -> tuple[np.ndarray, np.ndarray]:
     return np.array(ranges, dtype=np.int64), tree
 
 
-def constant_mass(model, trees: np.ndarray) -> bool:
-    """Whether every tree is a single free body: its mass matrix in body coordinates (the free
-    joint's velocity convention) is then the body's constant spatial inertia, and so is M."""
+def constant_mass(model) -> bool:
+    """Whether every body is a free body on the world (each its own tree): its mass matrix in body
+    coordinates (the free joint's velocity convention) is then its constant spatial inertia, and so is M."""
     ints = model.packed.body_ints()
-    if len(ints) == 0 or trees.shape[0] != len(ints):
-        return False
-    return all(int(b[I_PARENT]) < 0 and int(b[I_CODE]) == FREE for b in ints)
+    return len(ints) > 0 and all(int(b[I_PARENT]) < 0 and int(b[I_CODE]) == FREE for b in ints)
 
 
 def limit_work(nv: int):
@@ -253,7 +264,7 @@ def rigid_work(model, contact: RigidContact | None, capacity: int) -> RigidWork:
                      e((cap, 6)), e((cap, 3)), e((cap, 4)), e(cap), np.full((cap, 2), -1, dtype=np.int64), e(nv),
                      e(nv), e(NRES), polish_work(nv, cap), _lcp_buffers(params, cap),
                      relaxed_work(nv, cap if int(params[P_SOLVER]) == SOLVER_RELAXED else 1), limit_work(nv),
-                     np.array([constant_mass(model, trees), 0], dtype=np.int64))
+                     np.array([constant_mass(model), 0], dtype=np.int64))
 
 
 def _lcp_buffers(params: np.ndarray, cap: int):
@@ -289,12 +300,7 @@ def world_subspaces(mf, mi, pose, wd):
     """wd (nv, 6): every DoF's motion subspace column in world coordinates (at the world origin),
     from the bodies' kernel-frame world poses (robodyn.contact.stage.body_states), as crba writes it."""
     for i in range(mi[MI_NB]):
-        R, p = mat3(pose[i], 0), vec3(pose[i], 9)
-        d0, d1 = dofs_of(mi, i)
-        for d in range(d0, d1):
-            sv, sw = world_axis(mf, mi, i, d - d0, R, p)
-            store3(wd[d], 0, sv)
-            store3(wd[d], 3, sw)
+        store_world_axes(mf, mi, i, mat3(pose[i], 0), vec3(pose[i], 9), wd, 0)
 
 
 @jit_inline

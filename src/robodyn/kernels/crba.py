@@ -41,10 +41,10 @@ from .spatial import (
     refresh_trig,
     store3,
     store_mat3,
+    store_world_axes,
     transform_inertia_to_parent,
     trig_buffers,
     vec3,
-    world_axis,
 )
 
 #: workspace per body: world pose (R, p: in columns 0:12, where pose_in_world reads the parent's)
@@ -71,11 +71,7 @@ def crba(mf, mi, q, cq, sq, use_armature, M, w, wd):
         I = transform_inertia_to_parent(mf, body_slot(i, F_PHI), R, p)
         for k in range(10):
             w[i, C_I + k] = I[k]
-        d0, d1 = dofs_of(mi, i)
-        for d in range(d0, d1):
-            sv, sw = world_axis(mf, mi, i, d - d0, R, p)
-            store3(wd[d], 0, sv)
-            store3(wd[d], 3, sw)
+        store_world_axes(mf, mi, i, R, p, wd, 0)
     for i in range(nb - 1, -1, -1):
         d0, d1 = dofs_of(mi, i)
         for d in range(d0, d1):

@@ -332,6 +332,16 @@ def world_axis(mf, mi, i, c, R, p):
     return motion_to_parent(R, p, sv, sw)
 
 
+@jit_inline
+def store_world_axes(mf, mi, i, R, p, wd, o):
+    """wd[d, o:o+6] = world_axis of each DoF d of body i, body i at (R, p): [linear (3), angular (3)]."""
+    d0, d1 = dofs_of(mi, i)
+    for d in range(d0, d1):
+        sv, sw = world_axis(mf, mi, i, d - d0, R, p)
+        store3(wd[d], o, sv)
+        store3(wd[d], o + 3, sw)
+
+
 @jit
 def cross_motion(v, w, u, x):
     """(v, w) x (u, x) for motions."""

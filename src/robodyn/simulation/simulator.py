@@ -149,7 +149,7 @@ class UnstableRunWarning(UserWarning):
 
 def _runaway_warning(model: Model, V: Array, dt: float) -> None:
     """Warn (UnstableRunWarning) naming the first step and velocity past RUNAWAY_SPEED, if any."""
-    fast = np.abs(np.nan_to_num(V, nan=0.0, posinf=np.inf, neginf=np.inf)) > RUNAWAY_SPEED
+    fast = np.abs(V) > RUNAWAY_SPEED  # NaN compares False
     if not fast.any():
         return
     k = int(np.argmax(fast.any(axis=1)))
