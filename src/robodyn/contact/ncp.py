@@ -1,6 +1,9 @@
 """Solver "ncp": an active-set Newton method on the contact modes (polished, mode_solve,
 update_modes), with block Gauss-Seidel over contacts and exact local Coulomb solves as its fallback
-and its source of modes (solve_ncp); see robodyn.contact.rigid's module doc."""
+and its source of modes, and, for a step still unsolved after GLOBALISE_AFTER iterations, de Saxce's
+fixed point on interior-point cone QPs as a globaliser (globalised; robodyn.contact.interior)
+whose impulses give the active-set method its modes (solve_ncp); see robodyn.contact.rigid's
+module doc."""
 
 from __future__ import annotations
 
@@ -10,7 +13,8 @@ import numpy as np
 
 from ..kernels.spatial import jit, jit_inline
 from .coulomb import LOCAL_STICK, LOCAL_TAKEOFF, R_ITER, cone_projection, local_coulomb, residuals
-from .trees import local_velocity, rows_axpy, rows_dot, velocity_from_impulses
+from .interior import desaxce_fixed_point, interior_work
+from .trees import local_velocity, lu_factor, lu_solve, rows_axpy, rows_dot, tree_blocks, velocity_from_impulses
 
 #: the proximal weight rho = PROXIMAL / max W_nn of the mode solve (its preconditioner's condition
 #: number grows with it, its contraction per iteration is ~ 1 / (1 + PROXIMAL sigma / max W_nn))
@@ -24,6 +28,11 @@ POLISH_EVERY = 8
 #: a mode solve whose largest row residual falls by less than this factor in an iteration has met
 #: an inconsistent mode system (no impulses hold every row in its mode): see boundary_step
 STALL = 0.9
+#: iterations after which an unconverged step calls the globaliser (robodyn.contact.interior) from
+#: s = 0, and after which it calls it again from the iterate's slip (the second start finishes most
+#: steps the first leaves near the stick-slip boundary of redundant face contacts)
+GLOBALISE_AFTER = 64
+REGLOBALISE_AFTER = 256
 #: the slip speed (m/s) below which a sliding contact's tangent stiffness mu lambda_n / ||U_t|| is capped
 SLIP_FLOOR = 1e-9
 
@@ -32,10 +41,12 @@ def polish_work(nv: int, cap: int):
     """Buffers of the mode solve: H (nv, nv) and its pivots (nv,), z (nv,), each contact's row
     velocities (cap, 3), backup impulses (cap, 3), modes (cap,), the sliding contacts' slip
     directions and tangent stiffnesses k (cap, 3: d1, d2, k; k < 0 until known), the impulses
-    at the start of a mode solve and its last iteration's step (cap, 3 each), and flags (cap,)."""
+    at the start of a mode solve and its last iteration's step (cap, 3 each), flags (cap,), and the
+    globaliser's buffers (robodyn.contact.interior.interior_work)."""
     e, nvb = np.zeros, max(nv, 1)
     return (e((nvb, nvb)), np.zeros(nvb, dtype=np.int64), e(nvb), e((cap, 3)), e((cap, 3)),
-            np.zeros(cap, dtype=np.int64), e((cap, 3)), e((cap, 3)), e((cap, 3)), np.zeros(cap, dtype=np.int64))
+            np.zeros(cap, dtype=np.int64), e((cap, 3)), e((cap, 3)), e((cap, 3)), np.zeros(cap, dtype=np.int64),
+            interior_work(nv, cap))
 
 
 @jit_inline
@@ -105,15 +116,7 @@ def mode_matrix(n, J, W, M, mu, ctree, trees, mode, sdir, H):
         if mode[c] != 0:
             wmax = max(wmax, W[c, 0])
     rho = PROXIMAL / wmax if wmax > 0.0 else 0.0
-    nv = H.shape[0]
-    for i in range(nv):
-        for j in range(nv):
-            H[i, j] = 0.0
-    for t in range(trees.shape[0]):
-        lo, hi = trees[t, 0], trees[t, 1]
-        for i in range(lo, hi):
-            for j in range(lo, hi):
-                H[i, j] = M[i, j]
+    tree_blocks(H, M, trees)
     for c in range(n):
         if mode[c] == 0:
             continue
@@ -131,60 +134,8 @@ def mode_matrix(n, J, W, M, mu, ctree, trees, mode, sdir, H):
                     a0 = rho * (J[c, 0, i] - mu[c] * (d1 * J[c, 1, i] + d2 * J[c, 2, i]))
                     p = rp * (-d2 * J[c, 1, i] + d1 * J[c, 2, i])
                     a1, a2 = -d2 * p, d1 * p
-                for kj in range(2):
-                    tj = t0 if kj == 0 else t1
-                    if tj < 0:
-                        continue
-                    for j in range(trees[tj, 0], trees[tj, 1]):
-                        H[i, j] += a0 * J[c, 0, j] + a1 * J[c, 1, j] + a2 * J[c, 2, j]
+                rows_axpy(J, c, a0, a1, a2, H[i], trees, t0, t1)
     return rho
-
-
-@jit
-def lu_factor(H, piv):
-    """In-place LU factorisation with partial pivoting (zero multipliers skipped: H is block sparse over
-    the trees that share contacts); False when a pivot vanishes."""
-    nv = H.shape[0]
-    for k in range(nv):
-        p, big = k, abs(H[k, k])
-        for i in range(k + 1, nv):
-            if abs(H[i, k]) > big:
-                p, big = i, abs(H[i, k])
-        if not big > 0.0:
-            return False
-        piv[k] = p
-        if p != k:
-            for j in range(nv):
-                H[k, j], H[p, j] = H[p, j], H[k, j]
-        d = H[k, k]
-        for i in range(k + 1, nv):
-            f = H[i, k]
-            if f != 0.0:
-                f /= d
-                H[i, k] = f
-                for j in range(k + 1, nv):
-                    H[i, j] -= f * H[k, j]
-    return True
-
-
-@jit
-def lu_solve(H, piv, x):
-    """x = H^-1 x with lu_factor's factors."""
-    nv = H.shape[0]
-    for k in range(nv):
-        p = piv[k]
-        if p != k:
-            x[k], x[p] = x[p], x[k]
-    for i in range(nv):
-        s = x[i]
-        for k in range(i):
-            s -= H[i, k] * x[k]
-        x[i] = s
-    for i in range(nv - 1, -1, -1):
-        s = x[i]
-        for k in range(i + 1, nv):
-            s -= H[i, k] * x[k]
-        x[i] = s / H[i, i]
 
 
 @jit_inline
@@ -471,11 +422,39 @@ def polished(n, J, Y, W, M, lam, bias, mu, ctree, trees, ufree, u, h, tol, slip,
 
 
 @jit
+def globalised(n, J, Y, W, M, lam, bias, mu, ctree, trees, ufree, u, h, tol, slip, res, ncp, warm, work):
+    """The globaliser: de Saxce's fixed point on interior-point cone QPs (robodyn.contact.interior;
+    from s = 0, or when `warm` from the slip of the iterate on entry), whose impulses carry the
+    modes of the solution even where the active-set method cycles (a pile), then the active-set
+    method (`polished`) on the modes probed there. Keeps the better of that and the iterate on
+    entry (residual ncp, u consistent with it); returns its residual."""
+    iwork = work[10]
+    backup = iwork[15]
+    for c in range(n):
+        for r in range(3):
+            backup[c, r] = lam[c, r]
+    if desaxce_fixed_point(n, J, W, M, lam, bias, mu, ctree, trees, ufree, u, tol, warm, iwork) >= 0:
+        velocity_from_impulses(n, ufree, Y, lam, ctree, trees, u)
+        trial = residuals(n, J, W, lam, bias, mu, ctree, trees, u, h, slip, res)
+        if trial > tol:
+            probe_modes(n, J, W, lam, bias, mu, ctree, trees, u, work[5], work[6])
+            trial = polished(n, J, Y, W, M, lam, bias, mu, ctree, trees, ufree, u, h, tol, slip, res, trial, work)
+        if trial < ncp:
+            return trial
+    for c in range(n):
+        for r in range(3):
+            lam[c, r] = backup[c, r]
+    velocity_from_impulses(n, ufree, Y, lam, ctree, trees, u)
+    return residuals(n, J, W, lam, bias, mu, ctree, trees, u, h, slip, res)
+
+
+@jit
 def solve_ncp(n, J, Y, W, M, lam, bias, mu, ctree, trees, ufree, u, h, tol, maxit, res, work):
     """The NCP to the residual tol (m/s) within maxit iterations: the active-set method (`polished`)
     from the warm start on its probed modes, then block Gauss-Seidel sweeps with the active-set method
-    again on the modes of every POLISH_EVERY-th sweep (each sweep and each polish counts one
-    iteration); u the velocity after the step; M the mass matrix (its trees' blocks are used)."""
+    again on the modes of every POLISH_EVERY-th sweep, and at iterations GLOBALISE_AFTER and
+    REGLOBALISE_AFTER the globaliser (`globalised`); each sweep, polish and globalisation counts one iteration. u the
+    velocity after the step; M the mass matrix (its trees' blocks are used)."""
     mode, sdir = work[5], work[6]
     velocity_from_impulses(n, ufree, Y, lam, ctree, trees, u)
     slip = max(1e3 * tol, 1e-12)
@@ -487,6 +466,11 @@ def solve_ncp(n, J, Y, W, M, lam, bias, mu, ctree, trees, ufree, u, h, tol, maxi
         it += 1
     every, next_polish = POLISH_EVERY, POLISH_EVERY
     while ncp > tol and it < maxit:
+        if it == GLOBALISE_AFTER or it == REGLOBALISE_AFTER:
+            ncp = globalised(n, J, Y, W, M, lam, bias, mu, ctree, trees, ufree, u, h, tol, slip, res, ncp,
+                             it == REGLOBALISE_AFTER, work)
+            it += 1
+            continue
         change = gauss_seidel_sweep(n, J, Y, W, lam, bias, mu, ctree, trees, u, mode, sdir)
         it += 1
         sweeps += 1

@@ -33,7 +33,12 @@ impulse frees, a slip that reverses sticks, a sliding direction follows the slip
 convergence once the modes are right). A mode system with no solution (redundant contacts asking
 for velocities no rigid motion gives: a face landing with non-coplanar gaps) is met by an
 active-set ratio step to the first cone boundary, and a contact that closes takes its local
-problem's mode. The Gauss-Seidel sweep (Jean & Moreau's non-smooth contact
+problem's mode. A step still unsolved after robodyn.contact.ncp.GLOBALISE_AFTER
+iterations (a pile: many redundant face contacts, where the mode search cycles) calls a globaliser
+once: de Saxce's fixed point (Acary, Cadoux, Lemarechal & Malick 2011), the Coulomb law as a
+sequence of convex cone QPs with the term mu ||U_t|| held fixed, each solved by a primal-dual
+interior-point method (robodyn.contact.interior), whose impulses give the active-set method its
+modes; the better of the two results is kept. The Gauss-Seidel sweep (Jean & Moreau's non-smooth contact
 dynamics) solves each 3x3 local problem exactly: take-off (lambda = 0) when the local free velocity separates,
 stick (lambda = -W^-1 r) when inside the cone, else sliding: with lambda_n eliminated through U_n = 0,
 lambda_t(g) = -(S + g I)^-1 c (S the tangential Schur complement of W), and the scalar g >= 0 found
@@ -209,6 +214,7 @@ class RigidContact:
         return law
 
     def params(self) -> np.ndarray:
+        """The settings as the flat float array the compiled rigid stage reads (solver code, tolerance, ...)."""
         p = np.zeros(NP)
         p[P_SOLVER], p[P_TOL], p[P_MAXIT] = SOLVERS[self.solver], self.tolerance, self.max_iterations
         p[P_E], p[P_EVEL], p[P_BETA], p[P_WARM] = self.restitution, self.restitution_velocity, self.baumgarte, self.warm_start

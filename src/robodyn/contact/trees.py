@@ -1,6 +1,6 @@
-"""Linear algebra on the mass matrix's trees (M is block diagonal over root subtrees) and the
-contact velocities of the rigid-contact solvers: U_c = J_c u + (b_c, 0, 0), u = u_free + sum_c Y_c^T lambda_c
-with Y_c = M^-1 J_c^T (cap, 3, nv)."""
+"""Linear algebra on the mass matrix's trees (M is block diagonal over root subtrees), a dense LU for
+the solvers' nv x nv systems, and the contact velocities of the rigid-contact solvers:
+U_c = J_c u + (b_c, 0, 0), u = u_free + sum_c Y_c^T lambda_c with Y_c = M^-1 J_c^T (cap, 3, nv)."""
 
 from __future__ import annotations
 
@@ -60,6 +60,68 @@ def invert_trees(M, trees, Minv):
             for j in range(lo, i):
                 Minv[j, i] = Minv[i, j]
     return True
+
+
+@jit_inline
+def tree_blocks(H, M, trees):
+    """H (nv, nv) = M on the trees' diagonal blocks, zero elsewhere (the start of a primal matrix
+    M + sum_c J_c^T (...) J_c, whose contacts couple the trees)."""
+    nv = H.shape[0]
+    for i in range(nv):
+        for j in range(nv):
+            H[i, j] = 0.0
+    for t in range(trees.shape[0]):
+        lo, hi = trees[t, 0], trees[t, 1]
+        for i in range(lo, hi):
+            for j in range(lo, hi):
+                H[i, j] = M[i, j]
+
+
+@jit
+def lu_factor(H, piv):
+    """In-place LU factorisation with partial pivoting (zero multipliers skipped: H is block sparse over
+    the trees that share contacts); False when a pivot vanishes."""
+    nv = H.shape[0]
+    for k in range(nv):
+        p, big = k, abs(H[k, k])
+        for i in range(k + 1, nv):
+            if abs(H[i, k]) > big:
+                p, big = i, abs(H[i, k])
+        if not big > 0.0:
+            return False
+        piv[k] = p
+        if p != k:
+            for j in range(nv):
+                H[k, j], H[p, j] = H[p, j], H[k, j]
+        d = H[k, k]
+        for i in range(k + 1, nv):
+            f = H[i, k]
+            if f != 0.0:
+                f /= d
+                H[i, k] = f
+                for j in range(k + 1, nv):
+                    H[i, j] -= f * H[k, j]
+    return True
+
+
+@jit
+def lu_solve(H, piv, x):
+    """x = H^-1 x with lu_factor's factors."""
+    nv = H.shape[0]
+    for k in range(nv):
+        p = piv[k]
+        if p != k:
+            x[k], x[p] = x[p], x[k]
+    for i in range(nv):
+        s = x[i]
+        for k in range(i):
+            s -= H[i, k] * x[k]
+        x[i] = s
+    for i in range(nv - 1, -1, -1):
+        s = x[i]
+        for k in range(i + 1, nv):
+            s -= H[i, k] * x[k]
+        x[i] = s / H[i, i]
 
 
 @jit_inline
