@@ -23,7 +23,16 @@ from .dynamics import (
                        regressor_parameter_names,
                        regressor_parameters,
 )
-from .errors import DataError, MJCFError, ModelError, PlanningError, RobodynError, SimulationError, URDFError
+from .errors import (
+                       DataError,
+                       MJCFError,
+                       ModelError,
+                       NotSupportedError,
+                       PlanningError,
+                       RobodynError,
+                       SimulationError,
+                       URDFError,
+)
 from .kinematics import Poses, forward_kinematics, frame_acceleration, frame_jacobian, frame_pose, frame_velocity
 from .model.builder import ModelBuilder
 from .model.inertia import from_khalil, to_khalil
@@ -38,7 +47,8 @@ __all__ = [
     "bias_torques", "coriolis_matrix", "coriolis_torques", "forward_dynamics", "friction_torques", "gravity_torques",
     "inverse_dynamics", "joint_torque_regressor", "kinetic_energy", "mass_matrix", "potential_energy",
     "regressor_parameter_names", "regressor_parameters",
-    "DataError", "Geometry", "MJCFError", "Model", "ModelBuilder", "ModelError", "PlanningError", "Poses", "RobodynError",
+    "DataError", "Geometry", "MJCFError", "Model", "ModelBuilder", "ModelError", "NotSupportedError", "PlanningError",
+    "Poses", "RobodynError",
     "SimulationError",
     "URDFError", "difference", "forward_kinematics", "frame_acceleration", "frame_jacobian", "frame_pose",
     "frame_velocity", "from_khalil", "integrate", "load", "neutral_configuration", "normalize", "num_threads",

@@ -14,7 +14,8 @@ One rule decides between the two value errors (both are also ValueErrors):
 
 SimulationError is a run that failed (not a bad input), with the partial result attached;
 PlanningError is a trajectory optimisation that did not converge, with the solver's status and
-its best iterate attached.
+its best iterate attached. NotSupportedError (also a NotImplementedError) is a valid request outside
+what robodyn handles, such as step derivatives through rigid contact.
 """
 
 from __future__ import annotations
@@ -47,6 +48,11 @@ class MJCFError(ModelError):
 class DataError(RobodynError, ValueError):
     """A bad argument: an option not among its choices, a number out of range, a malformed array,
     log or measurement file (names the argument, row or column); see the module docstring."""
+
+
+class NotSupportedError(RobodynError, NotImplementedError):
+    """A valid request that robodyn does not handle (yet): the message names what is not supported
+    and, where there is one, the alternative (e.g. step derivatives through rigid contact)."""
 
 
 class SimulationError(RobodynError, RuntimeError):
