@@ -32,7 +32,7 @@ import math
 
 import numpy as np
 
-from ..kernels.spatial import jit, jit_inline
+from ..kernels.spatial import jit, jit_general
 from .trees import lu_factor, lu_solve, rows_axpy, rows_dot, tree_blocks
 
 #: most interior-point iterations of one cone QP
@@ -58,13 +58,13 @@ def interior_work(nv: int, cap: int):
 
 
 # ---------------------------------------------------------------- the second-order cone
-@jit_inline
+@jit
 def jordan(x0, x1, x2, y0, y1, y2):
     """The Jordan product x o y = (x . y, x0 y_t + y0 x_t) of the second-order cone."""
     return x0 * y0 + x1 * y1 + x2 * y2, x0 * y1 + y0 * x1, x0 * y2 + y0 * x2
 
 
-@jit_inline
+@jit
 def jordan_divide(l0, l1, l2, r0, r1, r2):
     """x with l o x = r (l in the cone's interior): the inverse of l's arrow matrix applied to r."""
     det = l0 * l0 - l1 * l1 - l2 * l2
@@ -74,7 +74,7 @@ def jordan_divide(l0, l1, l2, r0, r1, r2):
     return x0, r1 / l0 + c * l1, r2 / l0 + c * l2
 
 
-@jit_inline
+@jit
 def nt_scaling(y0, y1, y2, z0, z1, z2):
     """The Nesterov-Todd scaling W = eta [[w0, w_t^T], [w_t, I + w_t w_t^T / (1 + w0)]] of a pair
     in the cone's interior, W z = W^-1 y: (eta, w0, w1, w2)."""
@@ -86,7 +86,7 @@ def nt_scaling(y0, y1, y2, z0, z1, z2):
     return math.sqrt(ny / nz), (a0 + b0) / (2.0 * g), (a1 - b1) / (2.0 * g), (a2 - b2) / (2.0 * g)
 
 
-@jit_inline
+@jit_general
 def scale_by(sc, c, x0, x1, x2, power):
     """W^power x for power 1 or -1 (W^-1 is W with w_t negated and eta inverted)."""
     eta, w0, w1, w2 = sc[c, 0], sc[c, 1], sc[c, 2], sc[c, 3]
@@ -97,7 +97,7 @@ def scale_by(sc, c, x0, x1, x2, power):
     return eta * (w0 * x0 + t), eta * (x1 + k * w1), eta * (x2 + k * w2)
 
 
-@jit_inline
+@jit
 def inverse_square(sc, c, x0, x1, x2):
     """W^-2 x = eta^-2 (2 J w w^T J - J) x with J = diag(1, -1, -1)."""
     eta, w0, w1, w2 = sc[c, 0], sc[c, 1], sc[c, 2], sc[c, 3]
@@ -106,7 +106,7 @@ def inverse_square(sc, c, x0, x1, x2):
     return f * (2.0 * w0 * jw - x0), f * (-2.0 * w1 * jw + x1), f * (-2.0 * w2 * jw + x2)
 
 
-@jit_inline
+@jit
 def cone_step(x0, x1, x2, d0, d1, d2):
     """The largest alpha (inf if none) with x + alpha d in the cone, x in its interior."""
     a = d0 * d0 - d1 * d1 - d2 * d2

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 from ..kernels.spatial import jit, jit_inline
@@ -422,6 +423,16 @@ def polished(n, J, Y, W, M, lam, bias, mu, ctree, trees, ufree, u, h, tol, slip,
 
 
 @jit
+def fixed_point_lazily(n, J, W, M, lam, bias, mu, ctree, trees, ufree, u, tol, warm, iwork):
+    """robodyn.contact.interior.desaxce_fixed_point, called through the interpreter so that it compiles
+    on first use, not with every rigid-contact run (it costs ~15 s of compilation, and most scenes
+    never need it; the call's overhead is nothing beside its interior-point QPs)."""
+    with numba.objmode(passes="int64"):
+        passes = desaxce_fixed_point(n, J, W, M, lam, bias, mu, ctree, trees, ufree, u, tol, warm, iwork)
+    return passes
+
+
+@jit
 def globalised(n, J, Y, W, M, lam, bias, mu, ctree, trees, ufree, u, h, tol, slip, res, ncp, warm, work):
     """The globaliser: de Saxce's fixed point on interior-point cone QPs (robodyn.contact.interior;
     from s = 0, or when `warm` from the slip of the iterate on entry), whose impulses carry the
@@ -433,7 +444,7 @@ def globalised(n, J, Y, W, M, lam, bias, mu, ctree, trees, ufree, u, h, tol, sli
     for c in range(n):
         for r in range(3):
             backup[c, r] = lam[c, r]
-    if desaxce_fixed_point(n, J, W, M, lam, bias, mu, ctree, trees, ufree, u, tol, warm, iwork) >= 0:
+    if fixed_point_lazily(n, J, W, M, lam, bias, mu, ctree, trees, ufree, u, tol, warm, iwork) >= 0:
         velocity_from_impulses(n, ufree, Y, lam, ctree, trees, u)
         trial = residuals(n, J, W, lam, bias, mu, ctree, trees, u, h, slip, res)
         if trial > tol:
