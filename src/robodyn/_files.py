@@ -89,6 +89,23 @@ def _header(path: Path, line: str) -> list[str]:
     return [h.strip().strip('"').strip("'").strip() for h in line.split(",")]
 
 
+def csv_row_error(path: Path, header: Sequence[str], rows: Iterable[tuple[object, str]]) -> None:
+    """DataError for the first of `rows` ((where, e.g. "line 12" or 12, the line's text)) that has
+    the wrong number of fields or a field that is not a number; nothing when all are well formed."""
+    for where, line in rows:
+        label = f"line {where}" if isinstance(where, int) else str(where)
+        fields = line.rstrip("\r\n").split(",")
+        if len(fields) != len(header):
+            raise DataError(f"{path}: {label} has {len(fields)} fields, the header {len(header)}") from None
+        for name, field in zip(header, fields, strict=True):
+            try:
+                float(field)
+            except ValueError:
+                quoted = " (quoted)" if field.strip().startswith(('"', "'")) else ""
+                raise DataError(f"{path}: {label}, column {name!r}: {field.strip()!r} is not a number"
+                                f"{quoted}; {_EXPECTED_CSV}") from None
+
+
 def read_csv(path: str | os.PathLike) -> tuple[list[str], list[str], np.ndarray]:
     """(comment lines without their '#', header names, data (N, len(header))) of a CSV file written
     by `write_csv` or by hand (.gz read compressed; a UTF-8 byte-order mark and quoted header names
@@ -113,17 +130,7 @@ def read_csv(path: str | os.PathLike) -> tuple[list[str], list[str], np.ndarray]
     try:
         data = np.loadtxt(lines[1:], delimiter=",", ndmin=2) if len(lines) > 1 else np.zeros((0, len(header)))
     except ValueError:
-        for k, line in enumerate(lines[1:], start=1):
-            fields = line.split(",")
-            if len(fields) != len(header):
-                raise DataError(f"{path}: data row {k} has {len(fields)} fields, the header {len(header)}") from None
-            for name, field in zip(header, fields, strict=True):
-                try:
-                    float(field)
-                except ValueError:
-                    quoted = " (quoted)" if field.strip().startswith(('"', "'")) else ""
-                    raise DataError(f"{path}: data row {k}, column {name!r}: {field.strip()!r} is not a number"
-                                    f"{quoted}; {_EXPECTED_CSV}") from None
+        csv_row_error(path, header, [(f"data row {k}", line) for k, line in enumerate(lines[1:], start=1)])
         raise
     if data.shape[1] != len(header):
         raise DataError(f"{path}: rows have {data.shape[1]} fields, the header {len(header)}")

@@ -231,10 +231,17 @@ def cmd_identify(args: argparse.Namespace) -> int:
         if args.method != "regularized":
             raise DataError(f"--strength is for --method regularized, not {args.method}")
         options["strength"] = args.strength
-    run = identify(model, args.log, method=args.method, validation_log=args.validate,
-                   validation_fraction=args.holdout, prepare_options=prep,
-                   out_dir=args.out, progress=ProgressBar("identify"), friction=args.friction, folds=args.folds,
-                   **options)
+    if args.stream:
+        from .identification import identify_stream
+
+        run = identify_stream(model, args.log, method=args.method, validation_log=args.validate,
+                              chunk_rows=args.chunk_rows, prepare_options=prep, out_dir=args.out,
+                              progress=ProgressBar("identify (streamed)"), friction=args.friction, **options)
+    else:
+        run = identify(model, args.log, method=args.method, validation_log=args.validate,
+                       validation_fraction=args.holdout, prepare_options=prep,
+                       out_dir=args.out, progress=ProgressBar("identify"), friction=args.friction, folds=args.folds,
+                       **options)
     print(run.summary())
     print("wrote " + ", ".join(str(f) for f in run.files))
     return 0
@@ -325,7 +332,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_excite)
     p = sub.add_parser("identify", help="identify inertial and friction parameters from a log")
     p.add_argument("robot")
-    p.add_argument("log", help="CSV (t, q_<joint>, [dq_<joint>], tau_<joint>) or .npz")
+    p.add_argument("log", help="CSV (t, q_<joint>, [dq_<joint>], tau_<joint>), .csv.gz, Parquet or .npz")
     p.add_argument("--method", default="physical", choices=["ols", "wls", "regularized", "physical"])
     p.add_argument("--validate", default=None, help="a second log for validation (default: hold out the end)")
     p.add_argument("--holdout", type=float, default=0.3, help="fraction of the log held out for validation")
@@ -340,6 +347,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rate", type=float, default=None, help="resampling rate (Hz), default: the log's")
     p.add_argument("--trim", type=float, default=0.2, help="seconds removed at each end after filtering")
     p.add_argument("--decimate", type=int, default=5)
+    p.add_argument("--stream", action="store_true",
+                   help="read the log a chunk at a time (logs larger than memory; CSV, .csv.gz or Parquet): the fit "
+                        "uses the whole log, validation needs --validate")
+    p.add_argument("--chunk-rows", type=int, default=100_000, help="rows per chunk with --stream (default 100000)")
     _loader_arguments(p)
     p.add_argument("-o", "--out", default="out/identify")
     p.set_defaults(func=cmd_identify)

@@ -2,6 +2,9 @@
 
     run = robodyn.identification.identify(model, "log.csv", method="physical", out_dir="out/")
     print(run.summary())
+    run = robodyn.identification.identify_stream(model, "big.parquet", method="ols")  # chunk by chunk
+
+The workflow, from excitation design to validation, is the documentation's identification page.
 """
 
 from .base import BaseParameters, find_base_parameters
@@ -12,11 +15,12 @@ from .physical import is_physical
 from .preprocess import Samples, prepare
 from .report import Validation, parameters_json, validate
 from .result import IdentificationResult
-from .workflow import Identification, identify
+from .streaming import StreamedSamples
+from .workflow import Identification, identify, identify_stream
 
 __all__ = [
     "BaseParameters", "Excitation", "ExcitationLimits", "Identification", "IdentificationResult",
-    "IdentificationWarning", "MotionLog", "OLS", "PhysicallyConsistent", "Regularized", "Samples", "Validation", "WLS",
-    "check_log", "design_excitation", "find_base_parameters", "identify", "is_physical", "load_log", "parameters_json",
-    "prepare", "random_excitation", "validate",
+    "IdentificationWarning", "MotionLog", "OLS", "PhysicallyConsistent", "Regularized", "Samples", "StreamedSamples",
+    "Validation", "WLS", "check_log", "design_excitation", "find_base_parameters", "identify", "identify_stream",
+    "is_physical", "load_log", "parameters_json", "prepare", "random_excitation", "validate",
 ]

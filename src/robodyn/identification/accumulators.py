@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
+from scipy.linalg.blas import dsyrk
 
 Array = np.ndarray
 
@@ -26,22 +27,35 @@ class NormalAccumulator:
     estimators selects QRAccumulator, which never forms W^T W.
     """
 
-    def __init__(self, p: int, n: int):
-        self.G, self.b = np.zeros((n, p, p)), np.zeros((n, p))
+    def __init__(self, p: int, n: int, support: list[Array] | None = None):
+        self.U, self.b = np.zeros((n, p, p)), np.zeros((n, p))  # U: the upper triangles of G_j
         self.yy, self.count = np.zeros(n), np.zeros(n)
+        # the columns that can be nonzero in joint j's rows (a joint moves only its subtree): the
+        # sums skip the rest, a few times fewer operations on a serial arm
+        self.support = [np.arange(p)] * n if support is None else [np.asarray(c) for c in support]
+        self.blocks = [np.ix_(c, c) for c in self.support]
 
     def add(self, Y: Array, y: Array, used: Array) -> None:
         """Y (c, n, p) and y (c, n), already weighted; used (c, n) marks the equations that count."""
-        for j in range(Y.shape[1]):
-            Yj = Y[:, j, :]
-            self.G[j] += Yj.T @ Yj
-            self.b[j] += Yj.T @ y[:, j]
+        for j, cols in enumerate(self.support):
+            Yj = Y[:, j, cols]  # a contiguous copy of the columns that can be nonzero
+            self.U[j][self.blocks[j]] += dsyrk(1.0, Yj.T, trans=0, lower=0)  # the upper triangle of Yj^T Yj
+            self.b[j, cols] += Yj.T @ y[:, j]
             self.yy[j] += float(y[:, j] @ y[:, j])
             self.count[j] += float(used[:, j].sum())
 
+    @property
+    def G(self) -> Array:
+        """G_j = sum Y_j^T Y_j (n, p, p)."""
+        diag = np.einsum("jii->ji", self.U)
+        G = self.U + np.swapaxes(self.U, 1, 2)
+        G[:, np.arange(G.shape[1]), np.arange(G.shape[1])] = diag
+        return G
+
     def problem(self, columns: Array) -> "Problem":
         ix = np.ix_(columns, columns)
-        G, b = self.G.sum(axis=0)[ix], self.b.sum(axis=0)[columns]
+        full = self.G
+        G, b = full.sum(axis=0)[ix], self.b.sum(axis=0)[columns]
         d = np.sqrt(np.maximum(np.diag(G), 1e-300))
         Gs, ridge = G / np.outer(d, d), 0.0
         while True:
@@ -53,7 +67,7 @@ class NormalAccumulator:
         R = L.T * d[None, :]
         z = scipy.linalg.solve_triangular(R.T, b, lower=True)
         rss = max(float(self.yy.sum() - z @ z), 0.0)
-        Gj, bj = self.G[(slice(None),) + ix], self.b[:, columns]
+        Gj, bj = full[(slice(None),) + ix], self.b[:, columns]
         per_joint = lambda x: np.maximum(self.yy - 2 * bj @ x + np.einsum("i,jik,k->j", x, Gj, x), 0.0)  # noqa: E731
         return Problem(R, z, rss, int(self.count.sum()), per_joint, self.count.copy(), G)
 

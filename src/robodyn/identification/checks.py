@@ -28,10 +28,13 @@ class IdentificationError(DataError):
     """The data cannot identify what is asked (the robot hardly moves, or too few directions are excited)."""
 
 
-def moving_counts(samples: Samples, speed: float | None = None) -> tuple[Array, float]:
-    """(samples per joint (n,) that count and move at least `speed`, the speed used)."""
+def moving_counts(samples, speed: float | None = None) -> tuple[Array, float]:
+    """(samples per joint (n,) that count and move at least `speed`, the speed used) of Samples
+    or of a StreamedSamples after its pass."""
     if speed is None:
         speed = float(samples.info.get("min_speed") or 0.0) or MOVING_SPEED
+    if not isinstance(samples, Samples):  # a StreamedSamples counted them in its pass
+        return samples.moving_counts(speed), speed
     moving = np.abs(samples.v) >= speed
     if samples.weights is not None:
         moving &= samples.weights > 0

@@ -33,9 +33,10 @@ from .checks import ADVICE, IdentificationError, motion_message, rank_message
 from .data import IdentificationWarning
 from .physical import parameters_to_theta, theta_jacobian, theta_to_parameters
 from .preprocess import Samples
-from .regression import CHUNK, accumulate, base_regressor, predict_torques, regressor
+from .regression import CHUNK, accumulate, base_regressor, pieces, predict_torques, regressor
 from .result import IdentificationResult
 from .statistics import correlation_inflation, rms, torque_scale
+from .streaming import HEAD, StreamedSamples
 
 # accumulators, regression, result and statistics lived here; their names are still importable from here
 __all__ = [
@@ -63,14 +64,17 @@ class Estimator:
     def _weights(self, samples: Samples) -> Array | None:
         return None
 
-    def fit(self, samples: Samples) -> "Estimator":
+    def fit(self, samples: Samples | StreamedSamples) -> "Estimator":
+        """Fit to in-memory Samples or to a StreamedSamples (one pass over its file, two for WLS)."""
         p, n = self.base.count, self.model.nv
-        if len(samples) * n < 2 * p:
-            raise DataError(f"{len(samples)} samples of {n} joints give {len(samples) * n} equations for "
-                            f"{p} parameters: too few")
+        in_memory = isinstance(samples, Samples)
+        if in_memory:
+            self._check_count(len(samples))
         weights = self._weights(samples)
         w = np.ones(n) if weights is None else weights
         prob = accumulate(self.model, self.base, samples, weights, self.chunk, self.progress, self.robust)
+        if not in_memory:
+            self._check_count(len(samples))
         s = np.linalg.svd(prob.R, compute_uv=False)
         cond = float(s[0] / s[-1]) if s[-1] > 0 else np.inf
         rank_tol = max(1e-10 * s[0], 1e-300)
@@ -91,16 +95,14 @@ class Estimator:
         if prob.per_joint is not None:
             rss_j, count_j = prob.per_joint(phi_b) / w**2, np.maximum(prob.counts, 1)
         else:
-            res = self._residuals(samples, phi_b)
-            used = np.ones_like(res, bool) if samples.weights is None else samples.weights > 0
-            rss_j, count_j = np.sum((res * used) ** 2, axis=0), np.maximum(used.sum(axis=0), 1)
+            rss_j, count_j = self._residual_sums(samples, phi_b)
         rms_j = np.sqrt(rss_j / count_j)
         sigma2 = float(np.sum(rss_j * w**2)) / max(float(np.sum(count_j)) - p, 1.0)
         inflation = self._inflation(samples, phi_b)
         Rinv = scipy.linalg.solve_triangular(prob.R + np.eye(p) * rank_tol * (s[-1] <= rank_tol), np.eye(p))
         std = np.sqrt(inflation * sigma2 * np.sum(Rinv**2, axis=1))
         covariance = inflation * sigma2 * (Rinv @ Rinv.T)  # (R^T R)^-1 = R^-1 R^-T; its diagonal is std^2
-        rel = rms_j / torque_scale(samples.tau)
+        rel = rms_j / (torque_scale(samples.tau) if in_memory else np.maximum(samples.tau_rms, 1e-12))
         if cond > 1e4:
             notes.append(f"condition number {cond:.3g}: the data excite some parameters poorly")
         with np.errstate(divide="ignore"):
@@ -113,8 +115,26 @@ class Estimator:
                                             len(samples), standard, notes, inflation, covariance)
         return self
 
-    def _inflation(self, samples: Samples, phi_b: Array, max_samples: int = 50_000) -> float:
-        """The residual-correlation factor from a contiguous stretch of at most max_samples samples."""
+    def _check_count(self, count: int) -> None:
+        p, n = self.base.count, self.model.nv
+        if count * n < 2 * p:
+            raise DataError(f"{count} samples of {n} joints give {count * n} equations for {p} parameters: too few")
+
+    def _residual_sums(self, samples, phi_b: Array) -> tuple[Array, Array]:
+        """(per-joint sums of squared residuals over the equations that count, their counts floored at 1)."""
+        rss, count = np.zeros(self.model.nv), np.zeros(self.model.nv)
+        for x in pieces(samples, self.chunk):
+            res = self._residuals(x, phi_b)
+            used = np.ones_like(res, bool) if x.weights is None else x.weights > 0
+            rss += np.sum((res * used) ** 2, axis=0)
+            count += used.sum(axis=0)
+        return rss, np.maximum(count, 1)
+
+    def _inflation(self, samples: Samples | StreamedSamples, phi_b: Array, max_samples: int = HEAD) -> float:
+        """The residual-correlation factor from a contiguous stretch of at most max_samples samples
+        (a stream's first HEAD samples)."""
+        if not isinstance(samples, Samples):
+            samples = samples.head
         part = samples.select(np.arange(len(samples)) < max_samples) if len(samples) > max_samples else samples
         res = self._residuals(part, phi_b)
         if part.weights is not None:
@@ -139,6 +159,9 @@ class Estimator:
 
 
 class OLS(Estimator):
+    """Ordinary least squares on the base parameters: min |tau - W phi_b|^2 (see the module docstring);
+    DataError when the samples do not excite every base parameter."""
+
     method = "ordinary least squares"
 
     def _solve(self, acc):

@@ -24,6 +24,7 @@ import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 from scipy.signal import butter, filtfilt
 
 from ..errors import DataError
@@ -52,6 +53,7 @@ class Samples:
         return len(self.t)
 
     def select(self, mask) -> "Samples":
+        """The samples where boolean or index `mask` selects (t, q, v, a, tau and their companions)."""
         m = np.asarray(mask)
         return Samples(self.t[m], self.q[m], self.v[m], self.a[m], self.tau[m], self.joint_names, dict(self.info),
                        None if self.coulomb is None else self.coulomb[m], None if self.weights is None else self.weights[m],
@@ -71,14 +73,62 @@ def _stale(log: MotionLog) -> Array:
     return same
 
 
-def _outliers(tau: Array, mads: float, window: int = 21) -> Array:
-    from scipy.ndimage import median_filter
+OUTLIER_WINDOW = 21  # rows of the running median of the outlier test
 
-    med = median_filter(tau, size=(window, 1), mode="nearest")
-    dev = np.abs(tau - med)
-    # a robust scale, floored for slow, quantised torques whose local deviations are mostly zero
-    scale = np.maximum(1.4826 * np.median(dev, axis=0), 0.01 * np.std(tau, axis=0)) + 1e-12
-    return np.any(dev > mads * scale, axis=1)
+
+@njit(cache=True, nogil=True)
+def _running_median(x: Array, half: int) -> Array:
+    """Each column's median over rows i - half .. i + half, the first and last rows repeated beyond
+    the ends (scipy.ndimage.median_filter(x, (2 half + 1, 1), mode="nearest"), which is some
+    ten times slower): a sorted window, one value replaced per row."""
+    N, n = x.shape
+    w = 2 * half + 1
+    out = np.empty((N, n))
+    win = np.empty(w)
+    for j in range(n):
+        if N == 0:
+            break
+        for k in range(w):
+            win[k] = x[min(max(k - half, 0), N - 1), j]
+        win.sort()
+        out[0, j] = win[half]
+        for i in range(1, N):
+            old = x[min(max(i - 1 - half, 0), N - 1), j]
+            p = 0
+            while win[p] != old:
+                p += 1
+            win[p] = x[min(i + half, N - 1), j]
+            while p > 0 and win[p - 1] > win[p]:
+                win[p - 1], win[p] = win[p], win[p - 1]
+                p -= 1
+            while p < w - 1 and win[p + 1] < win[p]:
+                win[p + 1], win[p] = win[p], win[p + 1]
+                p += 1
+            out[i, j] = win[half]
+    return out
+
+
+def running_median(x: Array) -> Array:
+    """The outlier test's running median (N, n) of x (N, n) over OUTLIER_WINDOW rows ("nearest" ends)."""
+    return _running_median(np.ascontiguousarray(x, dtype=float), OUTLIER_WINDOW // 2)
+
+
+def _deviation(tau: Array) -> Array:
+    """|tau - running median of tau over OUTLIER_WINDOW rows| (N, n)."""
+    return np.abs(tau - running_median(tau))
+
+
+def outlier_scale(tau: Array, dev: Array | None = None) -> Array:
+    """The outlier test's per-joint robust scale (n,) of torques tau (N, n): 1.4826 times the median
+    deviation from the running median, floored for slow, quantised torques whose local deviations
+    are mostly zero at 1 % of the torque's standard deviation."""
+    dev = _deviation(tau) if dev is None else dev
+    return np.maximum(1.4826 * np.median(dev, axis=0), 0.01 * np.std(tau, axis=0)) + 1e-12
+
+
+def _outliers(tau: Array, mads: float) -> Array:
+    dev = _deviation(tau)
+    return np.any(dev > mads * outlier_scale(tau, dev), axis=1)
 
 
 def prepare(log: MotionLog, *, rate: float | None = None, cutoff: float | str = 10.0, order: int = 4, trim: float = 0.2,

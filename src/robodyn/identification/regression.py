@@ -16,10 +16,19 @@ Array = np.ndarray
 CHUNK = 10_000  # samples per regressor chunk
 
 
-def _chunks(samples: Samples, chunk: int):
-    for s in range(0, len(samples), chunk):
-        e = min(len(samples), s + chunk)
-        yield s, e
+def pieces(samples, chunk: int):
+    """Samples pieces of at most `chunk` samples, in order: views of in-memory Samples, or the
+    chunks of an iterable of Samples (a robodyn.identification.streaming.StreamedSamples), each
+    cut to `chunk`."""
+    for part in ([samples] if isinstance(samples, Samples) else samples):
+        for s in range(0, len(part), chunk):
+            yield _view(part, s, min(len(part), s + chunk))
+
+
+def _view(x: Samples, s: int, e: int) -> Samples:
+    return Samples(x.t[s:e], x.q[s:e], x.v[s:e], x.a[s:e], x.tau[s:e], x.joint_names, x.info,
+                   None if x.coulomb is None else x.coulomb[s:e], None if x.weights is None else x.weights[s:e],
+                   {k: f[s:e] for k, f in x.features.items()})
 
 
 def regressor(model: Model, base: BaseParameters, q, v, a, coulomb=None, features: dict | None = None) -> Array:
@@ -47,10 +56,6 @@ def base_regressor(model: Model, base: BaseParameters, q, v, a, coulomb=None, fe
     return base.base_regressor(regressor(model, base, q, v, a, coulomb, features))
 
 
-def _coulomb(samples: Samples, s: int, e: int):
-    return None if samples.coulomb is None else samples.coulomb[s:e]
-
-
 def _features(features: dict | None, s: int, e: int) -> dict | None:
     return None if not features else {k: f[s:e] for k, f in features.items()}
 
@@ -69,21 +74,36 @@ def predict_torques(model: Model, base: BaseParameters, phi_b: Array, q, v, a, c
     return out
 
 
-def accumulate(model: Model, base: BaseParameters, samples: Samples, weights: Array | None = None,
+def support(model: Model, base: BaseParameters) -> list[Array]:
+    """For each joint, the regressor columns (base.names order) that can be nonzero in its row:
+    those nonzero at three random states (a column that is zero there is zero by structure, as
+    the inertial columns of bodies outside the joint's subtree are)."""
+    rng = np.random.default_rng(0)
+    q = model.random_configuration(3, seed=0)
+    v, a = rng.normal(size=(2, 3, model.nv))
+    Y = regressor(model, base, q, v, a)
+    return [np.flatnonzero(np.any(Y[:, j, :] != 0, axis=0)) for j in range(model.nv)]
+
+
+def accumulate(model: Model, base: BaseParameters, samples, weights: Array | None = None,
                chunk: int = CHUNK, progress=None, robust: bool = False) -> Problem:
-    """The weighted regression of `samples` (weights per joint) on the base parameters."""
+    """The weighted regression of `samples` (Samples, or an iterable of Samples chunks such as
+    StreamedSamples) on the base parameters; weights per joint."""
     n = model.nv
     w = np.ones(n) if weights is None else np.asarray(weights, dtype=float)
-    acc = QRAccumulator(base.count) if robust else NormalAccumulator(len(base.names), n)
-    for s, e in _chunks(samples, chunk):
-        Y = regressor(model, base, samples.q[s:e], samples.v[s:e], samples.a[s:e], _coulomb(samples, s, e),
-                      _features(samples.features, s, e))
-        rw = np.broadcast_to(w[None, :], (e - s, n)) if samples.weights is None else w[None, :] * samples.weights[s:e]
+    acc = QRAccumulator(base.count) if robust else NormalAccumulator(len(base.names), n, support(model, base))
+    done, total = 0, len(samples) if isinstance(samples, Samples) else None
+    for x in pieces(samples, chunk):
+        Y = regressor(model, base, x.q, x.v, x.a, x.coulomb, x.features or None)
+        rw = np.broadcast_to(w[None, :], (len(x), n)) if x.weights is None else w[None, :] * x.weights
         if robust:
             W = base.base_regressor(Y) * rw[..., None]
-            acc.add(W.reshape(-1, base.count), (samples.tau[s:e] * rw).reshape(-1))
+            acc.add(W.reshape(-1, base.count), (x.tau * rw).reshape(-1))
         else:
-            acc.add(Y * rw[..., None], samples.tau[s:e] * rw, rw > 0)
+            acc.add(Y * rw[..., None], x.tau * rw, rw > 0)
+        done += len(x)
         if progress is not None:
-            progress(e / len(samples))
+            progress(done / total if total else min(samples.fraction, 0.999))
+    if progress is not None and total is None:
+        progress(1.0)
     return acc.problem(base.independent)

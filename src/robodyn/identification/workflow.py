@@ -19,6 +19,7 @@ from .output import check_output
 from .preprocess import Samples, prepare
 from .report import Validation, predictions, validate, write_outputs
 from .result import IdentificationResult
+from .streaming import CHUNK_ROWS, StreamedSamples
 
 if TYPE_CHECKING:
     from .tuning import Choices
@@ -39,6 +40,7 @@ class Identification:
     choices: Choices | None = None  # when made by cross-validation
 
     def summary(self) -> str:
+        """The result's summary followed by the validation table, when there is one."""
         parts = [self.result.summary()]
         if self.validation is not None:
             parts.append(self.validation.summary())
@@ -76,6 +78,42 @@ def identify(model: Model, log: LogSource, *, method: str = "physical", validati
     held_predicted = predictions(estimator, held) if held is not None else None
     validation = validate(estimator, held, predicted=held_predicted) if held is not None else None
     run = Identification(estimator, estimator.result_, fit, validation, choices=choices)
+    if out_dir is not None:
+        run.files = write_outputs(run, out_dir, held, held_predicted)
+    return run
+
+
+def identify_stream(model: Model, log: str | os.PathLike, *, method: str = "physical",
+                    validation_log: LogSource | None = None, chunk_rows: int = CHUNK_ROWS,
+                    columns: dict[str, str] | None = None, torque_constants: ArrayLike | None = None,
+                    prepare_options: dict | None = None, out_dir: str | os.PathLike | None = None, progress=None,
+                    friction: str | dict = "viscous-coulomb", **estimator_options) -> Identification:
+    """`identify` for a log file too large for memory (CSV, CSV.gz or Parquet): read, prepared and
+    fitted `chunk_rows` rows at a time (robodyn.identification.streaming), memory independent of
+    the log's length.
+
+    Differences from identify: the fit uses the whole log (no held-out fraction; give
+    `validation_log`, which is read into memory, to validate); the outlier scale, the default
+    resampling rate and cutoff="auto" come from the log's first 200,000 rows; friction is
+    "viscous-coulomb" or {joint: model}, strength a number (no cross-validation); the
+    Identification's fit_samples are the first 50,000 samples (the fit plot), their info
+    describes the whole log. Weighted least squares reads the log twice.
+    """
+    if friction == "auto" or estimator_options.get("strength") == "cv":
+        raise DataError("friction='auto' and strength='cv' choose by cross-validation over samples in memory; for a "
+                        "streamed log give friction models per joint and a number for strength (or use identify)")
+    _check_options(method, friction, estimator_options.get("strength"))
+    opts = _prepare_options(prepare_options, features=isinstance(friction, dict))
+    samples = StreamedSamples(model, log, chunk_rows=chunk_rows, columns=columns, torque_constants=torque_constants,
+                              **opts)
+    held = None if validation_log is None else prepare(_read(model, validation_log, columns, torque_constants), **opts)
+    if out_dir is not None:
+        check_output(out_dir)
+    _choose_structure(model, None, friction, 0, estimator_options)
+    estimator = ESTIMATORS[method](model, progress=progress, **estimator_options).fit(samples)
+    held_predicted = predictions(estimator, held) if held is not None else None
+    validation = validate(estimator, held, predicted=held_predicted) if held is not None else None
+    run = Identification(estimator, estimator.result_, samples.head, validation)
     if out_dir is not None:
         run.files = write_outputs(run, out_dir, held, held_predicted)
     return run
