@@ -15,7 +15,8 @@ V = np.linspace(-1, 1, 7)
 @pytest.mark.parametrize("convert", [
     lambda x: x.astype(np.float32), lambda x: np.round(x).astype(int), lambda x: np.repeat(x, 2)[::2],
     lambda x: x.tolist(), lambda x: (lambda y: (y.setflags(write=False), y)[1])(x.copy()),
-], ids=["float32", "int", "strided", "list", "read-only"])
+    lambda x: np.repeat(x, 2)[::-2][::-1], lambda x: x.astype(">f8"), lambda x: np.asfortranarray(np.stack([x, x]))[0],
+], ids=["float32", "int", "strided", "list", "read-only", "negative-stride", "big-endian", "fortran-row"])
 def test_any_array_like_gives_the_float64_result(convert):
     q, v = convert(Q), convert(V)
     qf, vf = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
@@ -24,6 +25,18 @@ def test_any_array_like_gives_the_float64_result(convert):
                lambda q, v: robodyn.joint_torque_regressor(PANDA, q, v, v),
                lambda q, v: robodyn.frame_jacobian(PANDA, q, "panda_hand_tcp")):
         np.testing.assert_array_equal(fn(q, v), fn(qf, vf))
+
+
+@pytest.mark.parametrize("name", ["panda", "puma560"])
+def test_one_sample_equals_a_batch_of_one(name):
+    """The single-sample fast paths (straight to a kernel's entry point) against the batch path."""
+    model = robodyn.load(name)
+    q, v, a = model.random_configuration(seed=3), np.linspace(-1, 1, model.nv), np.linspace(2, -1, model.nv)
+    for fn in (lambda q, v, a: robodyn.inverse_dynamics(model, q, v, a, friction=True),
+               lambda q, v, a: robodyn.forward_dynamics(model, q, v, a, armature=False),
+               lambda q, v, a: robodyn.mass_matrix(model, q), lambda q, v, a: robodyn.coriolis_matrix(model, q, v),
+               lambda q, v, a: robodyn.joint_torque_regressor(model, q, v, a, friction=True, offset=True)):
+        np.testing.assert_array_equal(fn(q, v, a), fn(q[None], v[None], a[None])[0])
 
 
 def test_empty_batches():
@@ -95,8 +108,9 @@ def test_single_sample_kernels_are_compiled_for_one_signature_only():
     public functions fall back to converting) instead of compiling again."""
     import subprocess
     import sys
-    check = ("from robodyn.kernels import aba, crba, rnea; "
-             "assert not {'rnea_one', 'crba_one', 'aba_one'} & (set(vars(rnea)) | set(vars(crba)) | set(vars(aba)))")
+    check = ("from robodyn.kernels import aba, coriolis, crba, regressor, rnea; "
+             "names = {'rnea_one', 'crba_one', 'aba_one', 'coriolis_one', 'regressor_one'}; "
+             "assert not names & set().union(*(vars(m) for m in (rnea, crba, aba, coriolis, regressor)))")
     subprocess.run([sys.executable, "-c", "import robodyn; " + check], check=True)
     from robodyn.kernels import rnea as kernels
     with pytest.raises(AttributeError, match="no attribute 'rnea_two'"):
@@ -129,3 +143,17 @@ def test_one_bad_sample_is_not_called_a_batch(fn):
         fn(q)
     with pytest.raises(robodyn.DataError, match=r"^q is not finite in sample 1: coordinate 'panda_joint3'"):
         fn(np.stack([Q, q]))
+
+
+def test_import_compiles_and_loads_no_kernel():
+    """`import robodyn` neither compiles nor loads from the cache any compiled function (the
+    fixed-signature helpers compile when first called), and sets up no on-disk cache."""
+    import subprocess
+    import sys
+    check = ("import sys, robodyn; from numba.core.registry import CPUDispatcher; "
+             "ds = [d for m in list(sys.modules.values()) if getattr(m, '__name__', '').startswith('robodyn') "
+             "for d in vars(m).values() if isinstance(d, CPUDispatcher)]; "
+             "assert len(ds) > 100 and not any(d.overloads for d in ds), [d for d in ds if d.overloads]; "
+             "lazy = [d for d in ds if type(d._cache).__name__ == '_CacheOnFirstCompile']; "
+             "assert len(lazy) > 100 and all(vars(d._cache)['_cache'] is None for d in lazy)")
+    subprocess.run([sys.executable, "-c", check], check=True)

@@ -44,7 +44,8 @@ def inverse_dynamics(model: Model, q: ArrayLike, v: ArrayLike, a: ArrayLike, f_e
     terms = (JOINT_FRICTION if friction else 0) | (JOINT_ARMATURE if armature else 0)
     fast = model.packed.fast_path
     # fast path, one sample as contiguous 1-D float64 arrays: the kernel checks sizes and finiteness
-    if fast is not None and f_ext is None and type(q) is NDARRAY and type(v) is NDARRAY and type(a) is NDARRAY:
+    if (fast is not None and f_ext is None and type(q) is NDARRAY and q.ndim == 1 and type(v) is NDARRAY
+            and type(a) is NDARRAY):
         mf, mi, nv, _ = fast
         tau = empty(nv)
         try:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ..kernels import coriolis
 from ..kernels import crba as kernels
 from ..kernels.coriolis import coriolis_batch
 from ..kernels.crba import crba_batch
@@ -17,7 +18,7 @@ Array = np.ndarray
 def mass_matrix(model: Model, q: ArrayLike, *, armature: bool = True) -> Array:
     """Joint-space inertia matrix M(q), symmetric positive definite, (nv, nv) or (N, nv, nv)."""
     fast = model.packed.fast_path
-    if fast is not None and type(q) is NDARRAY:  # fast path: the kernel checks size and finiteness
+    if fast is not None and type(q) is NDARRAY and q.ndim == 1:  # fast path: the kernel checks size and finiteness
         mf, mi, _, shape = fast
         M = empty(shape)
         try:
@@ -43,6 +44,15 @@ def _crba(model: Model, Q: Array, single: bool, armature: bool) -> Array:
 
 def coriolis_matrix(model: Model, q: ArrayLike, v: ArrayLike) -> Array:
     """C(q, qd) (nv, nv) or (N, nv, nv) with C qd the Coriolis/centripetal torques and Mdot - 2C skew."""
+    fast = model.packed.fast_path
+    if fast is not None and type(q) is NDARRAY and q.ndim == 1 and type(v) is NDARRAY:  # as mass_matrix's
+        mf, mi, _, shape = fast
+        C = empty(shape)
+        try:
+            if coriolis.coriolis_one(mf, mi, q, v, C) == -1:
+                return C
+        except TypeError:
+            pass
     require_inertia(model, "coriolis_matrix")
     mf, mi = model.packed.mf, model.packed.mi
     (Q, V), single = state_batches(model, q=q, v=v)

@@ -17,11 +17,12 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._inputs import report_nonfinite
+from ..kernels import regressor as kernels
 from ..kernels.regressor import regressor_batch
 from ..kinematics import forward_kinematics
 from ..model.inertia import PARAMETER_NAMES
 from ..model.model import Model
-from ._common import raise_nonfinite, require_inertia, run, state_batches
+from ._common import NDARRAY, empty, raise_nonfinite, require_inertia, run, state_batches
 from .mass import _crba
 
 Array = np.ndarray
@@ -35,24 +36,42 @@ def joint_torque_regressor(model: Model, q: ArrayLike, v: ArrayLike, a: ArrayLik
     friction: append viscous (qd) and Coulomb (sign qd) columns per joint; offset: a constant
     column per joint; armature (default on): a rotor-inertia (qdd) column per joint.
     """
-    mf, mi = model.packed.mf, model.packed.mi
+    packed = model.packed
+    convert = not packed.identity_frames
+    maps = packed.parameter_maps if convert else NO_MAPS
+    fast = packed.fast_path
+    # fast path, one sample as contiguous 1-D float64 arrays: the kernel checks sizes and finiteness
+    if fast is not None and type(q) is NDARRAY and q.ndim == 1 and type(v) is NDARRAY and type(a) is NDARRAY:
+        mf, mi, nv, _ = fast
+        Y = empty((nv, 10 * model.nbodies + nv * (2 * friction + offset + armature)))
+        try:
+            if kernels.regressor_one(mf, mi, q, v, a, maps, convert, Y) == -1:
+                if Y.shape[1] > 10 * model.nbodies:
+                    _joint_columns(Y[None], v[None], a[None], 10 * model.nbodies, friction, offset, armature)
+                return Y
+        except TypeError:  # not contiguous 1-D float64: the general path converts
+            pass
+    mf, mi = packed.mf, packed.mi
     (Q, V, A), single = state_batches(model, q=q, v=v, a=a)
     n, nv, p_in = Q.shape[0], model.nv, 10 * model.nbodies
     extra = nv * (2 * friction + offset + armature)
     Y = np.empty((n, nv, p_in + extra))  # the kernel zeroes each sample's block, then fills the first p_in columns
-    convert = not model.packed.identity_frames
-    maps = model.packed.parameter_maps if convert else NO_MAPS
     bad = run(n, lambda s, e: regressor_batch(mf, mi, Q[s:e], V[s:e], A[s:e], maps, convert, Y[s:e]))
     if bad >= 0:
         raise_nonfinite(model, bad, single, q=Q, v=V, a=A)
     if extra:
-        col = p_in
-        diag = np.arange(nv)
-        for on, values in ((friction, V), (friction, np.sign(V)), (offset, np.ones_like(V)), (armature, A)):
-            if on:
-                Y[:, diag, col + diag] = values
-                col += nv
+        _joint_columns(Y, V, A, p_in, friction, offset, armature)
     return Y[0] if single else Y
+
+
+def _joint_columns(Y: Array, V: Array, A: Array, col: int, friction: bool, offset: bool, armature: bool) -> None:
+    """Fill the per-joint columns of Y (N, nv, p) from column `col` on: viscous, Coulomb, offset, armature."""
+    nv = V.shape[1]
+    diag = np.arange(nv)
+    for on, values in ((friction, V), (friction, np.sign(V)), (offset, np.ones_like(V)), (armature, A)):
+        if on:
+            Y[:, diag, col + diag] = values
+            col += nv
 
 
 NO_MAPS = np.zeros((1, 10, 10))

@@ -16,14 +16,19 @@ between unrelated branches.
 from __future__ import annotations
 
 import numpy as np
+from numba import types
 
-from ..model.layout import F_PHI, I_PARENT, MI_BRANCHED, MI_NB, MI_NV, offsets
-from .common import finite_row
+from ..model.layout import F_PHI, I_PARENT, MI_BRANCHED, MI_NB, MI_NQ, MI_NV, offsets
+from .common import finite_row, sample_workspace
 from .spatial import (
+    ARRAY,
     BLOCK,
+    F8,
+    INTS,
     add,
     body_int,
     body_slot,
+    compile_on_first_use,
     cross_force,
     cross_motion,
     dofs_of,
@@ -34,6 +39,7 @@ from .spatial import (
     joint_motion,
     joint_transform,
     kernel,
+    kernel_signature,
     motion_to_child,
     motion_to_parent,
     pose_in_world,
@@ -156,3 +162,21 @@ def coriolis_batch(mf, mi, Q, V, C):
             continue
         coriolis(mf, mi, Q[k], cq[k % BLOCK], sq[k % BLOCK], V[k], C[k], w, wd, s6)
     return bad
+
+
+@kernel_signature(types.int64(ARRAY, INTS, ARRAY, ARRAY, types.Array(F8, 2, "C")))
+def _coriolis_one(mf, mi, q, qd, C):
+    """One sample (status as the other *_one kernels: robodyn.kernels.common)."""
+    nv = mi[MI_NV]
+    if q.shape[0] != mi[MI_NQ] or qd.shape[0] != nv or C.shape[0] != nv or C.shape[1] != nv:
+        return -2
+    if not (finite_row(q) and finite_row(qd)):
+        return 0
+    nd = max(nv, 1) * K_DOF
+    w, scratch, cq, sq = sample_workspace(mi, K_BODY, q, nd + 6)
+    coriolis(mf, mi, q, cq, sq, qd, C, w, scratch[:nd].reshape(-1, K_DOF), scratch[nd:])
+    return -1
+
+
+# the single-sample kernel, compiled when first used
+__getattr__ = compile_on_first_use(globals(), coriolis_one=_coriolis_one)

@@ -13,14 +13,19 @@ Inputs: the packed model (mf, mi: robodyn.model.layout), q, qd, qdd; with `conve
 from __future__ import annotations
 
 import numpy as np
+from numba import types
 
-from ..model.layout import I_PARENT, MI_NB
-from .common import finite_row
+from ..model.layout import I_PARENT, MI_NB, MI_NQ, MI_NV
+from .common import finite_row, sample_workspace
 from .rnea import W_A, W_BODY, W_P, W_R, W_V, forward_pass
 from .spatial import (
+    ARRAY,
     BLOCK,
+    F8,
+    INTS,
     add,
     body_int,
+    compile_on_first_use,
     cross_force,
     dof_axis,
     dofs_of,
@@ -29,6 +34,7 @@ from .spatial import (
     inertia_times,
     jit,
     kernel,
+    kernel_signature,
     mat3,
     refresh_trig,
     store3,
@@ -98,3 +104,28 @@ def regressor_batch(mf, mi, Q, V, A, maps, convert, Y):
         Y[k] = 0.0
         regressor(mf, mi, Q[k], cq[k % BLOCK], sq[k % BLOCK], V[k], A[k], Y[k], w, blk, E, maps, convert, tmp)
     return bad
+
+
+@kernel_signature(types.int64(ARRAY, INTS, ARRAY, ARRAY, ARRAY, types.Array(F8, 3, "C"), types.boolean,
+                              types.Array(F8, 2, "C")))
+def _regressor_one(mf, mi, q, qd, qdd, maps, convert, Y):
+    """One sample: Y (nv, >= 10 nb) zeroed, then its first 10 nb columns filled (status as the
+    other *_one kernels: robodyn.kernels.common)."""
+    nv = mi[MI_NV]
+    if (q.shape[0] != mi[MI_NQ] or qd.shape[0] != nv or qdd.shape[0] != nv or Y.shape[0] != nv
+            or Y.shape[1] < 10 * mi[MI_NB]):
+        return -2
+    if not (finite_row(q) and finite_row(qd) and finite_row(qdd)):
+        return 0
+    w, scratch, cq, sq = sample_workspace(mi, W_BODY, q, 170)
+    blk, E, tmp = scratch[:60].reshape(10, 6), scratch[60:160].reshape(10, 10), scratch[160:]
+    E[:, :] = 0.0
+    for c in range(10):
+        E[c, c] = 1.0
+    Y[:, :] = 0.0
+    regressor(mf, mi, q, cq, sq, qd, qdd, Y, w, blk, E, maps, convert, tmp)
+    return -1
+
+
+# the single-sample kernel, compiled when first used
+__getattr__ = compile_on_first_use(globals(), regressor_one=_regressor_one)

@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 from numba import njit, types
+from numba.core.caching import FunctionCache
 
 from ..model.joints import FREE
 from ..model.layout import BF, BI, DF, F_PP, F_PRISMATIC, F_RP, HF, HI, I_CODE, I_IQ, I_IV, I_NV, MI_NB
@@ -19,12 +20,40 @@ from .trig import sincos_block
 # exception (faster code; inputs are checked at the public boundary). fastmath allows only
 # "contract" (fused multiply-add), which changes results by rounding and nothing more.
 _OPTIONS = dict(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
+
+
+class _CacheOnFirstCompile:
+    """numba's on-disk cache of one function, set up when the function first compiles. Setting it
+    up checks with a temporary file that the cache directory is writable: about 1 ms a function,
+    which over robodyn's few hundred compiled helpers was 0.3 s of every import."""
+
+    def __init__(self, py_func):
+        self._py_func, self._cache = py_func, None
+
+    def __getattr__(self, name: str):
+        if self._cache is None:
+            self._cache = FunctionCache(self._py_func)
+        return getattr(self._cache, name)
+
+
+def _cached_njit(**options):
+    """numba.njit(cache=True, **options), with the cache set up on first compilation."""
+    decorate = njit(**options)
+
+    def wrap(fn):
+        dispatcher = decorate(fn)
+        dispatcher._cache = _CacheOnFirstCompile(dispatcher.py_func)
+        return dispatcher
+    return wrap
+
+
+_LAZY = {k: v for k, v in _OPTIONS.items() if k != "cache"}
 #: small helpers (LLVM inlines them)
-jit = njit(inline="never", **_OPTIONS)
+jit = _cached_njit(inline="never", **_LAZY)
 #: mid-sized helpers on hot paths, inlined in numba's IR (LLVM would not)
-jit_inline = njit(inline="always", **_OPTIONS)
+jit_inline = _cached_njit(inline="always", **_LAZY)
 #: kernels called from Python
-kernel = njit(**_OPTIONS)
+kernel = _cached_njit(**_LAZY)
 
 # Helpers that take integer offsets get explicit signatures: called with constant offsets,
 # numba would otherwise compile one specialisation per constant (Literal[int]) value.
@@ -73,8 +102,15 @@ def jit_general(fn):
 
 
 def jit_signature(signature):
-    """A small helper compiled for exactly `signature` (eagerly; loaded from the cache after the first time)."""
-    return njit(signature, inline="never", **_OPTIONS)
+    """A small helper compiled for exactly `signature`, lazily: when compiled code first calls it,
+    its arguments are typed as the signature's (numba casts the actual ones), so it compiles once.
+    Compiling eagerly would load every helper's cache entry, and numba's compiler, at import."""
+    def wrap(fn):
+        dispatcher = jit(fn)
+        typed = dispatcher.get_call_template
+        dispatcher.get_call_template = lambda args, kws: typed(signature.args, {})
+        return dispatcher
+    return wrap
 
 
 # ---------------------------------------------------------------- the packed model (robodyn.model.layout)
