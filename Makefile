@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV   ?= .venv
 BIN     = $(VENV)/bin
 
-.PHONY: demo test bench clean chromium
+.PHONY: demo test bench docs clean chromium
 
 $(BIN)/activate:
 	$(PYTHON) -m venv $(VENV)
@@ -15,6 +15,10 @@ $(VENV)/.demo-installed: pyproject.toml | $(BIN)/activate
 
 $(VENV)/.test-installed: pyproject.toml | $(BIN)/activate
 	$(BIN)/python -m pip install -e '.[test]'
+	touch $@
+
+$(VENV)/.docs-installed: pyproject.toml | $(BIN)/activate
+	$(BIN)/python -m pip install -e '.[docs]'
 	touch $@
 
 $(VENV)/.bench-installed: pyproject.toml | $(BIN)/activate
@@ -35,6 +39,10 @@ test: chromium $(VENV)/.test-installed
 bench: $(VENV)/.bench-installed
 	$(BIN)/python benchmarks/dynamics.py
 	$(BIN)/python benchmarks/simulate.py
+
+# The documentation site (mkdocs.yml, pages under docs/) into site/; warnings are errors.
+docs: $(VENV)/.docs-installed
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict -d site
 
 clean:
 	rm -rf $(VENV)

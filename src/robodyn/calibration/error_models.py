@@ -237,6 +237,7 @@ class ErrorModel:
         return len(self.names)
 
     def index(self, name: str) -> int:
+        """Position of parameter `name` in the error vector; ModelError naming the nearest names if unknown."""
         try:
             return self._index[name]
         except KeyError:
@@ -255,6 +256,7 @@ class ErrorModel:
         return out
 
     def default_free(self) -> Array:
+        """Boolean mask (n,) of the parameters free by default (the others start fixed)."""
         return np.array([p.free for p in self.parameters], dtype=bool)
 
     def free_mask(self, fixed: str | Sequence[str] = (), free: str | Sequence[str] = ()) -> Array:
@@ -325,6 +327,7 @@ class ErrorModel:
         return Kinematics(model, _c.product(self._base, p), _c.product(self._tool, p), self.frame)
 
     def nominal(self) -> Kinematics:
+        """The Kinematics of the nominal robot (every error parameter zero)."""
         return self.apply(np.zeros(self.n))
 
     def dh_table(self, p: Array) -> list[dict] | None:
@@ -341,6 +344,7 @@ class ErrorModel:
         return out
 
     def summary(self) -> str:
+        """A table of the parameters: name, unit, free or fixed by default, meaning."""
         from ..info import table
 
         rows = [[p.name, p.unit, "free" if p.free else "fixed", p.description + (f" ({p.note})" if p.note else "")]

@@ -40,6 +40,7 @@ class Removed:
     combination: tuple[tuple[str, float], ...]
 
     def to_dict(self) -> dict:
+        """This removal as JSON-ready values (name, reason, structural, residual, combination)."""
         return {"name": self.name, "reason": self.reason, "structural": self.structural,
                 "residual": self.residual, "combination": {k: v for k, v in self.combination}}
 
@@ -62,6 +63,8 @@ class Identifiability:
         return tuple(r.name for r in self.removed)
 
     def summary(self) -> str:
+        """What is identifiable: counts, the condition number, the removed parameters with their reasons and strong
+        correlations."""
         from ..info import table
 
         out = [f"identifiability ({self.measure} data, {self.n_poses} poses): {len(self.kept)} parameters "
@@ -75,6 +78,7 @@ class Identifiability:
         return "\n".join(out)
 
     def to_dict(self) -> dict:
+        """The analysis as JSON-ready values (kept and removed parameters, condition number, correlations)."""
         return {"kept": list(self.kept), "removed": [r.to_dict() for r in self.removed],
                 "condition_number": self.condition_number,
                 "correlations": [{"a": a, "b": b, "r": r} for a, b, r in self.correlations],

@@ -52,6 +52,7 @@ METADATA_COLUMNS = ("id", "index", "pose", "name", "label", "time", "timestamp",
 QUATERNION = ("qx", "qy", "qz", "qw")
 QUATERNION_ORDERS = ("xyzw", "wxyz")  # the order of the values in the qx, qy, qz, qw columns
 LIMIT_TOLERANCE = 5e-3  # rad or m: readings this far beyond a joint limit are accepted with a warning
+"""Default `limit_tolerance` (rad or m): joint readings this far beyond a limit are accepted with a warning."""
 
 
 class CalibrationWarning(UserWarning):
@@ -109,6 +110,7 @@ class Measurements:
                        weight=self.weight[idx], labels=tuple(self.labels[k] for k in idx))
 
     def positions_only(self) -> "Measurements":
+        """A copy without the orientations (to calibrate pose data as position data)."""
         return replace(self, orientation=None)
 
     def split(self, holdout: float, seed: int = 0) -> tuple["Measurements", "Measurements"]:

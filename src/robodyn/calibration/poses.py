@@ -36,6 +36,7 @@ from .identifiability import analyse, identification_jacobian
 Array = np.ndarray
 
 CRITERIA = ("product", "min_singular", "noise_amplification")
+"""The observability indices `select_poses(criterion=...)` maximises (see the module docstring)."""
 
 
 def _check_criterion(criterion: str) -> str:
@@ -120,6 +121,7 @@ class PoseSelection:
         return float(self.index / np.mean(self.random_index))
 
     def summary(self) -> str:
+        """The chosen index against random pose sets, and every criterion's value for both."""
         from ..info import table
 
         rows = [[c, f"{self.indices[c]:.5g}", f"{self.random_indices[c]:.5g}",
@@ -131,6 +133,7 @@ class PoseSelection:
                 f"{self.ratio:.2f}x\n" + table(["index", "selected", "random (mean)", "ratio"], rows, align="lrrr"))
 
     def csv_text(self) -> str:
+        """The selected poses as CSV text: a header of q_<joint> columns, one pose (rad or m) per row."""
         lines = [",".join(f"q_{j}" for j in self.joint_names)]
         lines += [",".join(repr(float(v)) for v in row) for row in self.q]
         return "\n".join(lines) + "\n"

@@ -82,6 +82,7 @@ class CalibrationReport:
     after: PoseErrors
 
     def summary(self) -> str:
+        """Mean, RMS and maximum errors (mm; mrad for orientations) before and after calibration."""
         from ..info import table
 
         rows = []
@@ -103,6 +104,7 @@ class CalibrationReport:
                 f"{gain:.1f}x\n" + table(head, rows, align="l" + "r" * (len(head) - 1)))
 
     def to_dict(self) -> dict:
+        """The label and the before and after error statistics (m, rad) as JSON-ready values."""
         return {"label": self.label, "before": self.before.stats(), "after": self.after.stats()}
 
     def plot(self, path: str | os.PathLike) -> Path:

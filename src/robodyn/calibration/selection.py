@@ -41,6 +41,7 @@ from ..errors import DataError
 Array = np.ndarray
 
 RULES = ("cv", "cv-1se", "bic", "none")
+"""The `selection=` rules of calibrate: smallest CV error, one-standard-error rule, BIC, or the full model."""
 
 
 @dataclass(frozen=True)
@@ -59,6 +60,7 @@ class Candidate:
         return len(self.names)
 
     def to_dict(self) -> dict:
+        """This candidate's size, added parameter, training and cross-validated RMS (m) and BIC."""
         return {"parameters": self.n_parameters, "added": self.added, "training_rms_m": self.training_rms,
                 "cv_rms_m": self.cv_rms, "cv_se_m": self.cv_se, "bic": self.bic}
 
@@ -78,6 +80,7 @@ class ModelSelection:
         return self.candidates[self.selected]
 
     def explanation(self) -> str:
+        """One sentence: the rule, how many parameters were kept and why, and the CV errors (mm)."""
         c, full = self.chosen, self.candidates[-1]
         why = {"cv-1se": "the smallest model whose cross-validated error is within one standard error of the best",
                "cv": "the smallest cross-validated error", "bic": "the smallest BIC",
@@ -95,6 +98,7 @@ class ModelSelection:
     HEADERS = ("parameters", "added", "training RMS mm", "CV RMS mm", "CV se mm", "BIC", "selected")
 
     def to_dict(self) -> dict:
+        """The rule, the selected and dropped parameters and every candidate, as JSON-ready values."""
         return {"rule": self.rule, "folds": self.folds, "selected_parameters": self.chosen.n_parameters,
                 "selected": list(self.chosen.names), "dropped": list(self.dropped),
                 "explanation": self.explanation(), "candidates": [c.to_dict() for c in self.candidates]}

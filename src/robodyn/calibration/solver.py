@@ -49,6 +49,7 @@ from .selection import ModelSelection, check_rule, excitation_order, select_mode
 Array = np.ndarray
 
 LOSSES = ("linear", "huber", "soft_l1", "cauchy", "arctan")
+"""The robust losses calibrate accepts (scipy.optimize.least_squares' names; default cauchy)."""
 MAX_OUTLIER_FRACTION = 0.25  # more outliers than this share of the measurements: the data are refused
 
 
@@ -311,9 +312,11 @@ class CalibrationResult:
         return self.kinematics().tool
 
     def value(self, name: str) -> float:
+        """Estimated value of parameter `name` (m or rad); ModelError for an unknown name."""
         return float(self.parameters[self.error_model.index(name)])
 
     def stdev(self, name: str) -> float:
+        """Standard deviation of parameter `name` (m or rad); ModelError for an unknown name."""
         return float(self.std[self.error_model.index(name)])
 
     # ------------------------------------------------------------------ errors
@@ -346,11 +349,13 @@ class CalibrationResult:
 
     # ------------------------------------------------------------------ output
     def parameter_table(self) -> list[dict]:
+        """The estimated parameters: [{name, value, std, unit}] (m or rad)."""
         em = self.error_model
         return [{"name": em.names[j], "value": float(self.parameters[j]), "std": float(self.std[j]),
                  "unit": em.units[j]} for j in np.flatnonzero(self.estimated)]
 
     def summary(self) -> str:
+        """The calibration in words and tables: data, parameters kept and removed, solver, errors before and after."""
         from ..info import table
 
         em = self.error_model
@@ -401,6 +406,7 @@ class CalibrationResult:
         return out
 
     def to_dict(self) -> dict:
+        """Everything calibration.json holds: conventions, base and tool, parameters with std, errors, selection."""
         em = self.error_model
         k = self.kinematics()
         tool = k.tool.copy()

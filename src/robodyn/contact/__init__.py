@@ -2,6 +2,8 @@
 
     traj = robodyn.simulate(scene, None, duration=2.0, dt=1e-3, contact=robodyn.SoftContact(stiffness=1e5))
     traj = robodyn.simulate(scene, None, duration=2.0, dt=1e-3, contact=robodyn.RigidContact())  # exact Coulomb
+
+The laws and solvers are explained, with their equations, on the documentation's contact page.
 """
 
 from .advisor import ContactAdvice, advise

@@ -82,6 +82,7 @@ class ContactAdvice:
     initial_penetration: list[tuple[str, str, float]] = field(default_factory=list)  # pairs deeper than expected
 
     def warnings(self, dt: float) -> list[str]:
+        """The warnings for a step of `dt` s: beyond the stable step, bodies starting deep in each other."""
         out = []
         if dt > SAFETY * self.stable_dt:
             out.append(f"dt = {dt:g} s is beyond the soft contact's stable step: {self.stable_dt:.3g} s for "
@@ -93,6 +94,7 @@ class ContactAdvice:
         return out
 
     def summary(self) -> str:
+        """The law, the smallest effective mass, the largest stable step and the resting penetrations."""
         lines = [f"soft contact: k = {self.stiffness:g} N/m, b = {self.damping:g} N s/m",
                  f"smallest effective mass {self.effective_mass:.4g} kg (geometry {self.lightest_geometry!r})",
                  f"largest stable dt (semi-implicit Euler) {self.stable_dt:.4g} s"]

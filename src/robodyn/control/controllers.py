@@ -63,6 +63,7 @@ class Controller:
                                                               ("kd", self.kd))])
 
     def per_joint(self, gains: ArrayLike, nv: int, name: str) -> Array:
+        """`gains` (one value or nv) as an (nv,) array; DataError naming the gain `name` for another size."""
         g = per_joint(gains, nv)
         if g is None:
             raise DataError(f"controller {self.name!r}: {name} has {np.size(gains)} values for a model with {nv} joints")

@@ -31,6 +31,7 @@ class Reference:
     duration: float
 
     def evaluate(self, t: ArrayLike) -> tuple[Array, Array, Array]:
+        """(q, v, a) at time(s) t (s): (n,) each for a scalar t, (len(t), n) each for an array."""
         t_arr = np.asarray(t, dtype=float)
         q, v, a = self._evaluate(np.atleast_1d(t_arr).reshape(-1))
         if t_arr.ndim == 0:
@@ -157,6 +158,9 @@ class MinimumJerkReference(Reference):
 
 
 def minimum_jerk(q0: ArrayLike, q1: ArrayLike, duration: float) -> MinimumJerkReference:
+    """Minimum-jerk move from q0 to q1 (rad or m, (n,) each) in `duration` s, at rest at both ends:
+    q0 + (q1 - q0)(10 s^3 - 15 s^4 + 6 s^5) with s = t / duration; held at q1 afterwards.
+    DataError for a duration that is not positive or q0, q1 of different sizes."""
     return MinimumJerkReference(q0, q1, duration)
 
 
@@ -196,6 +200,9 @@ class ViaPointReference(Reference):
 
 
 def via_points(points: ArrayLike, times: ArrayLike) -> ViaPointReference:
+    """Through `points` (K, n) (rad or m) at `times` (K,) s, times[0] = 0 and increasing: a quintic
+    spline (C4) at rest (zero velocity and acceleration) at both ends, held at the last point
+    afterwards; two points give a quintic. DataError for bad shapes, non-finite values or times."""
     return ViaPointReference(points, times)
 
 
@@ -242,6 +249,9 @@ class FourierReference(Reference):
 
 def fourier_series(q0: ArrayLike, a: ArrayLike, b: ArrayLike, period: float,
                    duration: float | None = None) -> FourierReference:
+    """Finite Fourier series per joint (Swevers et al. 1997, see FourierReference): offsets q0 (n,)
+    and coefficients a, b (n, L) of the L harmonics of 2 pi / period (s); runs for `duration` s
+    (default one period). DataError for inconsistent shapes or a period that is not positive."""
     return FourierReference(q0, a, b, period, duration)
 
 

@@ -34,6 +34,9 @@ Array = np.ndarray
 
 @dataclass
 class ExcitationLimits:
+    """Bounds an excitation must respect, per joint: positions (rad or m), velocities and
+    accelerations (per s, per s^2); `of(model)` derives them from the model's limits."""
+
     lower: Array
     upper: Array
     velocity: Array
@@ -67,6 +70,10 @@ def regressor_condition(model: Model, base: BaseParameters, ref: FourierReferenc
 
 @dataclass
 class Excitation:
+    """A designed excitation: the Fourier `reference`, its base regressor's condition number, the
+    median condition number of random trajectories in the same limits, the base parameters it
+    was designed for and the optimiser's iterations."""
+
     reference: FourierReference
     condition: float
     random_condition: float
@@ -74,6 +81,7 @@ class Excitation:
     iterations: int
 
     def summary(self) -> str:
+        """One line: harmonics, period, and the condition number against random trajectories'."""
         r = self.reference
         return (f"excitation: {r.harmonics} harmonics, period {r.period:g} s; base regressor condition number "
                 f"{self.condition:.4g} (a random Fourier trajectory within the same limits: {self.random_condition:.4g}, "
@@ -105,6 +113,8 @@ def design_excitation(model: Model, period: float = 10.0, harmonics: int = 5, *,
     """Optimise a Fourier excitation for the condition number of the base regressor (see module doc)."""
     if harmonics < 2:
         raise DataError("an excitation at rest at both ends needs at least 2 harmonics")
+    if restarts < 1:
+        raise DataError(f"design_excitation needs restarts >= 1 (optimisations from random starts), got {restarts}")
     if model.has_free_joint:
         raise DataError("excitation design works in joint space and needs a fixed-base model")
     n = model.nv

@@ -49,6 +49,7 @@ class Validation:
                 for j, r, rr, c, cr in zip(self.joint_names, self.rms, self.relative, self.cad_rms, self.cad_relative)]
 
     def summary(self) -> str:
+        """A table per joint: RMS (N m) and relative error of the identified and of the CAD model."""
         return f"validation on {self.samples} held-out samples:\n" + table(self.HEADERS, self.rows(), align="lrrrr")
 
 

@@ -92,6 +92,7 @@ class IdentificationResult:
                 zip(self.model.joint_names, self.residual_rms, self.relative_residual_rms)]
 
     def summary(self, rows: int | None = None) -> str:
+        """The base parameters with std and %sigma (the first `rows`), residuals per joint, consistency, warnings."""
         head = (f"{self.method}: {self.base.count} base parameters from {self.samples} samples; condition number "
                 f"{self.cond:.3g}; rank tolerance {self.base.tolerance:g}; std include a factor "
                 f"{np.sqrt(self.noise_correlation):.2f} for correlated residuals")

@@ -153,6 +153,7 @@ class ModelBuilder:
         return self
 
     def add_frame(self, name: str, parent_link: str, placement: Array | None = None) -> "ModelBuilder":
+        """Add frame `name` on link `parent_link` at `placement` (4x4, default identity); returns the builder."""
         self.extra_frames.append((name, parent_link, np.eye(4) if placement is None else np.asarray(placement, float)))
         return self
 

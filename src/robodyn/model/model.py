@@ -245,6 +245,7 @@ class Model:
         raise ModelError(suggest(name, self.body_names, f"body of model {self.name!r}:"))
 
     def joint_id(self, name: str) -> int:
+        """Index of joint `name` (the body it moves); ModelError naming the nearest names if unknown."""
         if name in self.joint_names:
             return self.joint_names.index(name)
         raise ModelError(suggest(name, self.joint_names, f"joint of model {self.name!r}:"))
@@ -327,6 +328,7 @@ class Model:
         return self.replace(inertial=self.inertial * float(factor))
 
     def with_gravity(self, gravity: Array) -> "Model":
+        """A copy with gravity `gravity` (3,) in m/s^2, world frame; ModelError unless a finite 3-vector."""
         g = np.asarray(gravity, dtype=float)
         if g.shape != (3,) or not np.all(np.isfinite(g)):
             raise ModelError(f"gravity must be a finite 3-vector, got {gravity!r}")
@@ -443,6 +445,7 @@ class Model:
         )
 
     def geometry_id(self, name: str) -> int:
+        """Index of the geometry `name` in `geometries`; ModelError naming the nearest names if unknown."""
         names = [g.name for g in self.geometries]
         if name in names:
             return names.index(name)
@@ -592,6 +595,7 @@ class Model:
 
     # ------------------------------------------------------------------ display
     def summary(self) -> str:
+        """A readable description: bodies, joints (type, axis, limits), masses and frames (as `robodyn info`)."""
         from ..info import model_summary
 
         return model_summary(self)

@@ -51,6 +51,8 @@ class PointOnPlane:
     extent: float | None = None  # half-length (m) of the face along the tangent; None: unbounded
 
     def check(self, model: Model) -> None:
+        """ModelError for a frame not in `model`, DataError for non-orthonormal normal and tangent or negative mu,
+        radius."""
         for f in (self.point_frame, self.plane_frame):
             if f is not None:
                 model.frame_id(f)  # ModelError naming the frame

@@ -88,6 +88,7 @@ class Plan:
         return (1 - r) * u0 + r * u1
 
     def arrays(self) -> dict[str, Array]:
+        """The plan as named arrays (what save writes to .npz): knots, solves, contact forces, metrics."""
         out = {"t": self.t, "q": self.q, "v": self.v, "a": self.a, "tau": self.tau,
                "iterations": np.array([s.iterations for s in self.solves]),
                "seconds": np.array([s.seconds for s in self.solves]),
@@ -109,6 +110,7 @@ class Plan:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> Plan:
+        """A Plan read back from a .npz written by save; DataError for a missing or incomplete file."""
         z = read_npz(path, required=("t", "q", "v", "a", "tau", "method"))
         solves = [Solve(str(st), bool(ok), int(it), float(sec), float(e)) for st, ok, it, sec, e in
                   zip(z["status"], z["success"], z["iterations"], z["seconds"], z["eps"], strict=True)]

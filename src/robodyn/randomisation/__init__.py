@@ -4,6 +4,8 @@ local processes or Ray, sensitivity analysis, robust tuning.
     spec = load_spec("spec.toml")
     result = run_sweep(spec, "panda-tracking", n=1000, out_dir="out/")
     print(result.summary()); write_report(result, "out/")
+
+Specs, sampling and robust tuning are explained on the documentation's sim-to-real page.
 """
 
 from .family import Family

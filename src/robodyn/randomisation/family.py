@@ -99,6 +99,7 @@ class Family:
         return np.concatenate([values, np.array([self.realisation(i).scores for i in idx]).reshape(len(idx), -1)], axis=1)
 
     def world(self, index: int) -> World:
+        """World `index` of the family: its parameter values, seed and realisation (replayable)."""
         return self.world_at(self.values(index), world_seed(self.spec.seed, index), self.realisation(index))
 
     def world_at(self, values: Array, seed: int = 0, realisation=None) -> World:

@@ -142,6 +142,7 @@ class Identified:
 
     @classmethod
     def from_json(cls, path, **settings) -> "Identified":
+        """From a parameters.json written by `robodyn identify`; SpecError when missing or not JSON."""
         p = Path(path)
         if not p.is_file():
             raise SpecError(f"identification parameters file not found: {str(p)!r} (robodyn identify writes "
@@ -174,6 +175,7 @@ class Identified:
 
     @classmethod
     def from_dict(cls, d: dict) -> "Identified":
+        """An Identified from its to_dict form (as a sweep's metadata stores it)."""
         return cls(tuple(d["names"]), np.array(d["independent"], dtype=np.int64), np.array(d["dependent"], dtype=np.int64),
                    np.array(d["K"], dtype=float).reshape(len(d["phi"]), -1), np.array(d["phi"], dtype=float),
                    np.array(d["covariance"], dtype=float),
@@ -194,6 +196,7 @@ class Identified:
         return h.hexdigest()
 
     def widened(self, factor: float) -> "Identified":
+        """A copy whose covariance's standard deviations are `factor` times wider (held-out families)."""
         return replace(self, scale=self.scale * factor)
 
     # ------------------------------------------------------------------ the Gaussian of the base parameters

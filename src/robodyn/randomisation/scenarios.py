@@ -98,9 +98,11 @@ class Scenario:
         return {k: v for k, v in self.__dict__.items() if k not in self._CACHES}
 
     def nominal(self) -> World:
+        """The nominal World (model, start state, duration, step) that a spec's parameters perturb."""
         raise NotImplementedError
 
     def evaluate(self, world: World, traj) -> Outcome:
+        """The Outcome (metric, success, extra values) of `world`'s simulated trajectory `traj`."""
         raise NotImplementedError
 
     def finalise(self, world: World) -> World:
@@ -108,6 +110,7 @@ class Scenario:
         return world
 
     def reference(self, world: World) -> Reference | None:
+        """The reference trajectory the controller tracks in `world` (None: the scenario has none)."""
         return None
 
     @cached_property
@@ -138,6 +141,7 @@ class Scenario:
         return ComputedTorque.from_bandwidth(robot, gains["omega"], gains["zeta"], friction=True)
 
     def run(self, world: World, gains: dict | None = None) -> Outcome:
+        """Simulate `world` under `gains` and evaluate it; a diverged run is an infinite metric and a failure."""
         traj, diverged = self.simulate(world, gains)
         if diverged:
             return Outcome(math.inf, False, {"diverged": 1.0})
@@ -338,6 +342,7 @@ class PandaPush(Scenario):
 
 
 SCENARIOS: dict[str, type[Scenario]] = {"panda-tracking": PandaTracking, "incline": Incline, "panda-push": PandaPush}
+"""The built-in scenarios by name (`--scenario`, get_scenario)."""
 
 
 def get_scenario(name: str | Scenario) -> Scenario:

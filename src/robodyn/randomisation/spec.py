@@ -107,6 +107,7 @@ class Distribution:
         return min(a["values"]), max(a["values"])
 
     def degenerate(self) -> bool:
+        """True when the support is a single value (the parameter is fixed)."""
         lo, hi = self.support()
         return lo == hi
 
@@ -143,6 +144,7 @@ class Distribution:
         return out
 
     def describe(self) -> str:
+        """The distribution in words, e.g. 'uniform low 0.9, high 1.1'."""
         a = self.args
         if self.kind == "choice":
             return f"choice {list(a['values'])}"

@@ -111,6 +111,7 @@ class SweepResult:
 
     @classmethod
     def load(cls, out_dir, scenario: Scenario | None = None, interrupted: bool = False) -> "SweepResult":
+        """The sweep stored in `out_dir`; SweepError when there is none."""
         store = Store.open(out_dir)
         meta, table = store.meta, store.read()
         cols = {name: np.asarray(table.column(name).to_numpy(zero_copy_only=False)) for name in table.column_names}
@@ -143,6 +144,7 @@ class SweepResult:
         return (k / n if n else math.nan), lo, hi
 
     def row(self, index: int) -> dict:
+        """The stored values of world `index`: {column: value}."""
         k = int(np.flatnonzero(self.columns["index"] == index)[0])
         return {name: col[k] for name, col in self.columns.items()}
 
@@ -153,6 +155,7 @@ class SweepResult:
         return [self.row(int(self.columns["index"][i])) for i in order[:k]]
 
     def family(self, scenario: Scenario | str | None = None) -> Family:
+        """The Family the sweep drew from (its spec and scenario as stored), to rebuild any world."""
         from .identified import Identified
         from .spec import parse_spec
 
@@ -173,6 +176,7 @@ class SweepResult:
         return out, traj
 
     def summary(self) -> str:
+        """Worlds, success rate with its Wilson interval, failures, metric percentiles and the worst worlds."""
         rate, lo, hi = self.success_rate()
         lines = [f"{self.meta['scenario']}: {self.n} of {self.meta['n']} worlds, seed {self.meta['seed']}, "
                  f"design {self.meta['design']}, {len(self.parameters)} parameters",

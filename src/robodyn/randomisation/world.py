@@ -78,6 +78,8 @@ KINDS = {
     "torque_limit": Kind("scale", "N m", 0.0, True), "gravity": Kind("add", "m/s^2"),
     "scenario": Kind("set", "scenario units"),
 }
+"""The parameter kinds a spec may randomise (the first part of a parameter name), each with how a
+draw applies (scale, add or set), its unit and its physical bounds."""
 
 
 @dataclass(frozen=True)

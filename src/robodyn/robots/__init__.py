@@ -2,6 +2,8 @@
 
     model = robodyn.load("panda")        # or a URDF path
     arm = robodyn.robots.chain(30)       # 30-joint serial chain for scaling studies
+
+Sources and licences of the robot data: robots/data/SOURCES.md.
 """
 
 from __future__ import annotations

@@ -242,10 +242,12 @@ class Trajectory:
         return np.sqrt(np.mean(e**2, axis=0)) if len(e) else np.full(self.q_des.shape[1], np.nan)
 
     def max_error(self) -> Array:
+        """Largest absolute tracking error per joint (rad or m) over the samples with a reference."""
         e = self._tracked()
         return np.abs(e).max(axis=0) if len(e) else np.full(self.q_des.shape[1], np.nan)
 
     def peak_torque(self) -> Array:
+        """Largest absolute torque per joint (N m or N) over the samples with finite torques."""
         tau = self.tau[np.all(np.isfinite(self.tau), axis=1)]
         return np.abs(tau).max(axis=0) if len(tau) else np.full(self.tau.shape[1], np.nan)
 
@@ -274,6 +276,7 @@ class Trajectory:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "Trajectory":
+        """A trajectory read back from the .npz or .csv written by save; DataError for a missing file."""
         path = Path(path)
         if not path.is_file():
             raise DataError(f"trajectory file not found: {str(path)!r}")

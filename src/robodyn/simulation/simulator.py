@@ -63,6 +63,7 @@ from .result import ContactRecord, SolverRecord, Trajectory
 Array = np.ndarray
 
 INTEGRATORS = {"semi-implicit-euler": _k.SEMI_IMPLICIT_EULER, "rk4": _k.RK4, "implicit-damping": _k.SEMI_IMPLICIT_EULER}
+"""The `integrator=` names simulate accepts, each to its kernel code (see the module docstring)."""
 LIMITS = {"ignore": _k.LIMITS_IGNORE, "clamp": _k.LIMITS_CLAMP, "error": _k.LIMITS_ERROR}
 CHUNK = 2000  # physics steps per compiled call (progress reports and interrupts in between)
 MAX_RECORD_BYTES = 8 * 2**30  # the states, accelerations and torques of one run, recorded every step
@@ -88,6 +89,7 @@ class SensorNoise:
             setattr(self, key, value)
 
     def draw(self, n: int, nq: int, nv: int) -> Array:
+        """Gaussian noise for n control steps, (n, 2, max(nq, nv)): position noise in [:, 0], velocity in [:, 1]."""
         rng = np.random.default_rng(self.seed)
         out = np.zeros((n, 2, max(nq, nv)))
         if self.q:

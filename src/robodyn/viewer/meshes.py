@@ -28,6 +28,7 @@ class TriMesh:
     triangles: Array
 
     def scaled(self, scale: Array) -> TriMesh:
+        """A copy with the vertices scaled per axis by `scale` (3,) or a scalar."""
         return TriMesh((self.vertices * np.asarray(scale, dtype=np.float32)).astype(np.float32), self.triangles)
 
     @property

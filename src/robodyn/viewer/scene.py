@@ -88,6 +88,9 @@ class Skeleton:
 
 @dataclass
 class SceneGeometry:
+    """What the viewer draws of a model: its shapes (primitives and meshes per body), the skeleton
+    of capsules between joint frames for bodies without a shape, and the mesh files not found."""
+
     shapes: list[Shape]
     skeleton: Skeleton
     missing: list[str]  # "file (what)" of every mesh that could not be drawn
