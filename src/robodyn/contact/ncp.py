@@ -423,16 +423,6 @@ def polished(n, J, Y, W, M, lam, bias, mu, ctree, trees, ufree, u, h, tol, slip,
 
 
 @jit
-def fixed_point_lazily(n, J, W, M, lam, bias, mu, ctree, trees, ufree, u, tol, warm, iwork):
-    """robodyn.contact.interior.desaxce_fixed_point, called through the interpreter so that it compiles
-    on first use, not with every rigid-contact run (it costs ~15 s of compilation, and most scenes
-    never need it; the call's overhead is nothing beside its interior-point QPs)."""
-    with numba.objmode(passes="int64"):
-        passes = desaxce_fixed_point(n, J, W, M, lam, bias, mu, ctree, trees, ufree, u, tol, warm, iwork)
-    return passes
-
-
-@jit
 def globalised(n, J, Y, W, M, lam, bias, mu, ctree, trees, ufree, u, h, tol, slip, res, ncp, warm, work):
     """The globaliser: de Saxce's fixed point on interior-point cone QPs (robodyn.contact.interior;
     from s = 0, or when `warm` from the slip of the iterate on entry), whose impulses carry the
@@ -444,7 +434,7 @@ def globalised(n, J, Y, W, M, lam, bias, mu, ctree, trees, ufree, u, h, tol, sli
     for c in range(n):
         for r in range(3):
             backup[c, r] = lam[c, r]
-    if fixed_point_lazily(n, J, W, M, lam, bias, mu, ctree, trees, ufree, u, tol, warm, iwork) >= 0:
+    if desaxce_fixed_point(n, J, W, M, lam, bias, mu, ctree, trees, ufree, u, tol, warm, iwork) >= 0:
         velocity_from_impulses(n, ufree, Y, lam, ctree, trees, u)
         trial = residuals(n, J, W, lam, bias, mu, ctree, trees, u, h, slip, res)
         if trial > tol:
@@ -457,6 +447,16 @@ def globalised(n, J, Y, W, M, lam, bias, mu, ctree, trees, ufree, u, h, tol, sli
             lam[c, r] = backup[c, r]
     velocity_from_impulses(n, ufree, Y, lam, ctree, trees, u)
     return residuals(n, J, W, lam, bias, mu, ctree, trees, u, h, slip, res)
+
+
+@numba.njit(cache=True)  # not nogil: an objmode block holds the GIL (numba warns otherwise)
+def globalise_lazily(n, J, Y, W, M, lam, bias, mu, ctree, trees, ufree, u, h, tol, slip, res, ncp, warm, work):
+    """`globalised`, called through the interpreter (objmode; cached) so that it and the interior-point
+    method compile on first use, not with every rigid-contact run: together they cost ~25 s of CPU
+    to compile and most scenes never need them; the call's overhead is nothing beside the QPs."""
+    with numba.objmode(out="float64"):
+        out = globalised(n, J, Y, W, M, lam, bias, mu, ctree, trees, ufree, u, h, tol, slip, res, ncp, warm, work)
+    return out
 
 
 @jit
@@ -478,8 +478,8 @@ def solve_ncp(n, J, Y, W, M, lam, bias, mu, ctree, trees, ufree, u, h, tol, maxi
     every, next_polish = POLISH_EVERY, POLISH_EVERY
     while ncp > tol and it < maxit:
         if it == GLOBALISE_AFTER or it == REGLOBALISE_AFTER:
-            ncp = globalised(n, J, Y, W, M, lam, bias, mu, ctree, trees, ufree, u, h, tol, slip, res, ncp,
-                             it == REGLOBALISE_AFTER, work)
+            ncp = globalise_lazily(n, J, Y, W, M, lam, bias, mu, ctree, trees, ufree, u, h, tol, slip, res, ncp,
+                                   it == REGLOBALISE_AFTER, work)
             it += 1
             continue
         change = gauss_seidel_sweep(n, J, Y, W, lam, bias, mu, ctree, trees, u, mode, sdir)
