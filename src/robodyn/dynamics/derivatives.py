@@ -61,9 +61,11 @@ def run_derivatives(model: Model, mode: int, Q: Array, V: Array, X: Array, outpu
 def _derivatives(model: Model, mode: int, what: str, q: ArrayLike, v: ArrayLike, x: ArrayLike, x_name: str,
                  f_ext: ArrayLike | None, terms: int) -> tuple[Array, Array, Array]:
     """The dynamics derivatives in `mode` for one sample or a batch: three (nv, nv) or (N, nv, nv)."""
-    if f_ext is None and type(q) is NDARRAY and type(v) is NDARRAY and type(x) is NDARRAY and model.has_inertia:
+    if (f_ext is None and type(q) is NDARRAY and q.ndim == 1 and type(v) is NDARRAY and type(x) is NDARRAY
+            and model.has_inertia):
         # one sample as writable contiguous float64 arrays: no conversions (the kernel checks sizes,
-        # finiteness and quaternions; its exact signature refuses other arrays)
+        # finiteness and quaternions; its exact signature refuses other arrays; a batch never tries
+        # it, as a refused dispatch costs ~0.5 ms)
         mf, mi, nv = model.packed.mf, model.packed.mi, model.nv
         out = empty((3, 1, nv, nv))
         try:
