@@ -132,9 +132,10 @@ def cone_step(x0, x1, x2, d0, d1, d2):
 
 # ---------------------------------------------------------------- one cone QP
 @jit
-def _residuals(n, J, M, mu, ctree, trees, ufree, bias, s, u, y, z, rd, rp):
+def _residuals(n, J, W, M, mu, ctree, trees, ufree, bias, s, u, y, z, rd, rp):
     """rd = M (u - u_free) - sum_c J_c^T D_c z_c (nv), rp_c = y_c - D_c (J_c u + b_c + s_c e);
-    returns (max |rd| / max M_ii (m/s), max |rp|, the mean complementarity y . z / n)."""
+    returns (max |rd| / max M_ii (m/s), max |rp|, the mean complementarity y . z / n, and the
+    largest y_c . z_c W_nn)."""
     nv = u.shape[0]
     for i in range(nv):
         rd[i] = 0.0
@@ -145,7 +146,7 @@ def _residuals(n, J, M, mu, ctree, trees, ufree, bias, s, u, y, z, rd, rp):
             for j in range(lo, hi):
                 acc += M[i, j] * (u[j] - ufree[j])
             rd[i] = acc
-    worst_p, gap, mmax = 0.0, 0.0, 0.0
+    worst_p, gap, comp, mmax = 0.0, 0.0, 0.0, 0.0
     for c in range(n):
         t0, t1 = ctree[c, 0], ctree[c, 1]
         rows_axpy(J, c, -z[c, 0], -mu[c] * z[c, 1], -mu[c] * z[c, 2], rd, trees, t0, t1)
@@ -154,12 +155,14 @@ def _residuals(n, J, M, mu, ctree, trees, ufree, bias, s, u, y, z, rd, rp):
         rp[c, 1] = y[c, 1] - mu[c] * v1
         rp[c, 2] = y[c, 2] - mu[c] * v2
         worst_p = max(worst_p, abs(rp[c, 0]), abs(rp[c, 1]), abs(rp[c, 2]))
-        gap += y[c, 0] * z[c, 0] + y[c, 1] * z[c, 1] + y[c, 2] * z[c, 2]
+        yz = y[c, 0] * z[c, 0] + y[c, 1] * z[c, 1] + y[c, 2] * z[c, 2]
+        gap += yz
+        comp = max(comp, yz * W[c, 0])
     worst_d = 0.0
     for i in range(nv):
         worst_d = max(worst_d, abs(rd[i]))
         mmax = max(mmax, M[i, i])
-    return worst_d / mmax if mmax > 0.0 else worst_d, worst_p, gap / max(n, 1)
+    return worst_d / mmax if mmax > 0.0 else worst_d, worst_p, gap / max(n, 1), comp
 
 
 @jit
@@ -217,10 +220,7 @@ def cone_qp(n, J, W, M, mu, ctree, trees, ufree, bias, s, u, tol, work):
         z[c, 0], z[c, 1], z[c, 2] = 1.0 / W[c, 0], 0.0, 0.0
     best_dual = math.inf
     for iteration in range(IPM_ITERATIONS):
-        dres, pres, gap = _residuals(n, J, M, mu, ctree, trees, ufree, bias, s, u, y, z, rd, rp)
-        comp = 0.0
-        for c in range(n):
-            comp = max(comp, (y[c, 0] * z[c, 0] + y[c, 1] * z[c, 1] + y[c, 2] * z[c, 2]) * W[c, 0])
+        dres, pres, gap, comp = _residuals(n, J, W, M, mu, ctree, trees, ufree, bias, s, u, y, z, rd, rp)
         if max(dres, pres, comp) <= tol:
             return iteration, max(dres, pres, comp)
         if not dres <= BREAKDOWN * best_dual:  # rounding in the Newton matrix (W^-2 grows without bound)
@@ -258,7 +258,7 @@ def cone_qp(n, J, W, M, mu, ctree, trees, ufree, bias, s, u, tol, work):
             for r in range(3):
                 y[c, r] += alpha * dy[c, r]
                 z[c, r] += alpha * dz[c, r]
-    dres, pres, gap = _residuals(n, J, M, mu, ctree, trees, ufree, bias, s, u, y, z, rd, rp)
+    dres, pres, _gap, _comp = _residuals(n, J, W, M, mu, ctree, trees, ufree, bias, s, u, y, z, rd, rp)
     return IPM_ITERATIONS, max(dres, pres)
 
 
